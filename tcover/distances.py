@@ -1,0 +1,119 @@
+"""Hidden flight distances ``d(a, b)`` and their polylines, rows on demand (DESIGN.md §4).
+
+A row is one Dijkstra run (scipy) from a source graph node over the flight graph; it gives the
+distance to every node and the predecessor tree for polylines.  Full rows are kept in a bounded
+least-recently-used cache; the distances from a source to the *sites* (the candidate
+viewpoints, usually) are small and kept for good.  Nobody builds an all-pairs matrix over the
+whole surface.  Unreachable pairs (other components) are ``inf``.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+from scipy.sparse import csgraph
+
+from tcover.flight import FlightGraph
+
+#: Default memory budget of the full-row cache, bytes.
+ROW_CACHE_BYTES = 256 * 2**20
+
+
+class DistanceOracle:
+    """Shortest hidden flight distances on a :class:`~tcover.flight.FlightGraph`.
+
+    Parameters
+    ----------
+    graph
+        The flight graph.
+    sites
+        Graph nodes whose mutual distances are asked for most (the candidates).
+    cache_bytes
+        Budget of the full-row cache in bytes; at least a few rows are always kept.
+    """
+
+    def __init__(self, graph: FlightGraph, sites: np.ndarray, cache_bytes: int = ROW_CACHE_BYTES):
+        self.graph = graph
+        self.sites = np.asarray(sites, dtype=np.int64)
+        self._rows: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        row_bytes = max(1, graph.n_nodes * 12)
+        self._max_rows = max(4, cache_bytes // row_bytes)
+        self._site_rows: dict[int, np.ndarray] = {}
+        self.dijkstra_runs = 0
+
+    # -- full rows ----------------------------------------------------------------------------
+
+    def _run(self, sources: list[int]) -> None:
+        dist, pred = csgraph.dijkstra(self.graph.adjacency, directed=True, indices=sources,
+                                      return_predecessors=True)
+        self.dijkstra_runs += len(sources)
+        for k, source in enumerate(sources):
+            self._site_rows.setdefault(source, dist[k, self.sites].copy())
+            self._rows[source] = (dist[k], pred[k].astype(np.int32))
+            self._rows.move_to_end(source)
+        while len(self._rows) > self._max_rows:
+            self._rows.popitem(last=False)
+
+    def row(self, source: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (metres) from graph node ``source`` to every node, and predecessors."""
+        source = int(source)
+        if source not in self._rows:
+            self._run([source])
+        else:
+            self._rows.move_to_end(source)
+        return self._rows[source]
+
+    def distance(self, a: int, b: int) -> float:
+        """``d(a, b)`` between graph nodes in metres (``inf`` across components)."""
+        a, b = int(a), int(b)
+        if a == b:
+            return 0.0
+        for source, target in ((a, b), (b, a)):
+            if source in self._rows:
+                return float(self._rows[source][0][target])
+        return float(self.row(a)[0][b])
+
+    def path(self, a: int, b: int) -> np.ndarray:
+        """Graph nodes of a shortest hidden path from ``a`` to ``b`` (both included).
+
+        Raises
+        ------
+        ValueError
+            If ``b`` cannot be reached from ``a``.
+        """
+        a, b = int(a), int(b)
+        if a == b:
+            return np.array([a], dtype=np.int64)
+        dist, pred = self.row(a)
+        if not np.isfinite(dist[b]):
+            raise ValueError(f"graph node {b} cannot be reached from {a} (another component)")
+        nodes = [b]
+        while nodes[-1] != a:
+            nodes.append(int(pred[nodes[-1]]))
+        return np.array(nodes[::-1], dtype=np.int64)
+
+    def polyline(self, a: int, b: int) -> np.ndarray:
+        """``(k, 3)`` metre positions of the shortest hidden path from ``a`` to ``b``."""
+        return self.graph.xyz[self.path(a, b)]
+
+    # -- site rows ----------------------------------------------------------------------------
+
+    def site_row(self, source: int) -> np.ndarray:
+        """Distances in metres from graph node ``source`` to every site (read-only view)."""
+        source = int(source)
+        if source not in self._site_rows:
+            self._run([source])
+        row = self._site_rows[source]
+        row.flags.writeable = False
+        return row
+
+    def site_rows(self, sources) -> np.ndarray:
+        """``(len(sources), n_sites)`` distances, computing missing rows in one batch."""
+        sources = [int(s) for s in sources]
+        missing = list(dict.fromkeys(s for s in sources if s not in self._site_rows))
+        for start in range(0, len(missing), 64):
+            self._run(missing[start:start + 64])
+        if not sources:
+            return np.zeros((0, self.sites.size))
+        return np.stack([self._site_rows[s] for s in sources])

@@ -1,0 +1,547 @@
+"""Instance files (``tcover-instance/1``): parse (text → data), read (path → data), write.
+
+An instance says *what* to plan for: the terrain, the outposts, how many UAVs, how they may fly,
+what their sensor sees and where viewpoints may be.  Nothing here computes geometry; the built
+problem (:mod:`tcover.problem`) does that.  Every key, its unit and default is documented in the
+README; a file that breaks the format raises :class:`~tcover.errors.InputError` naming the key and
+the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tcover.errors import InputError
+from tcover.files import write_text_atomic
+
+FORMAT = "tcover-instance/1"
+FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
+TERRAIN_FILE_SUFFIXES = (".npy", ".npz", ".asc")
+
+
+@dataclass(frozen=True)
+class GeneratorSpec:
+    """A seeded synthetic terrain (:mod:`tcover.generate`).
+
+    Attributes
+    ----------
+    family
+        One of :data:`FAMILIES`.
+    seed
+        Seed of the random generator; the same seed gives the same terrain.
+    rows, cols
+        Grid size in nodes.
+    relief
+        Height scale of the terrain features, metres.
+    """
+
+    family: str
+    seed: int
+    rows: int
+    cols: int
+    relief: float = 100.0
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    """Where the height field comes from and how its grid sits in the metre frame.
+
+    Exactly one of ``heights`` (inline rows), ``file`` (relative to the instance file) or
+    ``generator`` is set.  ``cell_size`` is ``(dx, dy)`` in metres; ``None`` only for ``.asc``
+    files, whose header gives it.  ``origin`` is the metre position of node ``(0, 0)``.
+    """
+
+    heights: np.ndarray | None = None
+    file: str | None = None
+    array: str | None = None
+    generator: GeneratorSpec | None = None
+    cell_size: tuple[float, float] | None = None
+    origin: tuple[float, float] | None = None
+    nodata: float | None = None
+    first_row: str = "south"
+
+
+@dataclass(frozen=True)
+class Outpost:
+    """A hostile observer: position (metres), mast height above the terrain (metres) and an
+    optional horizontal detection range (metres; ``None`` = unlimited)."""
+
+    x: float
+    y: float
+    mast: float
+    range: float | None = None
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """Flight corridor: ``clearance`` above the terrain (floor), at most ``max_agl`` above it,
+    and ``margin`` below the lowest altitude any outpost sees (all metres); ``levels`` altitude
+    levels of the flight graph in that corridor (:mod:`tcover.flight`)."""
+
+    clearance: float = 10.0
+    max_agl: float = 120.0
+    margin: float = 1.0
+    levels: int = 2
+
+
+@dataclass(frozen=True)
+class ConeSpec:
+    """Viewing cones around the terrain normal (paper §III.D).
+
+    A view within ``theta0_deg`` of the normal is normal; up to ``theta_max_deg`` it is partial
+    and counts ``partial_weight``; two partial views whose directions, projected on the tangent
+    plane, differ by more than ``opposite_deg`` see the point.
+    """
+
+    theta0_deg: float = 30.0
+    theta_max_deg: float = 60.0
+    partial_weight: float = 0.5
+    opposite_deg: float = 120.0
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """What a viewpoint sees: 3D ``range`` in metres (``None`` = unlimited) and optional cones."""
+
+    range: float | None = None
+    cones: ConeSpec | None = None
+
+
+@dataclass(frozen=True)
+class CandidateSpec:
+    """Candidate viewpoints: flyable nodes on a lattice of ``stride`` nodes, at most ``max``."""
+
+    stride: int = 1
+    max: int | None = None
+
+
+@dataclass(frozen=True)
+class Instance:
+    """A parsed, validated instance file.
+
+    ``base_dir`` is the folder terrain files are relative to; ``sha256`` is the digest of the
+    instance text (solutions record it).
+    """
+
+    name: str
+    terrain: TerrainSpec
+    uavs: int
+    outposts: tuple[Outpost, ...] = ()
+    flight: FlightSpec = field(default_factory=FlightSpec)
+    sensor: SensorSpec = field(default_factory=SensorSpec)
+    candidates: CandidateSpec = field(default_factory=CandidateSpec)
+    starts: tuple[tuple[float, float], ...] | None = None
+    base_dir: Path | None = None
+    sha256: str | None = None
+
+
+# --------------------------------------------------------------------------------------------
+# Small typed getters: each names the key path in its error.
+
+
+def _check_keys(obj: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()):
+    if not isinstance(obj, dict):
+        raise InputError(path or "instance", f"must be an object, not {_type_name(obj)}")
+    for key in obj:
+        if key not in allowed:
+            raise InputError(_join(path, key), f"unknown key (expected one of {', '.join(allowed)})")
+    for key in required:
+        if key not in obj:
+            raise InputError(_join(path, key), "missing required key")
+
+
+def _join(path: str, key: str | int) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else key
+
+
+def _type_name(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "an object"
+    return type(value).__name__
+
+
+def _number(
+    obj: dict,
+    key: str,
+    path: str,
+    default: Any = ...,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    nullable: bool = False,
+) -> float | None:
+    where = _join(path, key)
+    if key not in obj:
+        if default is ...:
+            raise InputError(where, "missing required key")
+        return default
+    value = obj[key]
+    if value is None and nullable:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(where, f"must be a number, not {_type_name(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(where, "must be finite")
+    if positive and value <= 0:
+        raise InputError(where, f"must be positive, got {value:g}")
+    if nonnegative and value < 0:
+        raise InputError(where, f"must not be negative, got {value:g}")
+    return value
+
+
+def _integer(obj: dict, key: str, path: str, default: Any = ..., *, minimum: int | None = None,
+             nullable: bool = False) -> int | None:
+    where = _join(path, key)
+    if key not in obj:
+        if default is ...:
+            raise InputError(where, "missing required key")
+        return default
+    value = obj[key]
+    if value is None and nullable:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise InputError(where, f"must be an integer, not {_type_name(value)}")
+    if minimum is not None and value < minimum:
+        raise InputError(where, f"must be at least {minimum}, got {value}")
+    return value
+
+
+def _pair(value: Any, where: str, *, positive: bool = False) -> tuple[float, float]:
+    """A number (used for both) or a list of two numbers."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value, value]
+    if not (isinstance(value, list) and len(value) == 2):
+        raise InputError(where, f"must be a number or a list of two numbers, not {_type_name(value)}")
+    out = []
+    for k, item in enumerate(value):
+        if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+            raise InputError(f"{where}[{k}]", "must be a finite number")
+        if positive and item <= 0:
+            raise InputError(f"{where}[{k}]", f"must be positive, got {item:g}")
+        out.append(float(item))
+    return out[0], out[1]
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+
+
+def _parse_heights(value: Any, where: str) -> np.ndarray:
+    if not isinstance(value, list) or not value:
+        raise InputError(where, "must be a non-empty list of rows")
+    width = None
+    for i, row in enumerate(value):
+        if not isinstance(row, list) or not row:
+            raise InputError(f"{where}[{i}]", "must be a non-empty list of numbers")
+        if width is None:
+            width = len(row)
+        elif len(row) != width:
+            raise InputError(f"{where}[{i}]", f"has {len(row)} values but row 0 has {width} (ragged)")
+        for j, h in enumerate(row):
+            if h is None:  # JSON null is a missing value, the same as NaN
+                continue
+            if isinstance(h, bool) or not isinstance(h, (int, float)):
+                raise InputError(f"{where}[{i}][{j}]", f"must be a number, not {_type_name(h)}")
+    rows = [[math.nan if h is None else h for h in row] for row in value]
+    return np.asarray(rows, dtype=np.float64)
+
+
+def _parse_generator(obj: Any, where: str) -> GeneratorSpec:
+    _check_keys(obj, where, ("family", "seed", "rows", "cols", "relief"), ("family", "seed"))
+    family = obj["family"]
+    if family not in FAMILIES:
+        raise InputError(_join(where, "family"), f"unknown family {family!r} (expected one of "
+                         f"{', '.join(FAMILIES)})")
+    return GeneratorSpec(
+        family=family,
+        seed=_integer(obj, "seed", where, minimum=0),
+        rows=_integer(obj, "rows", where, 64, minimum=2),
+        cols=_integer(obj, "cols", where, 64, minimum=2),
+        relief=_number(obj, "relief", where, 100.0, nonnegative=True),
+    )
+
+
+def _parse_terrain(obj: Any) -> TerrainSpec:
+    where = "terrain"
+    _check_keys(obj, where, ("heights", "file", "array", "generator", "cell_size", "origin",
+                             "nodata", "first_row"))
+    sources = [key for key in ("heights", "file", "generator") if key in obj]
+    if len(sources) != 1:
+        raise InputError(where, "needs exactly one of heights, file or generator"
+                         + (f" (got {', '.join(sources)})" if sources else ""))
+    heights = file = generator = array = None
+    if "heights" in obj:
+        heights = _parse_heights(obj["heights"], "terrain.heights")
+    elif "file" in obj:
+        file = obj["file"]
+        if not isinstance(file, str) or not file:
+            raise InputError("terrain.file", "must be a non-empty path string")
+        if Path(file).suffix.lower() not in TERRAIN_FILE_SUFFIXES:
+            raise InputError("terrain.file", f"unsupported terrain file type {Path(file).suffix!r} "
+                             f"(expected {', '.join(TERRAIN_FILE_SUFFIXES)})")
+    else:
+        generator = _parse_generator(obj["generator"], "terrain.generator")
+    if "array" in obj:
+        array = obj["array"]
+        if file is None or not file.lower().endswith(".npz"):
+            raise InputError("terrain.array", "only applies to an .npz terrain file")
+        if not isinstance(array, str):
+            raise InputError("terrain.array", "must be the name of an array in the .npz file")
+
+    is_asc = file is not None and file.lower().endswith(".asc")
+    cell_size = None
+    if "cell_size" in obj:
+        cell_size = _pair(obj["cell_size"], "terrain.cell_size", positive=True)
+    elif not is_asc:
+        raise InputError("terrain.cell_size", "missing required key (metres per cell, a number "
+                         "or [dx, dy])")
+    origin = _pair(obj["origin"], "terrain.origin") if "origin" in obj else None
+
+    nodata = None
+    if "nodata" in obj:
+        value = obj["nodata"]
+        if value is None or (isinstance(value, str) and value.lower() == "nan"):
+            nodata = math.nan
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError("terrain.nodata", f"must be a number or \"nan\", not {_type_name(value)}")
+        else:
+            nodata = float(value)
+    first_row = obj.get("first_row", "north" if is_asc else "south")
+    if first_row not in ("south", "north"):
+        raise InputError("terrain.first_row", f"must be \"south\" or \"north\", not {first_row!r}")
+    if is_asc and first_row != "north":
+        raise InputError("terrain.first_row", "an ESRI .asc file always lists its northern row first")
+    return TerrainSpec(heights=heights, file=file, array=array, generator=generator,
+                       cell_size=cell_size, origin=origin, nodata=nodata, first_row=first_row)
+
+
+def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
+    if not isinstance(value, list):
+        raise InputError("outposts", f"must be a list of outposts, not {_type_name(value)}")
+    out = []
+    for k, item in enumerate(value):
+        where = f"outposts[{k}]"
+        _check_keys(item, where, ("x", "y", "mast", "range"), ("x", "y", "mast"))
+        out.append(Outpost(
+            x=_number(item, "x", where),
+            y=_number(item, "y", where),
+            mast=_number(item, "mast", where, nonnegative=True),
+            range=_number(item, "range", where, None, positive=True, nullable=True),
+        ))
+    return tuple(out)
+
+
+def _parse_flight(obj: Any) -> FlightSpec:
+    _check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels"))
+    default = FlightSpec()
+    spec = FlightSpec(
+        clearance=_number(obj, "clearance", "flight", default.clearance, nonnegative=True),
+        max_agl=_number(obj, "max_agl", "flight", default.max_agl, positive=True),
+        # A margin of 0 would put the ceiling exactly on the lowest visible altitude, which the
+        # outpost sees (a sight line is blocked only by terrain strictly above it).
+        margin=_number(obj, "margin", "flight", default.margin, positive=True),
+        levels=_integer(obj, "levels", "flight", default.levels, minimum=1),
+    )
+    if spec.max_agl - spec.margin < spec.clearance:
+        raise InputError("flight.max_agl", f"{spec.max_agl:g} m minus the margin {spec.margin:g} m "
+                         f"is below the clearance {spec.clearance:g} m: nothing is flyable")
+    return spec
+
+
+def _parse_cones(obj: Any) -> ConeSpec:
+    where = "sensor.cones"
+    _check_keys(obj, where, ("theta0_deg", "theta_max_deg", "partial_weight", "opposite_deg"))
+    d = ConeSpec()
+    spec = ConeSpec(
+        theta0_deg=_number(obj, "theta0_deg", where, d.theta0_deg, positive=True),
+        theta_max_deg=_number(obj, "theta_max_deg", where, d.theta_max_deg, positive=True),
+        partial_weight=_number(obj, "partial_weight", where, d.partial_weight, nonnegative=True),
+        opposite_deg=_number(obj, "opposite_deg", where, d.opposite_deg, nonnegative=True),
+    )
+    if spec.theta0_deg > spec.theta_max_deg:
+        raise InputError(f"{where}.theta0_deg", f"{spec.theta0_deg:g}° is larger than theta_max_deg "
+                         f"{spec.theta_max_deg:g}° (cone angles out of order)")
+    if spec.theta_max_deg > 90:
+        raise InputError(f"{where}.theta_max_deg", f"must be at most 90°, got {spec.theta_max_deg:g}°")
+    if spec.partial_weight > 1:
+        raise InputError(f"{where}.partial_weight", f"must be at most 1, got {spec.partial_weight:g}")
+    if spec.opposite_deg >= 180:
+        raise InputError(f"{where}.opposite_deg", f"must be below 180°, got {spec.opposite_deg:g}°")
+    return spec
+
+
+def _parse_sensor(obj: Any) -> SensorSpec:
+    _check_keys(obj, "sensor", ("range", "cones"))
+    cones = obj.get("cones")
+    return SensorSpec(
+        range=_number(obj, "range", "sensor", None, positive=True, nullable=True),
+        cones=None if cones is None else _parse_cones(cones),
+    )
+
+
+def _parse_candidates(obj: Any) -> CandidateSpec:
+    _check_keys(obj, "candidates", ("stride", "max"))
+    return CandidateSpec(
+        stride=_integer(obj, "stride", "candidates", 1, minimum=1),
+        max=_integer(obj, "max", "candidates", None, minimum=1, nullable=True),
+    )
+
+
+def _parse_starts(value: Any, uavs: int) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, list):
+        raise InputError("starts", f"must be a list of [x, y] positions, not {_type_name(value)}")
+    if len(value) != uavs:
+        raise InputError("starts", f"has {len(value)} positions but uavs is {uavs} (one per UAV)")
+    return tuple(_pair(item, f"starts[{k}]") for k, item in enumerate(value))
+
+
+# --------------------------------------------------------------------------------------------
+# parse / read / write
+
+
+def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
+                   name: str | None = None, source: str | None = None) -> Instance:
+    """Parse the text of an instance file.
+
+    Parameters
+    ----------
+    text
+        The JSON text.
+    base_dir
+        Folder that relative terrain file paths are resolved against.
+    name
+        Name used when the file has no ``name`` key (the file's stem, usually).
+    source
+        Where the text came from (a path), for error messages.
+
+    Raises
+    ------
+    InputError
+        When the text is not JSON or breaks the format; the message names the key and why.
+    """
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(source or name or "instance", f"not valid JSON ({exc.msg} at line {exc.lineno}, "
+                         f"column {exc.colno})") from None
+    _check_keys(data, "", ("format", "name", "terrain", "outposts", "uavs", "flight", "sensor",
+                           "candidates", "starts"), ("format", "terrain", "uavs"))
+    if data["format"] != FORMAT:
+        raise InputError("format", f"must be {FORMAT!r}, not {data['format']!r}")
+    inst_name = data.get("name", name or "instance")
+    if not isinstance(inst_name, str) or not inst_name:
+        raise InputError("name", "must be a non-empty string")
+    uavs = _integer(data, "uavs", "", minimum=1)
+    starts = data.get("starts")
+    return Instance(
+        name=inst_name,
+        terrain=_parse_terrain(data["terrain"]),
+        uavs=uavs,
+        outposts=_parse_outposts(data.get("outposts", [])),
+        flight=_parse_flight(data.get("flight", {})),
+        sensor=_parse_sensor(data.get("sensor", {})),
+        candidates=_parse_candidates(data.get("candidates", {})),
+        starts=None if starts is None else _parse_starts(starts, uavs),
+        base_dir=Path(base_dir) if base_dir is not None else None,
+        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+    )
+
+
+def read_text(path: str | os.PathLike) -> str:
+    """Read a UTF-8 text file, refusing missing or unreadable files with an :class:`InputError`."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(str(path), "no such file") from None
+    except IsADirectoryError:
+        raise InputError(str(path), "is a folder, not a file") from None
+    except UnicodeDecodeError:
+        raise InputError(str(path), "is not UTF-8 text") from None
+    except OSError as exc:
+        raise InputError(str(path), f"cannot be read ({exc.strerror})") from None
+
+
+def read_instance(path: str | os.PathLike) -> Instance:
+    """Read and parse an instance file; terrain files are resolved relative to it."""
+    path = Path(path)
+    return parse_instance(read_text(path), base_dir=path.parent, name=path.stem, source=str(path))
+
+
+def instance_to_dict(instance: Instance) -> dict:
+    """The JSON object of an instance, with every key written out (defaults included)."""
+    spec = instance.terrain
+    terrain: dict[str, Any] = {}
+    if spec.heights is not None:
+        terrain["heights"] = [[None if math.isnan(h) else float(h) for h in row]
+                              for row in spec.heights.tolist()]
+    elif spec.file is not None:
+        terrain["file"] = spec.file
+        if spec.array is not None:
+            terrain["array"] = spec.array
+    else:
+        g = spec.generator
+        terrain["generator"] = {"family": g.family, "seed": g.seed, "rows": g.rows,
+                                "cols": g.cols, "relief": g.relief}
+    if spec.cell_size is not None:
+        terrain["cell_size"] = list(spec.cell_size)
+    if spec.origin is not None:
+        terrain["origin"] = list(spec.origin)
+    if spec.nodata is not None:
+        terrain["nodata"] = "nan" if math.isnan(spec.nodata) else spec.nodata
+    terrain["first_row"] = spec.first_row
+    out: dict[str, Any] = {
+        "format": FORMAT,
+        "name": instance.name,
+        "terrain": terrain,
+        "outposts": [{"x": o.x, "y": o.y, "mast": o.mast, "range": o.range}
+                     for o in instance.outposts],
+        "uavs": instance.uavs,
+        "flight": {"clearance": instance.flight.clearance, "max_agl": instance.flight.max_agl,
+                   "margin": instance.flight.margin, "levels": instance.flight.levels},
+        "sensor": {"range": instance.sensor.range},
+        "candidates": {"stride": instance.candidates.stride, "max": instance.candidates.max},
+    }
+    cones = instance.sensor.cones
+    if cones is not None:
+        out["sensor"]["cones"] = {"theta0_deg": cones.theta0_deg,
+                                  "theta_max_deg": cones.theta_max_deg,
+                                  "partial_weight": cones.partial_weight,
+                                  "opposite_deg": cones.opposite_deg}
+    if instance.starts is not None:
+        out["starts"] = [list(s) for s in instance.starts]
+    return out
+
+
+def format_instance(instance: Instance) -> str:
+    """The instance as JSON text (the inverse of :func:`parse_instance`)."""
+    return json.dumps(instance_to_dict(instance), indent=1) + "\n"
+
+
+def write_instance(instance: Instance, path: str | os.PathLike, *, overwrite: bool = False) -> None:
+    """Write an instance file atomically; an existing file is kept unless ``overwrite``."""
+    write_text_atomic(path, format_instance(instance), overwrite=overwrite)

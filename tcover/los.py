@@ -1,0 +1,206 @@
+"""Line of sight over a height field: the one rule (DESIGN.md §2), plainly and fast.
+
+A segment A→B is *blocked* iff at some crossing of its horizontal projection with a grid line
+(``x = x_j`` or ``y = y_i``) strictly inside the segment (parameter ``t`` in
+``(eps, 1 - eps)``), the terrain height interpolated linearly on that grid line is strictly above
+the segment's height there.  This is Franklin's R3 model.
+
+Two forms of the rule are used:
+
+* :func:`segment_blocked` — is A→B blocked?  (visibility, verification)
+* :func:`required_height` — the lowest altitude of the end point B above which the segment from
+  an eye E to B is unblocked: ``max_t (E_z + (h(t) - E_z) / t)`` over the crossings, ``-inf``
+  if there are none.  ``B_z < required_height`` iff E→B is blocked.  (exposure, flight edges)
+
+Each has a plain reference (``*_reference``: Python loops over every grid line, the rule as
+written) and a numba kernel that visits only the grid lines between the end points, nearest the
+far end first (blockers of a sight line from an elevated viewpoint to the ground are usually near
+the ground), and stops at the first blocker.  Both compute a crossing with the same arithmetic —
+``t = u0 + k*u1`` along the segment, ``f = c0 + t*c1`` across the grid line, with ``u0, u1,
+c0, c1`` from the end points and the reciprocal cell sizes — so they agree bit for bit; the tests
+check that they do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+#: Crossings closer than this (as a fraction of the segment) to either end are ignored, so the
+#: grid lines through the end points themselves never block.
+LOS_EPS = 1e-9
+
+
+# --------------------------------------------------------------------------------------------
+# Reference implementation: every grid line, the rule as written.
+
+
+def crossings_reference(hl, x0, y0, dx, dy, ax, ay, bx, by, eps=LOS_EPS):
+    """All crossings of the horizontal projection of A→B with grid lines, as ``(t, h)`` pairs.
+
+    Parameters
+    ----------
+    hl
+        ``(ny, nx)`` heights in metres (nodata already filled).
+    x0, y0, dx, dy
+        The grid's origin and cell size in metres.
+    ax, ay, bx, by
+        End points of the segment's horizontal projection, metres.
+    eps
+        Crossings with ``t <= eps`` or ``t >= 1 - eps`` are left out.
+    """
+    ny, nx = hl.shape
+    # Plain Python floats: overflow on near-degenerate segments gives inf silently, as in numba.
+    x0, y0, dx, dy, ax, ay, bx, by = (float(v) for v in (x0, y0, dx, dy, ax, ay, bx, by))
+    found = []
+    if bx != ax:
+        # x = x0 + j*dx is crossed at t = u0 + j*u1, at fractional row f = c0 + t*c1.
+        inv, rdy = 1.0 / (bx - ax), 1.0 / dy
+        u0, u1 = (x0 - ax) * inv, dx * inv
+        c0, c1 = (ay - y0) * rdy, (by - ay) * rdy
+        for j in range(nx):
+            t = u0 + j * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                i = min(max(math.floor(f), 0), ny - 2)
+                found.append((t, hl[i, j] + (f - i) * (hl[i + 1, j] - hl[i, j])))
+    if by != ay:
+        inv, rdx = 1.0 / (by - ay), 1.0 / dx
+        u0, u1 = (y0 - ay) * inv, dy * inv
+        c0, c1 = (ax - x0) * rdx, (bx - ax) * rdx
+        for i in range(ny):
+            t = u0 + i * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                j = min(max(math.floor(f), 0), nx - 2)
+                found.append((t, hl[i, j] + (f - j) * (hl[i, j + 1] - hl[i, j])))
+    return found
+
+
+def segment_blocked_reference(hl, x0, y0, dx, dy, a, b, eps=LOS_EPS) -> bool:
+    """Whether the 3D segment ``a → b`` (metres) is blocked by the terrain (the rule as written)."""
+    ax, ay, az = a
+    bx, by, bz = b
+    dz = bz - az
+    return any(h > az + t * dz for t, h in crossings_reference(hl, x0, y0, dx, dy, ax, ay, bx, by,
+                                                                eps))
+
+
+def required_height_reference(hl, x0, y0, dx, dy, eye, qx, qy, eps=LOS_EPS) -> float:
+    """Lowest altitude at ``(qx, qy)`` from which the sight line to ``eye`` is unblocked.
+
+    ``-inf`` when the segment crosses no grid line (nothing can block it).
+    """
+    ex, ey, ez = eye
+    best = -math.inf
+    for t, h in crossings_reference(hl, x0, y0, dx, dy, ex, ey, qx, qy, eps):
+        best = max(best, ez + (h - ez) / t)
+    return best
+
+
+# --------------------------------------------------------------------------------------------
+# Fast kernels (numba): same crossings and arithmetic, only the grid lines in range.
+
+
+@njit(cache=True, inline="always")
+def _line_walk(a, b, origin, inv_step, n):
+    """First index, direction and count of the grid lines between ``a`` and ``b`` (one extra
+    either side, so rounding never drops one), walking from ``b`` towards ``a``."""
+    lo = max(int((min(a, b) - origin) * inv_step) - 1, 0)
+    hi = min(int((max(a, b) - origin) * inv_step) + 2, n - 1)
+    if b > a:
+        return hi, -1, hi - lo + 1
+    return lo, 1, hi - lo + 1
+
+
+@njit(cache=True)
+def segment_blocked(hl, x0, y0, dx, dy, ax, ay, az, bx, by, bz, eps):
+    """Fast :func:`segment_blocked_reference` for one segment (stops at the first blocker)."""
+    ny, nx = hl.shape
+    rdx, rdy = 1.0 / dx, 1.0 / dy
+    dz = bz - az
+    if bx != ax:
+        inv = 1.0 / (bx - ax)
+        u0, u1 = (x0 - ax) * inv, dx * inv
+        c0, c1 = (ay - y0) * rdy, (by - ay) * rdy
+        j, step, count = _line_walk(ax, bx, x0, rdx, nx)
+        for _ in range(count):
+            t = u0 + j * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                i = min(max(int(f), 0), ny - 2)  # int() then clamp equals floor() then clamp
+                h = hl[i, j]
+                if h + (f - i) * (hl[i + 1, j] - h) > az + t * dz:
+                    return True
+            j += step
+    if by != ay:
+        inv = 1.0 / (by - ay)
+        u0, u1 = (y0 - ay) * inv, dy * inv
+        c0, c1 = (ax - x0) * rdx, (bx - ax) * rdx
+        i, step, count = _line_walk(ay, by, y0, rdy, ny)
+        for _ in range(count):
+            t = u0 + i * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                j = min(max(int(f), 0), nx - 2)
+                h = hl[i, j]
+                if h + (f - j) * (hl[i, j + 1] - h) > az + t * dz:
+                    return True
+            i += step
+    return False
+
+
+@njit(cache=True)
+def required_height(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, eps):
+    """Fast :func:`required_height_reference` for one end point."""
+    ny, nx = hl.shape
+    rdx, rdy = 1.0 / dx, 1.0 / dy
+    best = -np.inf
+    if qx != ex:
+        inv = 1.0 / (qx - ex)
+        u0, u1 = (x0 - ex) * inv, dx * inv
+        c0, c1 = (ey - y0) * rdy, (qy - ey) * rdy
+        j, step, count = _line_walk(ex, qx, x0, rdx, nx)
+        for _ in range(count):
+            t = u0 + j * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                i = min(max(int(f), 0), ny - 2)
+                h = hl[i, j]
+                best = max(best, ez + (h + (f - i) * (hl[i + 1, j] - h) - ez) / t)
+            j += step
+    if qy != ey:
+        inv = 1.0 / (qy - ey)
+        u0, u1 = (y0 - ey) * inv, dy * inv
+        c0, c1 = (ex - x0) * rdx, (qx - ex) * rdx
+        i, step, count = _line_walk(ey, qy, y0, rdy, ny)
+        for _ in range(count):
+            t = u0 + i * u1
+            if eps < t < 1.0 - eps:
+                f = c0 + t * c1
+                j = min(max(int(f), 0), nx - 2)
+                h = hl[i, j]
+                best = max(best, ez + (h + (f - j) * (hl[i, j + 1] - h) - ez) / t)
+            i += step
+    return best
+
+
+@njit(cache=True, parallel=True)
+def segments_blocked(hl, x0, y0, dx, dy, a, b, eps):
+    """:func:`segment_blocked` for many segments ``a[k] → b[k]`` (``(n, 3)`` arrays)."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    for k in prange(a.shape[0]):
+        out[k] = segment_blocked(hl, x0, y0, dx, dy, a[k, 0], a[k, 1], a[k, 2],
+                                 b[k, 0], b[k, 1], b[k, 2], eps)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def required_heights(hl, x0, y0, dx, dy, eye, q, eps):
+    """:func:`required_height` from one eye ``(3,)`` to many points ``q`` (``(n, 2)``)."""
+    out = np.empty(q.shape[0])
+    for k in prange(q.shape[0]):
+        out[k] = required_height(hl, x0, y0, dx, dy, eye[0], eye[1], eye[2], q[k, 0], q[k, 1], eps)
+    return out

@@ -1,0 +1,217 @@
+"""The built problem: every stage of the model, computed once from an instance.
+
+``instance → terrain → exposure → flight graph → candidates → visibility → coverage``, each in its
+own module; this one runs them in order, times them, and checks what can only be checked once
+the terrain is known (outposts inside it, start positions flyable, memory).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tcover.candidates import Candidates, select_candidates
+from tcover.coverage import Coverage, choose_coverage
+from tcover.distances import ROW_CACHE_BYTES, DistanceOracle
+from tcover.errors import InputError
+from tcover.exposure import Exposure, compute_exposure
+from tcover.flight import FlightGraph, build_flight_graph
+from tcover.instance import Instance
+from tcover.terrain import Terrain, load_terrain, terrain_shape
+from tcover.visibility import Visibility, compute_visibility
+
+#: Bytes per grid node for the grids of every stage (heights, masks, ceilings, normals) and the
+#: flight graph's edge arrays while it is built; measured peak, rounded up.
+BYTES_PER_NODE = 900
+#: Bytes per outpost per grid node (its ``z_vis`` grid).
+BYTES_PER_NODE_OUTPOST = 8
+
+
+@dataclass
+class Problem:
+    """An instance with its whole model built.
+
+    Attributes
+    ----------
+    instance
+        The instance it was built from.
+    terrain, exposure, graph, candidates, visibility
+        The stages (see their modules).
+    coverage
+        Active components and ``S_c`` for :attr:`uavs` UAVs.
+    distances
+        Hidden flight distances, rows on demand; sites are the candidates' graph nodes.
+    start_nodes
+        Graph node of each given start position, or ``None``.
+    timings
+        Seconds spent in each stage.
+    """
+
+    instance: Instance
+    terrain: Terrain
+    exposure: Exposure
+    graph: FlightGraph
+    candidates: Candidates
+    visibility: Visibility
+    coverage: Coverage
+    distances: DistanceOracle
+    start_nodes: np.ndarray | None
+    timings: dict[str, float] = field(default_factory=dict)
+    _coverage_cache: dict[int, Coverage] = field(default_factory=dict, repr=False)
+
+    @property
+    def uavs(self) -> int:
+        return self.coverage.uavs
+
+    def coverage_for(self, uavs: int) -> Coverage:
+        """Active components and ``S_c`` for another number of UAVs."""
+        if uavs < 1:
+            raise InputError("uavs", f"must be at least 1, got {uavs}")
+        if uavs not in self._coverage_cache:
+            self._coverage_cache[uavs] = choose_coverage(self.visibility, self.candidates, uavs)
+        return self._coverage_cache[uavs]
+
+    def summary(self) -> dict:
+        """The figures ``tcover info`` prints (JSON-ready)."""
+        t, cov = self.terrain, self.coverage
+        return {
+            "name": self.instance.name,
+            "grid": [t.ny, t.nx],
+            "cell_size": [t.dx, t.dy],
+            "origin": [t.x0, t.y0],
+            "outposts": len(self.instance.outposts),
+            "uavs": cov.uavs,
+            "targets": int(t.valid.sum()),
+            "nodata": int((~t.valid).sum()),
+            "flyable": self.graph.n_flyable,
+            "flight_levels": self.graph.levels,
+            "flight_edges": self.graph.n_edges,
+            "components": self.graph.n_components,
+            "active_components": len(cov.active_components),
+            "candidates": self.candidates.count,
+            "candidate_stride": self.candidates.stride,
+            "coverable": cov.n_coverable,
+            "uncoverable": cov.n_uncoverable,
+            "uncoverable_inactive_components": cov.n_lost_to_inactive,
+            "cones": self.instance.sensor.cones is not None,
+            "visibility_bytes": self.visibility.nbytes,
+            "timings": {k: round(v, 6) for k, v in self.timings.items()},
+        }
+
+
+def available_memory() -> int:
+    """Bytes of memory available to this process (``MemAvailable``, else physical memory)."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def estimate_build_bytes(shape: tuple[int, int], instance: Instance) -> int:
+    """Upper estimate of the memory a build of this instance needs, in bytes."""
+    ny, nx = shape
+    nodes = ny * nx
+    stride = instance.candidates.stride
+    candidates = math.ceil(ny / stride) * math.ceil(nx / stride)
+    if instance.candidates.max is not None:
+        candidates = min(candidates, instance.candidates.max)
+    rows = 2 if instance.sensor.cones is not None else 1
+    visibility = candidates * math.ceil(nodes / 8) * rows
+    grids = nodes * (BYTES_PER_NODE + BYTES_PER_NODE_OUTPOST * len(instance.outposts))
+    return grids + visibility + ROW_CACHE_BYTES
+
+
+def check_memory(shape: tuple[int, int], instance: Instance, available: int | None = None):
+    """Refuse a build that would not fit in memory, before allocating anything large."""
+    need = estimate_build_bytes(shape, instance)
+    have = available_memory() if available is None else available
+    if need > 0.8 * have:
+        raise InputError("terrain", f"a {shape[0]}×{shape[1]} grid needs about "
+                         f"{need / 2**30:.1f} GiB to build, more than the {have / 2**30:.1f} GiB "
+                         "available (use a coarser grid or a candidates stride/max)")
+
+
+def _check_positions(instance: Instance, terrain: Terrain) -> None:
+    extent = (f"(the terrain spans x {terrain.x0:g}..{terrain.x1:g} m, "
+              f"y {terrain.y0:g}..{terrain.y1:g} m)")
+    for k, o in enumerate(instance.outposts):
+        if not terrain.contains(o.x, o.y):
+            raise InputError(f"outposts[{k}]", f"({o.x:g}, {o.y:g}) m is outside the terrain {extent}")
+    for k, (x, y) in enumerate(instance.starts or ()):
+        if not terrain.contains(x, y):
+            raise InputError(f"starts[{k}]", f"({x:g}, {y:g}) m is outside the terrain {extent}")
+
+
+def _start_nodes(instance: Instance, terrain: Terrain, graph: FlightGraph) -> np.ndarray | None:
+    if instance.starts is None:
+        return None
+    nodes = []
+    for k, (x, y) in enumerate(instance.starts):
+        i, j = terrain.nearest_node(x, y)
+        node = int(graph.graph_id[i * terrain.nx + j])
+        if node < 0:
+            raise InputError(f"starts[{k}]", f"the node nearest ({x:g}, {y:g}) m is not flyable "
+                             "(exposed to an outpost, nodata, or no room between floor and ceiling)")
+        nodes.append(node)
+    return np.array(nodes, dtype=np.int64)
+
+
+def build_problem(instance: Instance, *, uavs: int | None = None,
+                  progress: Callable[[str], None] | None = None) -> Problem:
+    """Build every stage of the model for an instance.
+
+    Parameters
+    ----------
+    instance
+        A parsed instance.
+    uavs
+        Number of UAVs to choose the active components for (default: the instance's).
+    progress
+        Called with each stage's name before it starts (for progress on stderr).
+
+    Raises
+    ------
+    InputError
+        For a terrain that cannot be loaded, positions outside it, unflyable start positions, a
+        start count that does not match ``uavs``, or a build too large for memory.
+    """
+    uavs = instance.uavs if uavs is None else uavs
+    if uavs < 1:
+        raise InputError("uavs", f"must be at least 1, got {uavs}")
+    if instance.starts is not None and len(instance.starts) != uavs:
+        raise InputError("uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
+                         "start positions")
+    timings: dict[str, float] = {}
+
+    def stage(name, func, *args):
+        if progress is not None:
+            progress(name)
+        start = time.perf_counter()
+        result = func(*args)
+        timings[name] = time.perf_counter() - start
+        return result
+
+    check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
+    terrain = stage("terrain", load_terrain, instance.terrain, instance.base_dir)
+    _check_positions(instance, terrain)
+    exposure = stage("exposure", compute_exposure, terrain, instance.outposts, instance.flight)
+    graph = stage("flight_graph", build_flight_graph, terrain, exposure, instance.flight)
+    start_nodes = _start_nodes(instance, terrain, graph)
+    candidates = stage("candidates", select_candidates, graph, terrain.nx, instance.candidates)
+    visibility = stage("visibility", compute_visibility, terrain, candidates, instance.sensor)
+    coverage = stage("coverage", choose_coverage, visibility, candidates, uavs)
+    distances = DistanceOracle(graph, candidates.graph_node)
+    problem = Problem(instance=instance, terrain=terrain, exposure=exposure, graph=graph,
+                      candidates=candidates, visibility=visibility, coverage=coverage,
+                      distances=distances, start_nodes=start_nodes, timings=timings)
+    problem._coverage_cache[uavs] = coverage
+    return problem

@@ -1,0 +1,343 @@
+"""The height field: loading it from any source, nodata, and the metre frame (DESIGN.md §1).
+
+Node ``(i, j)`` sits at ``x = x0 + j*dx``, ``y = y0 + i*dy`` (metres); row ``i`` grows northwards.
+Sources whose first row is the northern one (ESRI ``.asc``, images, most rasters) are flipped on
+load.  Nodata nodes are never targets or flyable; for line of sight they take the highest
+neighbouring valid height (repeatedly, so wide holes fill from their rims), which never opens a
+view that real terrain might block.
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from tcover.errors import InputError
+from tcover.instance import TerrainSpec, read_text
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """A height field on a regular grid.
+
+    Attributes
+    ----------
+    heights
+        ``(ny, nx)`` float64 heights in metres, NaN at nodata nodes.
+    valid
+        ``(ny, nx)`` bool, True where the height is known (the targets).
+    los_heights
+        Heights used for line of sight and the floor: ``heights`` with nodata filled by the
+        highest neighbouring valid height.
+    dx, dy
+        Cell size in metres along x (columns) and y (rows).
+    x0, y0
+        Metre position of node ``(0, 0)``.
+    """
+
+    heights: np.ndarray
+    valid: np.ndarray
+    los_heights: np.ndarray
+    dx: float
+    dy: float
+    x0: float = 0.0
+    y0: float = 0.0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights.shape
+
+    @property
+    def ny(self) -> int:
+        return self.heights.shape[0]
+
+    @property
+    def nx(self) -> int:
+        return self.heights.shape[1]
+
+    @property
+    def x1(self) -> float:
+        """Metre x of the last column."""
+        return self.x0 + (self.nx - 1) * self.dx
+
+    @property
+    def y1(self) -> float:
+        """Metre y of the last row."""
+        return self.y0 + (self.ny - 1) * self.dy
+
+    def node_xy(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Metre coordinates of nodes given by flat (row-major) index."""
+        i, j = np.divmod(np.asarray(flat), self.nx)
+        return self.x0 + j * self.dx, self.y0 + i * self.dy
+
+    def contains(self, x: float, y: float, tol: float = 1e-9) -> bool:
+        """Whether ``(x, y)`` lies inside the grid's extent (nodes on the border included)."""
+        return (self.x0 - tol * self.dx <= x <= self.x1 + tol * self.dx
+                and self.y0 - tol * self.dy <= y <= self.y1 + tol * self.dy)
+
+    def nearest_node(self, x: float, y: float) -> tuple[int, int]:
+        """Row and column of the node nearest to ``(x, y)`` (which must be inside)."""
+        j = int(np.clip(round((x - self.x0) / self.dx), 0, self.nx - 1))
+        i = int(np.clip(round((y - self.y0) / self.dy), 0, self.ny - 1))
+        return i, j
+
+    def height_at(self, x, y) -> np.ndarray:
+        """Bilinear interpolation of ``los_heights`` at metre positions (arrays or scalars).
+
+        Bilinear interpolation is linear along every grid line, so it agrees with the terrain
+        model of the line-of-sight rule (DESIGN.md §2) on the grid lines.
+        """
+        fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.dx, 0.0, self.nx - 1.0)
+        fy = np.clip((np.asarray(y, dtype=float) - self.y0) / self.dy, 0.0, self.ny - 1.0)
+        j = np.minimum(np.floor(fx).astype(np.int64), self.nx - 2)
+        i = np.minimum(np.floor(fy).astype(np.int64), self.ny - 2)
+        u = fx - j
+        v = fy - i
+        h = self.los_heights
+        south = h[i, j] + u * (h[i, j + 1] - h[i, j])
+        north = h[i + 1, j] + u * (h[i + 1, j + 1] - h[i + 1, j])
+        return south + v * (north - south)
+
+
+# --------------------------------------------------------------------------------------------
+# ESRI ASCII grids: parse (text → grid) and read (path → text → grid).
+
+
+@dataclass(frozen=True)
+class AscGrid:
+    """An ESRI ASCII grid as written: rows north first, ``x0, y0`` the lower-left node centre."""
+
+    heights: np.ndarray
+    cell_size: tuple[float, float]
+    origin: tuple[float, float]
+    nodata: float | None
+
+
+_ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize",
+             "dx", "dy", "nodata_value")
+
+
+def parse_asc(text: str, where: str = "asc") -> AscGrid:
+    """Parse an ESRI ASCII grid (``ncols``, ``nrows``, ``xll{corner,center}``,
+    ``yll{corner,center}``, ``cellsize`` or ``dx``/``dy``, optional ``NODATA_value``)."""
+    lines = text.splitlines()
+    header: dict[str, float] = {}
+    k = 0
+    while k < len(lines):
+        parts = lines[k].split()
+        if not parts:
+            k += 1
+            continue
+        key = parts[0].lower()
+        if key not in _ASC_KEYS:
+            break
+        if len(parts) != 2:
+            raise InputError(where, f"header line {k + 1} must be 'key value'")
+        try:
+            header[key] = float(parts[1])
+        except ValueError:
+            raise InputError(where, f"header {parts[0]} value {parts[1]!r} is not a number") from None
+        k += 1
+    for key in ("ncols", "nrows"):
+        if key not in header:
+            raise InputError(where, f"header lacks {key}")
+    if "cellsize" in header:
+        cell = (header["cellsize"], header["cellsize"])
+    elif "dx" in header and "dy" in header:
+        cell = (header["dx"], header["dy"])
+    else:
+        raise InputError(where, "header lacks cellsize (or dx and dy)")
+    if min(cell) <= 0:
+        raise InputError(where, "cell size must be positive")
+    nx, ny = int(header["ncols"]), int(header["nrows"])
+    if "xllcenter" in header:
+        x0 = header["xllcenter"]
+    elif "xllcorner" in header:
+        x0 = header["xllcorner"] + cell[0] / 2
+    else:
+        raise InputError(where, "header lacks xllcorner or xllcenter")
+    if "yllcenter" in header:
+        y0 = header["yllcenter"]
+    elif "yllcorner" in header:
+        y0 = header["yllcorner"] + cell[1] / 2
+    else:
+        raise InputError(where, "header lacks yllcorner or yllcenter")
+    try:
+        values = np.array(" ".join(lines[k:]).split(), dtype=np.float64)
+    except ValueError:
+        raise InputError(where, "grid values must all be numbers") from None
+    if values.size != nx * ny:
+        raise InputError(where, f"has {values.size} values but the header says {ny} rows × {nx} "
+                         f"columns = {nx * ny}")
+    return AscGrid(heights=values.reshape(ny, nx), cell_size=cell, origin=(x0, y0),
+                   nodata=header.get("nodata_value"))
+
+
+def read_asc(path: str | Path) -> AscGrid:
+    """Read an ESRI ASCII grid file."""
+    return parse_asc(read_text(path), where=str(path))
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def _resolve(spec: TerrainSpec, base_dir: Path | None) -> Path:
+    path = Path(spec.file)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    if not path.is_file():
+        raise InputError("terrain.file", f"{str(path)!r} does not exist")
+    return path
+
+
+def _npz_array_name(archive_names: list[str], spec: TerrainSpec) -> str:
+    names = [n[:-4] if n.endswith(".npy") else n for n in archive_names]
+    if spec.array is not None:
+        if spec.array not in names:
+            raise InputError("terrain.array", f"no array {spec.array!r} in the file (it has "
+                             f"{', '.join(names)})")
+        return spec.array
+    two_d = [n for n in names if n in ("elevation", "heights", "dem", "z", "topo")]
+    if len(names) == 1:
+        return names[0]
+    if len(two_d) == 1:
+        return two_d[0]
+    raise InputError("terrain.array", f"the .npz file holds several arrays ({', '.join(names)}); "
+                     "name the heights with 'array'")
+
+
+def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int, int]:
+    """The grid size ``(rows, cols)`` of a terrain source, read without loading its values.
+
+    Used to estimate memory before any large array is allocated.
+    """
+    if spec.heights is not None:
+        return spec.heights.shape
+    if spec.generator is not None:
+        return spec.generator.rows, spec.generator.cols
+    path = _resolve(spec, base_dir)
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            shape = np.load(path, mmap_mode="r").shape
+        elif suffix == ".npz":
+            with zipfile.ZipFile(path) as archive:
+                name = _npz_array_name(archive.namelist(), spec)
+                with archive.open(name + ".npy") as member:
+                    version = np.lib.format.read_magic(member)
+                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                   else np.lib.format.read_array_header_2_0)
+                    shape = read_header(member)[0]
+        else:
+            with open(path, encoding="utf-8", errors="replace") as handle:
+                head = [handle.readline() for _ in range(8)]
+            values = {}
+            for line in head:
+                parts = line.split()
+                if len(parts) == 2 and parts[0].lower() in ("ncols", "nrows"):
+                    values[parts[0].lower()] = int(float(parts[1]))
+            if len(values) != 2:
+                raise InputError("terrain.file", f"{path.name}: header lacks ncols/nrows")
+            shape = (values["nrows"], values["ncols"])
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError("terrain.file", f"{path.name} cannot be read as {suffix} ({exc})") from None
+    if len(shape) != 2:
+        raise InputError("terrain.file", f"{path.name}: heights must be a 2-D array, got shape "
+                         f"{tuple(shape)}")
+    return int(shape[0]), int(shape[1])
+
+
+def _raw_heights(spec: TerrainSpec, base_dir: Path | None):
+    """Heights as stored (first row as the source has it), cell size, origin, nodata."""
+    cell, origin, nodata = spec.cell_size, spec.origin, spec.nodata
+    if spec.heights is not None:
+        return spec.heights, cell, origin, nodata, "terrain.heights"
+    if spec.generator is not None:
+        from tcover.generate import generate_heights
+
+        g = spec.generator
+        heights = generate_heights(g.family, g.rows, g.cols, relief=g.relief, seed=g.seed)
+        return heights, cell, origin, nodata, "terrain.generator"
+    path = _resolve(spec, base_dir)
+    suffix = path.suffix.lower()
+    where = f"terrain.file ({path.name})"
+    try:
+        if suffix == ".npy":
+            heights = np.load(path, allow_pickle=False)
+        elif suffix == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                heights = archive[_npz_array_name(list(archive.files), spec)]
+        else:
+            grid = read_asc(path)
+            heights = grid.heights
+            # The instance's own values, when given, override the header (for example metres
+            # for a grid whose header is in degrees).
+            cell = cell or grid.cell_size
+            origin = origin or grid.origin
+            nodata = grid.nodata if nodata is None else nodata
+    except InputError:
+        raise
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(where, f"cannot be read ({exc})") from None
+    if not np.issubdtype(heights.dtype, np.number) or np.issubdtype(heights.dtype, np.complexfloating):
+        raise InputError(where, f"heights must be real numbers, not {heights.dtype}")
+    return heights, cell, origin, nodata, where
+
+
+def fill_nodata(heights: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Give every nodata node the highest height among its filled 8-neighbours, ring by ring.
+
+    Returns a copy; valid nodes keep their heights.
+    """
+    filled = np.where(valid, heights, -np.inf)
+    known = valid.copy()
+    footprint = np.ones((3, 3), dtype=bool)
+    while not known.all():
+        grown = ndimage.grey_dilation(filled, footprint=footprint, mode="constant", cval=-np.inf)
+        ring = ~known & np.isfinite(grown)
+        filled[ring] = grown[ring]
+        known |= ring
+    return filled
+
+
+def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
+    """Build the :class:`Terrain` of a terrain source.
+
+    Raises
+    ------
+    InputError
+        For a missing or unreadable file, a grid smaller than 2×2, NaN without a declared
+        ``nodata``, infinite heights, or a grid that is all nodata.
+    """
+    raw, cell, origin, nodata, where = _raw_heights(spec, base_dir)
+    if raw.ndim != 2:
+        raise InputError(where, f"heights must be a 2-D grid, got {raw.ndim} dimensions")
+    if raw.shape[0] < 2 or raw.shape[1] < 2:
+        raise InputError(where, f"the grid must be at least 2×2 nodes, got {raw.shape[0]}×"
+                         f"{raw.shape[1]}")
+    heights = np.array(raw, dtype=np.float64)
+    if spec.first_row == "north":
+        heights = heights[::-1].copy()
+    if np.isinf(heights).any():
+        raise InputError(where, "heights contain infinite values")
+    missing = np.isnan(heights)
+    if missing.any() and nodata is None:
+        raise InputError(where, f"{int(missing.sum())} heights are NaN/null but terrain.nodata is "
+                         "not set (set it to mark missing values)")
+    if nodata is not None and not math.isnan(nodata):
+        missing |= heights == nodata
+    if missing.all():
+        raise InputError(where, "every height is nodata")
+    valid = ~missing
+    heights[missing] = np.nan
+    if cell is None:
+        raise InputError("terrain.cell_size", "missing required key")
+    origin = origin or (0.0, 0.0)
+    return Terrain(heights=heights, valid=valid, los_heights=fill_nodata(heights, valid),
+                   dx=float(cell[0]), dy=float(cell[1]), x0=float(origin[0]), y0=float(origin[1]))

@@ -1,0 +1,259 @@
+"""What each candidate viewpoint sees (DESIGN.md §5): one packed bit row per candidate.
+
+Candidate ``e`` sees target ``p`` (a valid node on the terrain) iff the sight line ``e → p`` is
+unblocked (:mod:`tcover.los`), ``|e - p| <= range`` when a range is set, and, in the cone model,
+the angle ``theta`` between ``e - p`` and the terrain normal at ``p`` is below ``theta_max``:
+``theta < theta0`` is a *normal* view, ``theta0 <= theta < theta_max`` a *partial* one.  Without
+cones every view is normal.  Two partial views see ``p`` when their directions, projected on the
+tangent plane at ``p``, differ by more than ``opposite_deg`` (:func:`views_opposite`).
+
+Rows are bits over the targets (``numpy.packbits`` order, little-endian within a byte): 1 bit per
+(candidate, target) pair, two with cones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from tcover.candidates import Candidates
+from tcover.instance import SensorSpec
+from tcover.los import LOS_EPS, segment_blocked, segment_blocked_reference
+from tcover.terrain import Terrain
+
+NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW = 0, 1, 2
+
+
+# --------------------------------------------------------------------------------------------
+# Terrain normals, view angles and the opposite-views rule.
+
+
+def terrain_normals(terrain: Terrain) -> np.ndarray:
+    """``(ny, nx, 3)`` unit upward normals by central differences (one-sided on the border).
+
+    The gradient uses the line-of-sight heights, so nodata neighbours count with their filled
+    height.
+    """
+    h = terrain.los_heights
+    gx = np.empty_like(h)
+    gy = np.empty_like(h)
+    gx[:, 1:-1] = (h[:, 2:] - h[:, :-2]) / (2 * terrain.dx)
+    gx[:, 0] = (h[:, 1] - h[:, 0]) / terrain.dx
+    gx[:, -1] = (h[:, -1] - h[:, -2]) / terrain.dx
+    gy[1:-1] = (h[2:] - h[:-2]) / (2 * terrain.dy)
+    gy[0] = (h[1] - h[0]) / terrain.dy
+    gy[-1] = (h[-1] - h[-2]) / terrain.dy
+    norm = np.sqrt(gx * gx + gy * gy + 1.0)
+    return np.stack([-gx / norm, -gy / norm, 1.0 / norm], axis=-1)
+
+
+def tangent_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal tangent vectors ``(u, v)`` per normal: ``u`` is east projected on the
+    tangent plane, ``v = n × u``.  Azimuths on the tangent plane are measured from ``u``."""
+    n = normals.reshape(-1, 3)
+    u = np.zeros_like(n)
+    u[:, 0] = 1.0
+    u -= n[:, :1] * n
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(n, u)
+    return u.reshape(normals.shape), v.reshape(normals.shape)
+
+
+def view_kind_reference(viewpoint, target, normal, cos_theta0: float, cos_theta_max: float) -> int:
+    """:data:`NORMAL_VIEW`, :data:`PARTIAL_VIEW` or :data:`NO_VIEW` by the cone angles alone.
+
+    ``theta < theta0`` ⇔ ``cos theta > cos theta0`` (angles in ``[0°, 180°]``).
+    """
+    d = [viewpoint[k] - target[k] for k in range(3)]
+    dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if dist == 0.0:
+        return NO_VIEW
+    cos_theta = (d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2]) / dist
+    if cos_theta > cos_theta0:
+        return NORMAL_VIEW
+    if cos_theta > cos_theta_max:
+        return PARTIAL_VIEW
+    return NO_VIEW
+
+
+def views_opposite(target, normal, a, b, opposite_deg: float) -> bool:
+    """Whether viewpoints ``a`` and ``b``, seen from ``target`` and projected on its tangent
+    plane, are more than ``opposite_deg`` apart (the 120° rule of paper §III.D)."""
+    n = np.asarray(normal, dtype=float)
+    pa = np.asarray(a, dtype=float) - target
+    pb = np.asarray(b, dtype=float) - target
+    pa = pa - pa.dot(n) * n
+    pb = pb - pb.dot(n) * n
+    cos_angle = pa.dot(pb) / (np.linalg.norm(pa) * np.linalg.norm(pb))
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos_angle)))) > opposite_deg
+
+
+def azimuths(viewpoint, targets_xyz, tangent_u, tangent_v) -> np.ndarray:
+    """Azimuth in degrees ``(-180, 180]`` of ``viewpoint`` around each target on its tangent
+    plane.  Two partial views are opposite iff their circular azimuth difference exceeds
+    ``opposite_deg``."""
+    d = np.asarray(viewpoint, dtype=float) - targets_xyz
+    return np.degrees(np.arctan2(np.einsum("ij,ij->i", d, tangent_v),
+                                 np.einsum("ij,ij->i", d, tangent_u)))
+
+
+def azimuth_gap(a, b):
+    """Circular difference of azimuths in degrees, in ``[0, 180]``."""
+    diff = np.abs(np.asarray(a) - np.asarray(b)) % 360.0
+    return np.minimum(diff, 360.0 - diff)
+
+
+# --------------------------------------------------------------------------------------------
+# Visibility rows.
+
+
+@dataclass(frozen=True)
+class Visibility:
+    """Packed visibility rows.
+
+    Attributes
+    ----------
+    target_flat
+        ``(N,)`` flat grid index of each target (the valid nodes, ascending).
+    target_xyz
+        ``(N, 3)`` target positions on the terrain, metres.
+    normals, tangent_u, tangent_v
+        ``(N, 3)`` unit normal and tangent basis at each target.
+    normal_bits
+        ``(K, ceil(N/8))`` uint8, bit ``p`` of row ``k``: candidate ``k`` sees target ``p``
+        normally (every view without cones).
+    partial_bits
+        Same shape, partial views; ``None`` without cones.
+    cones
+        The cone settings, or ``None``.
+    """
+
+    target_flat: np.ndarray
+    target_xyz: np.ndarray
+    normals: np.ndarray
+    tangent_u: np.ndarray
+    tangent_v: np.ndarray
+    normal_bits: np.ndarray
+    partial_bits: np.ndarray | None
+    cones: object | None
+
+    @property
+    def n_targets(self) -> int:
+        return self.target_flat.shape[0]
+
+    @property
+    def n_candidates(self) -> int:
+        return self.normal_bits.shape[0]
+
+    def _unpack(self, bits: np.ndarray, k: int) -> np.ndarray:
+        return np.flatnonzero(np.unpackbits(bits[k], count=self.n_targets, bitorder="little"))
+
+    def normal_targets(self, k: int) -> np.ndarray:
+        """Targets candidate ``k`` sees normally (every view without cones)."""
+        return self._unpack(self.normal_bits, k)
+
+    def partial_targets(self, k: int) -> np.ndarray:
+        """Targets candidate ``k`` sees partially (empty without cones)."""
+        if self.partial_bits is None:
+            return np.zeros(0, dtype=np.int64)
+        return self._unpack(self.partial_bits, k)
+
+    def dense(self, partial: bool = False) -> np.ndarray:
+        """``(K, N)`` bool matrix of normal (or partial) views."""
+        bits = self.partial_bits if partial else self.normal_bits
+        if bits is None:
+            return np.zeros((self.n_candidates, self.n_targets), dtype=bool)
+        return np.unpackbits(bits, axis=1, count=self.n_targets, bitorder="little").astype(bool)
+
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate, the number of normal and of partial views."""
+        table = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(1)
+        normal = table[self.normal_bits].sum(axis=1)
+        partial = (table[self.partial_bits].sum(axis=1) if self.partial_bits is not None
+                   else np.zeros_like(normal))
+        return normal, partial
+
+    @property
+    def nbytes(self) -> int:
+        return self.normal_bits.nbytes + (0 if self.partial_bits is None else
+                                          self.partial_bits.nbytes)
+
+
+@njit(cache=True, parallel=True)
+def _visibility_bits(hl, x0, y0, dx, dy, cand, targ, normals, range2, use_cones, cos0, cosmax,
+                     eps, normal_out, partial_out):
+    n_targets = targ.shape[0]
+    for k in prange(cand.shape[0]):
+        ex, ey, ez = cand[k, 0], cand[k, 1], cand[k, 2]
+        for p in range(n_targets):
+            qx, qy, qz = targ[p, 0], targ[p, 1], targ[p, 2]
+            ddx, ddy, ddz = ex - qx, ey - qy, ez - qz
+            d2 = ddx * ddx + ddy * ddy + ddz * ddz
+            if d2 > range2:
+                continue
+            kind = 1
+            if use_cones:
+                dist = math.sqrt(d2)
+                if dist == 0.0:
+                    continue
+                c = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
+                if c > cos0:
+                    kind = 1
+                elif c > cosmax:
+                    kind = 2
+                else:
+                    continue
+            if segment_blocked(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, qz, eps):
+                continue
+            bit = np.uint8(1 << (p & 7))
+            if kind == 1:
+                normal_out[k, p >> 3] |= bit
+            else:
+                partial_out[k, p >> 3] |= bit
+
+
+def _cone_cosines(sensor: SensorSpec) -> tuple[float, float]:
+    cones = sensor.cones
+    return math.cos(math.radians(cones.theta0_deg)), math.cos(math.radians(cones.theta_max_deg))
+
+
+def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec) -> Visibility:
+    """Visibility rows of every candidate over every valid target (fast kernel)."""
+    target_flat = np.flatnonzero(terrain.valid)
+    xs, ys = terrain.node_xy(target_flat)
+    target_xyz = np.column_stack([xs, ys, terrain.heights.ravel()[target_flat]])
+    normals_grid = terrain_normals(terrain)
+    u_grid, v_grid = tangent_basis(normals_grid)
+    normals = normals_grid.reshape(-1, 3)[target_flat]
+    n_bytes = (target_flat.size + 7) // 8
+    normal_bits = np.zeros((candidates.count, n_bytes), dtype=np.uint8)
+    use_cones = sensor.cones is not None
+    partial_bits = np.zeros_like(normal_bits) if use_cones else np.zeros((0, n_bytes), np.uint8)
+    range2 = np.inf if sensor.range is None else sensor.range**2
+    cos0, cosmax = _cone_cosines(sensor) if use_cones else (0.0, 0.0)
+    _visibility_bits(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
+                     candidates.xyz, target_xyz, normals, range2, use_cones, cos0, cosmax,
+                     LOS_EPS, normal_bits, partial_bits)
+    return Visibility(target_flat=target_flat, target_xyz=target_xyz, normals=normals,
+                      tangent_u=u_grid.reshape(-1, 3)[target_flat],
+                      tangent_v=v_grid.reshape(-1, 3)[target_flat], normal_bits=normal_bits,
+                      partial_bits=partial_bits if use_cones else None, cones=sensor.cones)
+
+
+def view_reference(terrain: Terrain, viewpoint, target, normal, sensor: SensorSpec) -> int:
+    """What ``viewpoint`` sees of ``target`` by the reference rules: a view kind constant."""
+    d2 = sum((viewpoint[k] - target[k]) ** 2 for k in range(3))
+    if sensor.range is not None and d2 > sensor.range**2:
+        return NO_VIEW
+    kind = NORMAL_VIEW
+    if sensor.cones is not None:
+        kind = view_kind_reference(viewpoint, target, normal, *_cone_cosines(sensor))
+        if kind == NO_VIEW:
+            return NO_VIEW
+    t = terrain
+    if segment_blocked_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, viewpoint, target):
+        return NO_VIEW
+    return kind

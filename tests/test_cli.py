@@ -1,0 +1,65 @@
+"""The ``tcover`` command: figures on good input, one clear line and exit 2 on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import DATA, ROOT
+from tcover.cli import main
+
+MALFORMED = DATA / "malformed"
+CASES = json.loads((MALFORMED / "cases.json").read_text(encoding="utf-8"))
+
+
+def test_info_prints_the_model_figures(capsys):
+    assert main(["info", str(ROOT / "instances" / "demo.json"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    for label in ("grid", "targets", "flyable", "components", "candidates", "coverable",
+                  "uncoverable", "timings"):
+        assert any(line.startswith(label) for line in out.splitlines()), label
+    assert "48 × 48 nodes" in out
+
+
+def test_info_json_has_the_documented_keys(capsys):
+    assert main(["info", str(ROOT / "instances" / "demo.json"), "--json", "--uavs", "1"]) == 0
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)
+    for key in ("targets", "flyable", "components", "candidates", "coverable", "uncoverable",
+                "timings"):
+        assert key in info
+    for stage in ("exposure", "flight_graph", "visibility"):
+        assert info["timings"][stage] >= 0
+    assert info["uavs"] == 1
+    assert info["coverable"] + info["uncoverable"] == info["targets"]
+    assert "building visibility" in captured.err  # progress goes to stderr
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_malformed_input_is_refused_with_one_line_and_exit_2(name, capsys):
+    assert main(["info", str(MALFORMED / name), "--quiet"]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("tcover: error: ")
+    assert CASES[name] in lines[0]
+    assert captured.out == ""
+
+
+def test_bad_options_are_one_line_too(capsys):
+    assert main(["info", str(ROOT / "instances" / "demo.json"), "--uavs", "0"]) == 2
+    assert main(["frobnicate"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("tcover: error: ") for line in err)
+
+
+def test_the_installed_command_never_prints_a_traceback():
+    result = subprocess.run([sys.executable, "-m", "tcover.cli", "info",
+                             str(MALFORMED / "ragged_heights.json")],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert result.stderr.strip() == "tcover: error: " + CASES["ragged_heights.json"]

@@ -1,0 +1,131 @@
+"""Loading terrains from every source, nodata, orientation and the metre frame."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import make_terrain
+from tcover.errors import InputError
+from tcover.instance import parse_instance
+from tcover.terrain import fill_nodata, load_terrain, parse_asc, terrain_shape
+
+ASC_CORNER = """ncols 3
+nrows 2
+xllcorner 100
+yllcorner 200
+cellsize 10
+NODATA_value -9999
+1 2 3
+4 -9999 6
+"""
+
+ASC_CENTER = """NCOLS 3
+NROWS 2
+XLLCENTER 105
+YLLCENTER 205
+DX 10
+DY 20
+1 2 3
+4 5 6
+"""
+
+
+def _spec(tmp_path, terrain: dict):
+    inst = parse_instance(json.dumps({"format": "tcover-instance/1", "uavs": 1,
+                                      "terrain": terrain}), base_dir=tmp_path)
+    return inst.terrain
+
+
+def test_asc_with_corner_origin_and_nodata_is_flipped_north_up(tmp_path):
+    (tmp_path / "dem.asc").write_text(ASC_CORNER)
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.asc"}), tmp_path)
+    # The file lists its northern row first; row 0 of the terrain is the southern one.
+    np.testing.assert_array_equal(terrain.valid, [[True, False, True], [True, True, True]])
+    assert terrain.heights[0, 0] == 4 and terrain.heights[1, 2] == 3
+    assert (terrain.x0, terrain.y0, terrain.dx, terrain.dy) == (105, 205, 10, 10)
+    assert terrain_shape(_spec(tmp_path, {"file": "dem.asc"}), tmp_path) == (2, 3)
+
+
+def test_asc_with_centre_origin_no_nodata_and_non_square_cells(tmp_path):
+    (tmp_path / "dem.asc").write_text(ASC_CENTER)
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.asc"}), tmp_path)
+    assert terrain.valid.all()
+    assert (terrain.x0, terrain.y0, terrain.dx, terrain.dy) == (105, 205, 10, 20)
+    np.testing.assert_array_equal(terrain.heights, [[4, 5, 6], [1, 2, 3]])
+
+
+def test_instance_values_override_the_asc_header(tmp_path):
+    (tmp_path / "dem.asc").write_text(ASC_CENTER)
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.asc", "cell_size": [3, 4],
+                                            "origin": [0, 0]}), tmp_path)
+    assert (terrain.x0, terrain.y0, terrain.dx, terrain.dy) == (0, 0, 3, 4)
+
+
+def test_asc_header_errors_name_the_problem():
+    with pytest.raises(InputError, match="header lacks cellsize"):
+        parse_asc("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\n1 2 3 4\n")
+    with pytest.raises(InputError, match="grid values must all be numbers"):
+        parse_asc("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 x\n")
+
+
+def test_npy_and_npz_files_load_relative_to_the_instance(tmp_path):
+    heights = np.arange(12.0).reshape(3, 4)
+    np.save(tmp_path / "dem.npy", heights)
+    np.savez(tmp_path / "one.npz", heights)
+    np.savez(tmp_path / "many.npz", elevation=heights, dx=np.float64(1.0))
+    np.savez(tmp_path / "other.npz", a=heights, b=heights)
+    for name in ("dem.npy", "one.npz", "many.npz"):
+        terrain = load_terrain(_spec(tmp_path, {"file": name, "cell_size": 2}), tmp_path)
+        np.testing.assert_array_equal(terrain.heights, heights)
+    named = _spec(tmp_path, {"file": "other.npz", "array": "b", "cell_size": 2})
+    assert terrain_shape(named, tmp_path) == (3, 4)
+    np.testing.assert_array_equal(load_terrain(named, tmp_path).heights, heights)
+    with pytest.raises(InputError, match="name the heights with 'array'"):
+        load_terrain(_spec(tmp_path, {"file": "other.npz", "cell_size": 2}), tmp_path)
+    with pytest.raises(InputError, match="no array 'c'"):
+        load_terrain(_spec(tmp_path, {"file": "other.npz", "array": "c", "cell_size": 2}),
+                     tmp_path)
+
+
+def test_first_row_north_flips_arrays(tmp_path):
+    heights = np.arange(6.0).reshape(2, 3)
+    np.save(tmp_path / "dem.npy", heights)
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.npy", "cell_size": 1,
+                                            "first_row": "north"}), tmp_path)
+    np.testing.assert_array_equal(terrain.heights, heights[::-1])
+
+
+def test_nodata_value_masks_and_three_d_arrays_are_refused(tmp_path):
+    np.save(tmp_path / "cube.npy", np.zeros((2, 2, 2)))
+    with pytest.raises(InputError, match="2-D"):
+        load_terrain(_spec(tmp_path, {"file": "cube.npy", "cell_size": 1}), tmp_path)
+    terrain = load_terrain(_spec(tmp_path, {"heights": [[1, -1], [2, 3]], "cell_size": 1,
+                                            "nodata": -1}), tmp_path)
+    assert terrain.valid.sum() == 3
+    with pytest.raises(InputError, match="every height is nodata"):
+        load_terrain(_spec(tmp_path, {"heights": [[-1, -1], [-1, -1]], "cell_size": 1,
+                                      "nodata": -1}), tmp_path)
+
+
+def test_nodata_takes_the_highest_neighbouring_height_ring_by_ring():
+    heights = np.array([[1.0, 2.0, 3.0, 4.0, 5.0]] * 5)
+    valid = np.ones((5, 5), bool)
+    valid[1:4, 1:4] = False  # a 3×3 hole
+    filled = fill_nodata(np.where(valid, heights, np.nan), valid)
+    np.testing.assert_array_equal(filled[valid], heights[valid])
+    # The ring next to the rim takes its highest neighbour; the centre the highest of the ring.
+    assert filled[2, 1] == 1.0 and filled[2, 3] == 5.0 and filled[1, 2] == 4.0
+    assert filled[2, 2] == 5.0
+
+
+def test_bilinear_heights_are_exact_on_nodes_and_linear_on_grid_lines():
+    terrain = make_terrain([[0.0, 10.0], [20.0, 40.0]], dx=2.0, dy=4.0, x0=1.0, y0=1.0)
+    assert terrain.height_at(1.0, 1.0) == 0.0 and terrain.height_at(3.0, 5.0) == 40.0
+    assert terrain.height_at(2.0, 1.0) == pytest.approx(5.0)
+    assert terrain.height_at(3.0, 3.0) == pytest.approx(25.0)
+    assert terrain.height_at(2.0, 3.0) == pytest.approx(17.5)
+    assert terrain.nearest_node(2.9, 4.0) == (1, 1)
+    assert terrain.contains(3.0, 5.0) and not terrain.contains(3.1, 5.0)
