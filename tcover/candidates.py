@@ -46,6 +46,8 @@ class Candidates:
 
 def _component_representatives(graph: FlightGraph, chosen: np.ndarray) -> np.ndarray:
     """Highest node of every component without a chosen node, largest components first."""
+    if graph.n_flyable == 0:
+        return np.zeros(0, dtype=np.int64)
     covered = np.zeros(graph.n_components, dtype=bool)
     covered[graph.component[chosen]] = True
     # Highest node per component: sort by (component, -altitude, node) and take the first.

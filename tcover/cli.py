@@ -14,6 +14,10 @@ from collections.abc import Sequence
 from tcover.errors import InputError
 from tcover.instance import read_instance
 from tcover.problem import build_problem
+from tcover.registry import get_solver, solver_names
+from tcover.solution import Solution, read_solution, write_solution
+from tcover.solve import solve
+from tcover.verify import Verification, verify_solution
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -64,6 +68,92 @@ def cmd_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_solvers(args: argparse.Namespace) -> int:
+    names = solver_names()
+    width = max((len(n) for n in names), default=4)
+    for name in names:
+        solver = get_solver(name)
+        state = "" if solver.available() else "  [not installed]"
+        print(f"{name:<{width}}  {solver.description}{state}")
+        print(f"{'':<{width}}  supports: {solver.capabilities.describe()}")
+        for p in solver.parameters:
+            print(f"{'':<{width}}  --param {p.name}={p.default}  {p.help}")
+    return EXIT_OK
+
+
+def _format_solution(solution: Solution, build_s: float) -> str:
+    params = ", ".join(f"{k}={v}" for k, v in solution.params.items())
+    lines = [f"{solution.instance_name}: {solution.solver} ({params}), seed {solution.seed}, "
+             f"{len(solution.uavs)} UAVs", "",
+             "  UAV  viewpoints    length m"]
+    for u, plan in enumerate(solution.uavs):
+        lines.append(f"  {u + 1:>3}  {len(plan.viewpoints):>10}  {plan.length:>10.1f}")
+    c = solution.coverage
+    total = "inf" if solution.total_length == float("inf") else f"{solution.total_length:.1f}"
+    lines += [
+        f"  all  {solution.viewpoint_count:>10}  {total:>10}",
+        "",
+        f"coverage     {c.seen} of {c.coverable} coverable targets seen ({c.fraction:.1%}); "
+        f"{c.uncoverable} of {c.targets} targets uncoverable",
+        f"status       {solution.status}"
+        + ("" if solution.lower_bound is None else
+           f"; lower bound {solution.lower_bound:.1f} m, gap {solution.gap:.2%}"),
+        f"runtime      solver {solution.runtime_s:.3f} s, model build {build_s:.3f} s",
+    ]
+    return "\n".join(lines)
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    instance = read_instance(args.instance)
+    solver = get_solver(args.solver)
+    if args.output and not args.overwrite:
+        from pathlib import Path
+
+        if Path(args.output).exists():
+            raise InputError(args.output, "already exists (pass --overwrite to replace it)")
+    progress = None if args.quiet else _stderr_progress
+    problem = build_problem(instance, uavs=args.uavs, progress=progress)
+    if not args.quiet:
+        print(f"tcover: solving with {solver.name}...", file=sys.stderr, flush=True)
+    solution = solve(problem, solver, uavs=args.uavs, params=args.param, seed=args.seed,
+                     time_limit=args.time_limit)
+    print(_format_solution(solution, sum(problem.timings.values())))
+    if args.output:
+        write_solution(solution, args.output, overwrite=args.overwrite)
+        print(f"wrote        {args.output}")
+    return EXIT_OK
+
+
+def _format_verification(report: Verification, solution: Solution) -> str:
+    if report.valid:
+        return (f"valid: {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
+                f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
+                f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
+                f"{report.samples} flight samples hidden and in the corridor")
+    lines = [f"invalid: {len(report.violations)} violation"
+             f"{'s' if len(report.violations) != 1 else ''}"]
+    lines += [f"- {v.message}" for v in report.violations]
+    return "\n".join(lines)
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    instance = read_instance(args.instance)
+    solution = read_solution(args.solution)
+    report = verify_solution(instance, solution, check_digest=not args.any_instance)
+    print(_format_verification(report, solution))
+    return EXIT_OK if report.valid else EXIT_INVALID
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -87,6 +177,37 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.add_argument("--quiet", action="store_true", help="no progress on stderr")
     info.set_defaults(func=cmd_info)
+
+    solvers = sub.add_parser("solvers", help="list the registered solvers",
+                             description="List the registered solvers, what they support and "
+                             "their parameters.")
+    solvers.set_defaults(func=cmd_solvers)
+
+    solve_cmd = sub.add_parser("solve", help="plan paths with a solver",
+                               description="Plan hidden covering paths with a solver, print a "
+                               "table per UAV and the totals, and write the solution file.")
+    solve_cmd.add_argument("instance", help="instance file (tcover-instance/1 JSON)")
+    solve_cmd.add_argument("--solver", required=True, help="solver name (see tcover solvers)")
+    solve_cmd.add_argument("--uavs", type=_positive_int, default=None,
+                           help="number of UAVs (default: the instance's)")
+    solve_cmd.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                           help="a solver parameter (repeatable)")
+    solve_cmd.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    solve_cmd.add_argument("--time-limit", type=_non_negative_float, default=None,
+                           metavar="SECONDS", help="stop and return the best plan so far")
+    solve_cmd.add_argument("-o", "--output", default=None, help="write the solution file here")
+    solve_cmd.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    solve_cmd.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    solve_cmd.set_defaults(func=cmd_solve)
+
+    verify = sub.add_parser("verify", help="check a solution against its instance",
+                            description="Check a solution with the reference line-of-sight "
+                            "rule: exit 0 if valid, 1 with the violations, 2 for bad input.")
+    verify.add_argument("instance", help="instance file")
+    verify.add_argument("solution", help="solution file (tcover-solution/1 JSON)")
+    verify.add_argument("--any-instance", action="store_true",
+                        help="check even if the solution records another instance's digest")
+    verify.set_defaults(func=cmd_verify)
     return parser
 
 

@@ -7,8 +7,9 @@ greedily: each step takes the component that adds the most targets not coverable
 components chosen so far (ties: more targets coverable from it alone, then the lower label),
 stopping after ``m`` or when no component adds anything.  This is DESIGN.md's "most exclusively
 coverable points", read as the points only that component adds, which also handles several
-components that see the same area.  Targets seen only from the other components are reported
-as uncoverable, not silently lost.
+components that see the same area.  When the instance gives start positions, the UAVs' components
+are those of their starts (:func:`fixed_coverage`).  Targets seen only from the other components
+are reported as uncoverable, not silently lost.
 """
 
 from __future__ import annotations
@@ -136,6 +137,18 @@ class Coverage:
     def n_lost_to_inactive(self) -> int:
         """Targets that only components without a UAV could see."""
         return int((self.coverable_anywhere & ~self.coverable).sum())
+
+
+def fixed_coverage(visibility: Visibility, candidates: Candidates, uavs: int,
+                   components: list[int]) -> Coverage:
+    """The coverage when the UAVs' components are given (by their start positions)."""
+    sees_any = visibility.normal_bits.any(axis=1)
+    if visibility.partial_bits is not None:
+        sees_any |= visibility.partial_bits.any(axis=1)
+    active = tuple(dict.fromkeys(int(c) for c in components))
+    pool = np.flatnonzero(np.isin(candidates.component, active))
+    everything = coverable_by(visibility, candidates, np.flatnonzero(sees_any))
+    return Coverage(uavs, active, coverable_by(visibility, candidates, pool), everything)
 
 
 def choose_coverage(visibility: Visibility, candidates: Candidates, uavs: int) -> Coverage:

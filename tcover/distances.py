@@ -9,6 +9,7 @@ whole surface.  Unreachable pairs (other components) are ``inf``.
 
 from __future__ import annotations
 
+import time
 from collections import OrderedDict
 
 import numpy as np
@@ -41,12 +42,15 @@ class DistanceOracle:
         self._max_rows = max(4, cache_bytes // row_bytes)
         self._site_rows: dict[int, np.ndarray] = {}
         self.dijkstra_runs = 0
+        self.seconds = 0.0  # spent in Dijkstra
 
     # -- full rows ----------------------------------------------------------------------------
 
     def _run(self, sources: list[int]) -> None:
+        start = time.perf_counter()
         dist, pred = csgraph.dijkstra(self.graph.adjacency, directed=True, indices=sources,
                                       return_predecessors=True)
+        self.seconds += time.perf_counter() - start
         self.dijkstra_runs += len(sources)
         for k, source in enumerate(sources):
             self._site_rows.setdefault(source, dist[k, self.sites].copy())

@@ -92,6 +92,10 @@ class FlightGraph:
     def n_edges(self) -> int:
         return self.adjacency.nnz // 2
 
+    def component_of(self, node: int) -> int:
+        """Component of a graph node at any level."""
+        return int(self.component[int(node) % self.n_flyable])
+
     def component_sizes(self) -> np.ndarray:
         """Flyable nodes per component."""
         return np.bincount(self.component, minlength=self.n_components)

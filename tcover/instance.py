@@ -21,6 +21,7 @@ import numpy as np
 
 from tcover.errors import InputError
 from tcover.files import write_text_atomic
+from tcover.validate import check_keys, integer, join_key, number, pair, type_name
 
 FORMAT = "tcover-instance/1"
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
@@ -144,109 +145,6 @@ class Instance:
 
 
 # --------------------------------------------------------------------------------------------
-# Small typed getters: each names the key path in its error.
-
-
-def _check_keys(obj: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()):
-    if not isinstance(obj, dict):
-        raise InputError(path or "instance", f"must be an object, not {_type_name(obj)}")
-    for key in obj:
-        if key not in allowed:
-            raise InputError(_join(path, key), f"unknown key (expected one of {', '.join(allowed)})")
-    for key in required:
-        if key not in obj:
-            raise InputError(_join(path, key), "missing required key")
-
-
-def _join(path: str, key: str | int) -> str:
-    if isinstance(key, int):
-        return f"{path}[{key}]"
-    return f"{path}.{key}" if path else key
-
-
-def _type_name(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return "a number"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, dict):
-        return "an object"
-    return type(value).__name__
-
-
-def _number(
-    obj: dict,
-    key: str,
-    path: str,
-    default: Any = ...,
-    *,
-    positive: bool = False,
-    nonnegative: bool = False,
-    nullable: bool = False,
-) -> float | None:
-    where = _join(path, key)
-    if key not in obj:
-        if default is ...:
-            raise InputError(where, "missing required key")
-        return default
-    value = obj[key]
-    if value is None and nullable:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(where, f"must be a number, not {_type_name(value)}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(where, "must be finite")
-    if positive and value <= 0:
-        raise InputError(where, f"must be positive, got {value:g}")
-    if nonnegative and value < 0:
-        raise InputError(where, f"must not be negative, got {value:g}")
-    return value
-
-
-def _integer(obj: dict, key: str, path: str, default: Any = ..., *, minimum: int | None = None,
-             nullable: bool = False) -> int | None:
-    where = _join(path, key)
-    if key not in obj:
-        if default is ...:
-            raise InputError(where, "missing required key")
-        return default
-    value = obj[key]
-    if value is None and nullable:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        else:
-            raise InputError(where, f"must be an integer, not {_type_name(value)}")
-    if minimum is not None and value < minimum:
-        raise InputError(where, f"must be at least {minimum}, got {value}")
-    return value
-
-
-def _pair(value: Any, where: str, *, positive: bool = False) -> tuple[float, float]:
-    """A number (used for both) or a list of two numbers."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value, value]
-    if not (isinstance(value, list) and len(value) == 2):
-        raise InputError(where, f"must be a number or a list of two numbers, not {_type_name(value)}")
-    out = []
-    for k, item in enumerate(value):
-        if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
-            raise InputError(f"{where}[{k}]", "must be a finite number")
-        if positive and item <= 0:
-            raise InputError(f"{where}[{k}]", f"must be positive, got {item:g}")
-        out.append(float(item))
-    return out[0], out[1]
-
-
-# --------------------------------------------------------------------------------------------
 # Sections
 
 
@@ -265,29 +163,29 @@ def _parse_heights(value: Any, where: str) -> np.ndarray:
             if h is None:  # JSON null is a missing value, the same as NaN
                 continue
             if isinstance(h, bool) or not isinstance(h, (int, float)):
-                raise InputError(f"{where}[{i}][{j}]", f"must be a number, not {_type_name(h)}")
+                raise InputError(f"{where}[{i}][{j}]", f"must be a number, not {type_name(h)}")
     rows = [[math.nan if h is None else h for h in row] for row in value]
     return np.asarray(rows, dtype=np.float64)
 
 
 def _parse_generator(obj: Any, where: str) -> GeneratorSpec:
-    _check_keys(obj, where, ("family", "seed", "rows", "cols", "relief"), ("family", "seed"))
+    check_keys(obj, where, ("family", "seed", "rows", "cols", "relief"), ("family", "seed"))
     family = obj["family"]
     if family not in FAMILIES:
-        raise InputError(_join(where, "family"), f"unknown family {family!r} (expected one of "
+        raise InputError(join_key(where, "family"), f"unknown family {family!r} (expected one of "
                          f"{', '.join(FAMILIES)})")
     return GeneratorSpec(
         family=family,
-        seed=_integer(obj, "seed", where, minimum=0),
-        rows=_integer(obj, "rows", where, 64, minimum=2),
-        cols=_integer(obj, "cols", where, 64, minimum=2),
-        relief=_number(obj, "relief", where, 100.0, nonnegative=True),
+        seed=integer(obj, "seed", where, minimum=0),
+        rows=integer(obj, "rows", where, 64, minimum=2),
+        cols=integer(obj, "cols", where, 64, minimum=2),
+        relief=number(obj, "relief", where, 100.0, nonnegative=True),
     )
 
 
 def _parse_terrain(obj: Any) -> TerrainSpec:
     where = "terrain"
-    _check_keys(obj, where, ("heights", "file", "array", "generator", "cell_size", "origin",
+    check_keys(obj, where, ("heights", "file", "array", "generator", "cell_size", "origin",
                              "nodata", "first_row"))
     sources = [key for key in ("heights", "file", "generator") if key in obj]
     if len(sources) != 1:
@@ -315,11 +213,11 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
     is_asc = file is not None and file.lower().endswith(".asc")
     cell_size = None
     if "cell_size" in obj:
-        cell_size = _pair(obj["cell_size"], "terrain.cell_size", positive=True)
+        cell_size = pair(obj["cell_size"], "terrain.cell_size", positive=True)
     elif not is_asc:
         raise InputError("terrain.cell_size", "missing required key (metres per cell, a number "
                          "or [dx, dy])")
-    origin = _pair(obj["origin"], "terrain.origin") if "origin" in obj else None
+    origin = pair(obj["origin"], "terrain.origin") if "origin" in obj else None
 
     nodata = None
     if "nodata" in obj:
@@ -327,7 +225,7 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
         if value is None or (isinstance(value, str) and value.lower() == "nan"):
             nodata = math.nan
         elif isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError("terrain.nodata", f"must be a number or \"nan\", not {_type_name(value)}")
+            raise InputError("terrain.nodata", f"must be a number or \"nan\", not {type_name(value)}")
         else:
             nodata = float(value)
     first_row = obj.get("first_row", "north" if is_asc else "south")
@@ -341,30 +239,30 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
 
 def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
     if not isinstance(value, list):
-        raise InputError("outposts", f"must be a list of outposts, not {_type_name(value)}")
+        raise InputError("outposts", f"must be a list of outposts, not {type_name(value)}")
     out = []
     for k, item in enumerate(value):
         where = f"outposts[{k}]"
-        _check_keys(item, where, ("x", "y", "mast", "range"), ("x", "y", "mast"))
+        check_keys(item, where, ("x", "y", "mast", "range"), ("x", "y", "mast"))
         out.append(Outpost(
-            x=_number(item, "x", where),
-            y=_number(item, "y", where),
-            mast=_number(item, "mast", where, nonnegative=True),
-            range=_number(item, "range", where, None, positive=True, nullable=True),
+            x=number(item, "x", where),
+            y=number(item, "y", where),
+            mast=number(item, "mast", where, nonnegative=True),
+            range=number(item, "range", where, None, positive=True, nullable=True),
         ))
     return tuple(out)
 
 
 def _parse_flight(obj: Any) -> FlightSpec:
-    _check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels"))
+    check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels"))
     default = FlightSpec()
     spec = FlightSpec(
-        clearance=_number(obj, "clearance", "flight", default.clearance, nonnegative=True),
-        max_agl=_number(obj, "max_agl", "flight", default.max_agl, positive=True),
+        clearance=number(obj, "clearance", "flight", default.clearance, nonnegative=True),
+        max_agl=number(obj, "max_agl", "flight", default.max_agl, positive=True),
         # A margin of 0 would put the ceiling exactly on the lowest visible altitude, which the
         # outpost sees (a sight line is blocked only by terrain strictly above it).
-        margin=_number(obj, "margin", "flight", default.margin, positive=True),
-        levels=_integer(obj, "levels", "flight", default.levels, minimum=1),
+        margin=number(obj, "margin", "flight", default.margin, positive=True),
+        levels=integer(obj, "levels", "flight", default.levels, minimum=1),
     )
     if spec.max_agl - spec.margin < spec.clearance:
         raise InputError("flight.max_agl", f"{spec.max_agl:g} m minus the margin {spec.margin:g} m "
@@ -374,13 +272,13 @@ def _parse_flight(obj: Any) -> FlightSpec:
 
 def _parse_cones(obj: Any) -> ConeSpec:
     where = "sensor.cones"
-    _check_keys(obj, where, ("theta0_deg", "theta_max_deg", "partial_weight", "opposite_deg"))
+    check_keys(obj, where, ("theta0_deg", "theta_max_deg", "partial_weight", "opposite_deg"))
     d = ConeSpec()
     spec = ConeSpec(
-        theta0_deg=_number(obj, "theta0_deg", where, d.theta0_deg, positive=True),
-        theta_max_deg=_number(obj, "theta_max_deg", where, d.theta_max_deg, positive=True),
-        partial_weight=_number(obj, "partial_weight", where, d.partial_weight, nonnegative=True),
-        opposite_deg=_number(obj, "opposite_deg", where, d.opposite_deg, nonnegative=True),
+        theta0_deg=number(obj, "theta0_deg", where, d.theta0_deg, positive=True),
+        theta_max_deg=number(obj, "theta_max_deg", where, d.theta_max_deg, positive=True),
+        partial_weight=number(obj, "partial_weight", where, d.partial_weight, nonnegative=True),
+        opposite_deg=number(obj, "opposite_deg", where, d.opposite_deg, nonnegative=True),
     )
     if spec.theta0_deg > spec.theta_max_deg:
         raise InputError(f"{where}.theta0_deg", f"{spec.theta0_deg:g}° is larger than theta_max_deg "
@@ -395,28 +293,28 @@ def _parse_cones(obj: Any) -> ConeSpec:
 
 
 def _parse_sensor(obj: Any) -> SensorSpec:
-    _check_keys(obj, "sensor", ("range", "cones"))
+    check_keys(obj, "sensor", ("range", "cones"))
     cones = obj.get("cones")
     return SensorSpec(
-        range=_number(obj, "range", "sensor", None, positive=True, nullable=True),
+        range=number(obj, "range", "sensor", None, positive=True, nullable=True),
         cones=None if cones is None else _parse_cones(cones),
     )
 
 
 def _parse_candidates(obj: Any) -> CandidateSpec:
-    _check_keys(obj, "candidates", ("stride", "max"))
+    check_keys(obj, "candidates", ("stride", "max"))
     return CandidateSpec(
-        stride=_integer(obj, "stride", "candidates", 1, minimum=1),
-        max=_integer(obj, "max", "candidates", None, minimum=1, nullable=True),
+        stride=integer(obj, "stride", "candidates", 1, minimum=1),
+        max=integer(obj, "max", "candidates", None, minimum=1, nullable=True),
     )
 
 
 def _parse_starts(value: Any, uavs: int) -> tuple[tuple[float, float], ...]:
     if not isinstance(value, list):
-        raise InputError("starts", f"must be a list of [x, y] positions, not {_type_name(value)}")
+        raise InputError("starts", f"must be a list of [x, y] positions, not {type_name(value)}")
     if len(value) != uavs:
         raise InputError("starts", f"has {len(value)} positions but uavs is {uavs} (one per UAV)")
-    return tuple(_pair(item, f"starts[{k}]") for k, item in enumerate(value))
+    return tuple(pair(item, f"starts[{k}]") for k, item in enumerate(value))
 
 
 # --------------------------------------------------------------------------------------------
@@ -448,14 +346,14 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
     except json.JSONDecodeError as exc:
         raise InputError(source or name or "instance", f"not valid JSON ({exc.msg} at line {exc.lineno}, "
                          f"column {exc.colno})") from None
-    _check_keys(data, "", ("format", "name", "terrain", "outposts", "uavs", "flight", "sensor",
+    check_keys(data, "", ("format", "name", "terrain", "outposts", "uavs", "flight", "sensor",
                            "candidates", "starts"), ("format", "terrain", "uavs"))
     if data["format"] != FORMAT:
         raise InputError("format", f"must be {FORMAT!r}, not {data['format']!r}")
     inst_name = data.get("name", name or "instance")
     if not isinstance(inst_name, str) or not inst_name:
         raise InputError("name", "must be a non-empty string")
-    uavs = _integer(data, "uavs", "", minimum=1)
+    uavs = integer(data, "uavs", "", minimum=1)
     starts = data.get("starts")
     return Instance(
         name=inst_name,

@@ -100,6 +100,52 @@ def required_height_reference(hl, x0, y0, dx, dy, eye, qx, qy, eps=LOS_EPS) -> f
     return best
 
 
+def segments_blocked_reference_batch(hl, x0, y0, dx, dy, a, b, eps=LOS_EPS,
+                                     max_elements=2**22) -> np.ndarray:
+    """:func:`segment_blocked_reference` for many segments ``a[k] → b[k]`` (``(n, 3)``).
+
+    The same rule and arithmetic over every grid line, vectorised with numpy over the segments
+    (in chunks of at most ``max_elements`` crossings) so the verifier can afford it; it agrees
+    with the scalar reference bit for bit (tested).
+    """
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+    ny, nx = hl.shape
+    out = np.zeros(a.shape[0], dtype=bool)
+    step = max(1, max_elements // max(nx, ny))
+    for start in range(0, a.shape[0], step):
+        part = slice(start, start + step)
+        out[part] = (_blocked_on_lines(hl, x0, y0, dx, dy, a[part], b[part], eps, across=False)
+                     | _blocked_on_lines(hl, x0, y0, dx, dy, a[part], b[part], eps, across=True))
+    return out
+
+
+def _blocked_on_lines(hl, x0, y0, dx, dy, a, b, eps, across):
+    """Blocked at a crossing with the x-lines (``across=False``) or the y-lines (``True``)."""
+    ny, nx = hl.shape
+    if across:  # y = y0 + i*dy: swap the roles of x and y
+        hl = hl.T
+        x0, y0, dx, dy = y0, x0, dy, dx
+        a, b = a[:, [1, 0, 2]], b[:, [1, 0, 2]]
+        ny, nx = nx, ny
+    ax, ay, az = a.T
+    bx, by, bz = b.T
+    moves = bx != ax
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(moves, bx - ax, 1.0)
+        rdy = 1.0 / dy
+        u0, u1 = (x0 - ax) * inv, dx * inv
+        c0, c1 = (ay - y0) * rdy, (by - ay) * rdy
+        lines = np.arange(nx)
+        t = u0[:, None] + lines[None, :] * u1[:, None]
+        inside = moves[:, None] & (t > eps) & (t < 1.0 - eps)
+        f = np.where(inside, c0[:, None] + t * c1[:, None], 0.0)
+        i = np.clip(np.floor(f), 0, ny - 2).astype(np.int64)
+        h = hl[i, lines] + (f - i) * (hl[i + 1, lines] - hl[i, lines])
+        above = h > az[:, None] + t * (bz - az)[:, None]
+    return (inside & above).any(axis=1)
+
+
 # --------------------------------------------------------------------------------------------
 # Fast kernels (numba): same crossings and arithmetic, only the grid lines in range.
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcover.candidates import Candidates, select_candidates
-from tcover.coverage import Coverage, choose_coverage
+from tcover.coverage import Coverage, choose_coverage, fixed_coverage
 from tcover.distances import ROW_CACHE_BYTES, DistanceOracle
 from tcover.errors import InputError
 from tcover.exposure import Exposure, compute_exposure
@@ -73,7 +73,8 @@ class Problem:
         if uavs < 1:
             raise InputError("uavs", f"must be at least 1, got {uavs}")
         if uavs not in self._coverage_cache:
-            self._coverage_cache[uavs] = choose_coverage(self.visibility, self.candidates, uavs)
+            self._coverage_cache[uavs] = plan_coverage(self.visibility, self.candidates,
+                                                       self.graph, self.start_nodes, uavs)
         return self._coverage_cache[uavs]
 
     def summary(self) -> dict:
@@ -165,6 +166,18 @@ def _start_nodes(instance: Instance, terrain: Terrain, graph: FlightGraph) -> np
     return np.array(nodes, dtype=np.int64)
 
 
+def plan_coverage(visibility: Visibility, candidates: Candidates, graph: FlightGraph,
+                  start_nodes: np.ndarray | None, uavs: int) -> Coverage:
+    """The coverage for ``uavs`` UAVs: chosen components, or the start positions' ones."""
+    if start_nodes is None:
+        return choose_coverage(visibility, candidates, uavs)
+    if len(start_nodes) != uavs:
+        raise InputError("uavs", f"{uavs} UAVs but the instance gives {len(start_nodes)} start "
+                         "positions")
+    return fixed_coverage(visibility, candidates, uavs,
+                          [graph.component_of(n) for n in start_nodes])
+
+
 def build_problem(instance: Instance, *, uavs: int | None = None,
                   progress: Callable[[str], None] | None = None) -> Problem:
     """Build every stage of the model for an instance.
@@ -208,7 +221,7 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
     start_nodes = _start_nodes(instance, terrain, graph)
     candidates = stage("candidates", select_candidates, graph, terrain.nx, instance.candidates)
     visibility = stage("visibility", compute_visibility, terrain, candidates, instance.sensor)
-    coverage = stage("coverage", choose_coverage, visibility, candidates, uavs)
+    coverage = stage("coverage", plan_coverage, visibility, candidates, graph, start_nodes, uavs)
     distances = DistanceOracle(graph, candidates.graph_node)
     problem = Problem(instance=instance, terrain=terrain, exposure=exposure, graph=graph,
                       candidates=candidates, visibility=visibility, coverage=coverage,

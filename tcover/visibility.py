@@ -21,7 +21,12 @@ from numba import njit, prange
 
 from tcover.candidates import Candidates
 from tcover.instance import SensorSpec
-from tcover.los import LOS_EPS, segment_blocked, segment_blocked_reference
+from tcover.los import (
+    LOS_EPS,
+    segment_blocked,
+    segment_blocked_reference,
+    segments_blocked_reference_batch,
+)
 from tcover.terrain import Terrain
 
 NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW = 0, 1, 2
@@ -220,32 +225,88 @@ def _cone_cosines(sensor: SensorSpec) -> tuple[float, float]:
     return math.cos(math.radians(cones.theta0_deg)), math.cos(math.radians(cones.theta_max_deg))
 
 
-def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec) -> Visibility:
-    """Visibility rows of every candidate over every valid target (fast kernel)."""
-    target_flat = np.flatnonzero(terrain.valid)
-    xs, ys = terrain.node_xy(target_flat)
-    target_xyz = np.column_stack([xs, ys, terrain.heights.ravel()[target_flat]])
-    normals_grid = terrain_normals(terrain)
-    u_grid, v_grid = tangent_basis(normals_grid)
-    normals = normals_grid.reshape(-1, 3)[target_flat]
-    n_bytes = (target_flat.size + 7) // 8
-    normal_bits = np.zeros((candidates.count, n_bytes), dtype=np.uint8)
+@dataclass(frozen=True)
+class Targets:
+    """The valid nodes as targets: flat index, position on the terrain, normal and tangent
+    basis, all ``(N, ...)`` arrays."""
+
+    flat: np.ndarray
+    xyz: np.ndarray
+    normals: np.ndarray
+    tangent_u: np.ndarray
+    tangent_v: np.ndarray
+
+
+def terrain_targets(terrain: Terrain) -> Targets:
+    """The targets of a terrain: its valid nodes (ascending flat index)."""
+    flat = np.flatnonzero(terrain.valid)
+    xs, ys = terrain.node_xy(flat)
+    normals = terrain_normals(terrain)
+    u, v = tangent_basis(normals)
+    return Targets(flat=flat, xyz=np.column_stack([xs, ys, terrain.heights.ravel()[flat]]),
+                   normals=normals.reshape(-1, 3)[flat], tangent_u=u.reshape(-1, 3)[flat],
+                   tangent_v=v.reshape(-1, 3)[flat])
+
+
+def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets,
+              sensor: SensorSpec) -> tuple[np.ndarray, np.ndarray | None]:
+    """Packed normal and partial (``None`` without cones) view rows of arbitrary viewpoints
+    ``points`` ``(K, 3)`` over the targets (fast kernel)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    n_bytes = (targets.flat.size + 7) // 8
+    normal_bits = np.zeros((points.shape[0], n_bytes), dtype=np.uint8)
     use_cones = sensor.cones is not None
     partial_bits = np.zeros_like(normal_bits) if use_cones else np.zeros((0, n_bytes), np.uint8)
     range2 = np.inf if sensor.range is None else sensor.range**2
     cos0, cosmax = _cone_cosines(sensor) if use_cones else (0.0, 0.0)
     _visibility_bits(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
-                     candidates.xyz, target_xyz, normals, range2, use_cones, cos0, cosmax,
+                     points, targets.xyz, targets.normals, range2, use_cones, cos0, cosmax,
                      LOS_EPS, normal_bits, partial_bits)
-    return Visibility(target_flat=target_flat, target_xyz=target_xyz, normals=normals,
-                      tangent_u=u_grid.reshape(-1, 3)[target_flat],
-                      tangent_v=v_grid.reshape(-1, 3)[target_flat], normal_bits=normal_bits,
-                      partial_bits=partial_bits if use_cones else None, cones=sensor.cones)
+    return normal_bits, (partial_bits if use_cones else None)
+
+
+def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec) -> Visibility:
+    """Visibility rows of every candidate over every valid target (fast kernel)."""
+    targets = terrain_targets(terrain)
+    normal_bits, partial_bits = view_bits(terrain, candidates.xyz, targets, sensor)
+    return Visibility(target_flat=targets.flat, target_xyz=targets.xyz, normals=targets.normals,
+                      tangent_u=targets.tangent_u, tangent_v=targets.tangent_v,
+                      normal_bits=normal_bits, partial_bits=partial_bits, cones=sensor.cones)
+
+
+def view_kinds_reference_batch(terrain: Terrain, viewpoints: np.ndarray, targets: np.ndarray,
+                               normals: np.ndarray, sensor: SensorSpec) -> np.ndarray:
+    """:func:`view_reference` for pairs ``viewpoints[k]``, ``targets[k]`` (``(n, 3)`` each):
+    the same rules and arithmetic, vectorised (the sight line by
+    :func:`~tcover.los.segments_blocked_reference_batch`)."""
+    viewpoints = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
+    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+    d = viewpoints - targets
+    d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+    kinds = np.full(len(d), NORMAL_VIEW)
+    if sensor.range is not None:
+        kinds[d2 > sensor.range**2] = NO_VIEW
+    if sensor.cones is not None:
+        cos0, cosmax = _cone_cosines(sensor)
+        dist = np.sqrt(d2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos = (d[:, 0] * normals[:, 0] + d[:, 1] * normals[:, 1]
+                   + d[:, 2] * normals[:, 2]) / dist
+        cone = np.where(cos > cos0, NORMAL_VIEW, np.where(cos > cosmax, PARTIAL_VIEW, NO_VIEW))
+        cone[dist == 0.0] = NO_VIEW
+        kinds = np.where(kinds == NO_VIEW, NO_VIEW, cone)
+    check = kinds != NO_VIEW
+    t = terrain
+    blocked = segments_blocked_reference_batch(t.los_heights, t.x0, t.y0, t.dx, t.dy,
+                                               viewpoints[check], targets[check])
+    kinds[np.flatnonzero(check)[blocked]] = NO_VIEW
+    return kinds
 
 
 def view_reference(terrain: Terrain, viewpoint, target, normal, sensor: SensorSpec) -> int:
     """What ``viewpoint`` sees of ``target`` by the reference rules: a view kind constant."""
-    d2 = sum((viewpoint[k] - target[k]) ** 2 for k in range(3))
+    d = [viewpoint[k] - target[k] for k in range(3)]
+    d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
     if sensor.range is not None and d2 > sensor.range**2:
         return NO_VIEW
     kind = NORMAL_VIEW

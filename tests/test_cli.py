@@ -63,3 +63,48 @@ def test_the_installed_command_never_prints_a_traceback():
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert result.stderr.strip() == "tcover: error: " + CASES["ragged_heights.json"]
+
+
+def test_solvers_lists_each_with_capabilities(capsys):
+    assert main(["solvers"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("pdv  coupled greedy")
+    assert "supports: cones yes, starts yes, exact no" in out
+    assert "--param alpha=0.7" in out
+
+
+def test_solve_prints_the_table_and_writes_the_solution(tmp_path, capsys):
+    from tcover.solution import read_solution
+
+    out_file = tmp_path / "demo.solution.json"
+    args = ["solve", str(ROOT / "instances" / "demo.json"), "--solver", "pdv", "--quiet",
+            "--param", "alpha=0.6", "--seed", "3", "-o", str(out_file)]
+    assert main(args) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "demo: pdv (alpha=0.6, beta=0.22), seed 3, 3 UAVs"
+    assert out[2].split() == ["UAV", "viewpoints", "length", "m"]
+    solution = read_solution(out_file)
+    rows = [line.split() for line in out[3:6]]
+    assert [int(r[1]) for r in rows] == [len(p.viewpoints) for p in solution.uavs]
+    assert [float(r[2]) for r in rows] == [round(p.length, 1) for p in solution.uavs]
+    assert any(line.startswith("coverage     2046 of 2046") for line in out)
+    assert any(line.startswith("status       feasible") for line in out)
+    assert solution.seed == 3 and solution.params["alpha"] == 0.6
+    # An existing file is kept: exit 2 and the file untouched.
+    before = out_file.read_text()
+    assert main(args) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert out_file.read_text() == before
+    assert main(args + ["--overwrite"]) == 0
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--solver", "nope"], "--solver: unknown solver 'nope'"),
+    (["--solver", "pdv", "--param", "alpha=3"], "--param alpha: must be at most 1"),
+    (["--solver", "pdv", "--time-limit", "-1"], "must be a non-negative number"),
+    (["--solver", "pdv", "--uavs", "0"], "must be at least 1"),
+])
+def test_solve_refuses_bad_options_with_exit_2(extra, message, capsys):
+    assert main(["solve", str(ROOT / "instances" / "demo.json"), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]

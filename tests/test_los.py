@@ -16,6 +16,7 @@ from tcover.los import (
     segment_blocked,
     segment_blocked_reference,
     segments_blocked,
+    segments_blocked_reference_batch,
 )
 
 
@@ -105,3 +106,15 @@ def test_grid_lines_through_the_end_points_never_block():
     # From node (0, 0) itself at its own 50 m height: its own lines are left out.
     assert crossings_reference(hl, 0, 0, 1, 1, 0, 0, 1, 1) == []
     assert not segment_blocked(hl, 0, 0, 1, 1, 0, 0, 50, 1, 1, 0, LOS_EPS)
+
+
+@given(data=st.data(), grid=terrains())
+def test_batch_reference_matches_the_scalar_reference(data, grid):
+    hl, x0, y0, dx, dy = grid
+    a = np.array([_point(data.draw, hl, x0, y0, dx, dy) for _ in range(25)])
+    b = np.array([_point(data.draw, hl, x0, y0, dx, dy) for _ in range(25)])
+    b[:3, 0] = a[:3, 0]  # segments along a grid direction, and a vertical one
+    b[2:5, 1] = a[2:5, 1]
+    batch = segments_blocked_reference_batch(hl, x0, y0, dx, dy, a, b, max_elements=40)
+    assert batch.tolist() == [segment_blocked_reference(hl, x0, y0, dx, dy, p, q)
+                              for p, q in zip(a, b, strict=True)]

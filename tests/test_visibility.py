@@ -20,6 +20,7 @@ from tcover.visibility import (
     tangent_basis,
     terrain_normals,
     view_kind_reference,
+    view_kinds_reference_batch,
     view_reference,
     views_opposite,
 )
@@ -152,3 +153,16 @@ def test_sensor_range_is_three_dimensional():
     assert view_reference(terrain, (20.0, 0.0, 16.0), (0.0, 0.0, 0.0), (0, 0, 1), sensor) == 0
     coned = SensorSpec(range=None, cones=ConeSpec(theta0_deg=30, theta_max_deg=60))
     assert view_reference(terrain, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0, 0, 1), coned) == 0
+
+
+def test_batch_reference_view_kinds_match_the_scalar_reference(cone_problem):
+    vis, cands = cone_problem.visibility, cone_problem.candidates
+    rng = np.random.default_rng(2)
+    k = rng.integers(cands.count, size=400)
+    p = rng.integers(vis.n_targets, size=400)
+    batch = view_kinds_reference_batch(cone_problem.terrain, cands.xyz[k], vis.target_xyz[p],
+                                       vis.normals[p], cone_problem.instance.sensor)
+    scalar = [view_reference(cone_problem.terrain, cands.xyz[a], vis.target_xyz[b],
+                             vis.normals[b], cone_problem.instance.sensor) for a, b in zip(k, p, strict=True)]
+    assert batch.tolist() == scalar
+    assert {NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW} <= set(scalar)

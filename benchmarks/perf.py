@@ -1,12 +1,13 @@
-"""Benchmark of the model build (issue: shared instance model), written to ``reports/perf.md``.
+"""Benchmark of the model build and of the ``pdv`` solver, written to ``reports/perf.md``.
 
 Run from the repository root::
 
-    python benchmarks/perf_model.py -o reports/perf.md --overwrite
+    python benchmarks/perf.py -o reports/perf.md --overwrite
 
-It prints progress on stderr and writes a Markdown report with the machine, the sizes and the
-seconds of every build stage.  Every figure is measured in this one run, after a JIT warm-up;
-each build is repeated and the median is reported (the machine is shared and noisy).
+It prints progress on stderr and writes a Markdown report with the machine, the sizes, the
+seconds of every build stage and of the solver.  Every figure is measured in this one run, after
+a JIT warm-up; each measurement is repeated and the median reported (the machine is shared and
+noisy).  Solver times exclude the model build, which is reported separately.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 from tcover.files import write_text_atomic
 from tcover.instance import parse_instance, read_instance
 from tcover.problem import build_problem
+from tcover.solve import solve
 
 STAGES = ("terrain", "exposure", "flight_graph", "candidates", "visibility", "coverage")
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
@@ -230,12 +232,90 @@ def section_jacksboro(repeats: int) -> list[str]:
     ]
 
 
+def timed_solves(problem, uavs: int, repeats: int, **params):
+    """Median solver seconds over ``repeats`` solves, and the last solution."""
+    seconds, solution = [], None
+    for _ in range(repeats):
+        solution = solve(problem, "pdv", uavs=uavs, params=params)
+        seconds.append(solution.runtime_s)
+    return statistics.median(seconds), solution
+
+
+def _pdv_row(label, problem, uavs, seconds, solution) -> str:
+    share = solution.statistics["distance_seconds"] / max(solution.runtime_s, 1e-12)
+    return (f"| {label} | {problem.candidates.count:,} | {uavs} | {solution.viewpoint_count} | "
+            f"{solution.total_length:,.0f} | {solution.coverage.seen:,}/"
+            f"{solution.coverage.coverable:,} | {solution.statistics['distance_rows']} | "
+            f"{share:.0%} | **{seconds:.3f}** |")
+
+
+_PDV_HEADER = ["| instance | candidates | UAVs | viewpoints | length m | seen/S_c | distance rows "
+               "| time in distance rows | pdv s |",
+               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+
+def section_pdv(repeats: int) -> list[str]:
+    lines = ["## `pdv` solver", "",
+             "Solver seconds only (the model is built once beforehand), median of "
+             f"{repeats} solves; `alpha = 0.7`, `beta = 0.22`. *Distance rows* are the Dijkstra "
+             "rows the greedy asked for (one per viewpoint); *time in distance rows* is their "
+             "share of the solver's time (first solve of a problem; later solves reuse cached "
+             "rows).", "",
+             "### 64×64, every flyable node a candidate, 4 UAVs (target: under 1 s)", "",
+             *_PDV_HEADER]
+    worst = 0.0
+    for family in FAMILIES:
+        log(f"pdv 64×64 {family}")
+        problem = build_problem(parse_instance(json.dumps(generated(64, family))))
+        first = solve(problem, "pdv", uavs=4)
+        seconds, _ = timed_solves(problem, 4, repeats)
+        worst = max(worst, seconds, first.runtime_s)
+        lines.append(_pdv_row(f"{family} 64²", problem, 4, max(seconds, first.runtime_s), first))
+    lines += ["", f"Slowest: **{worst:.3f} s** ({'meets' if worst < 1 else 'misses'} the 1 s "
+              "target; the larger of the first solve and the median).", "",
+              "### 128×128 with a few thousand candidates, 4 UAVs (target: under 10 s)", "",
+              "`candidates.max = 4000` (the lattice stride grows until at most 4,000 remain).", "",
+              *_PDV_HEADER]
+    worst = 0.0
+    for family in ("undulations", "ridges", "hills"):
+        log(f"pdv 128×128 {family}")
+        problem = build_problem(parse_instance(json.dumps(
+            generated(128, family, candidates={"max": 4000}))))
+        first = solve(problem, "pdv", uavs=4)
+        worst = max(worst, first.runtime_s)
+        lines.append(_pdv_row(f"{family} 128²", problem, 4, first.runtime_s, first))
+    lines += ["", f"Slowest: **{worst:.3f} s** ({'meets' if worst < 10 else 'misses'} the 10 s "
+              "target).", "",
+              "### Growth with UAVs (undulations 64², 2,881 candidates)", "", *_PDV_HEADER]
+    for uavs in (1, 2, 4, 8, 16):
+        log(f"pdv uavs {uavs}")
+        problem = build_problem(parse_instance(json.dumps(generated(64, "undulations"))))
+        first = solve(problem, "pdv", uavs=uavs)
+        seconds, _ = timed_solves(problem, uavs, repeats)
+        lines.append(_pdv_row("undulations 64²", problem, uavs, max(seconds, first.runtime_s),
+                              first))
+    lines += ["", "### Growth with candidates (undulations 128², 4 UAVs)", "", *_PDV_HEADER]
+    for stride in (4, 3, 2, 1):
+        log(f"pdv stride {stride}")
+        problem = build_problem(parse_instance(json.dumps(
+            generated(128, "undulations", candidates={"stride": stride}))))
+        first = solve(problem, "pdv", uavs=4)
+        lines.append(_pdv_row(f"stride {stride}", problem, 4, first.runtime_s, first))
+    lines += ["", "Each step scores every (candidate, UAV) pair with numpy (O(K·m)) and updates the "
+              "gains from the bytes of the targets just seen; each viewpoint costs one Dijkstra "
+              "row over the flight graph (all altitude levels), so the time grows roughly with "
+              "viewpoints × (candidates + flight-graph size).", ""]
+    return lines
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", default="reports/perf.md")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--budget", type=int, default=2000)
     parser.add_argument("--overwrite", action="store_true", help="replace an existing report")
+    parser.add_argument("--sections", default="model,pdv",
+                        help="comma-separated sections to run: model, pdv")
     args = parser.parse_args(argv)
 
     log("JIT warm-up")
@@ -244,12 +324,17 @@ def main(argv=None) -> int:
     cones["sensor"] = {"cones": {}}
     build_problem(parse_instance(json.dumps(cones)))
 
-    lines = ["# Model build performance", "",
-             "Written by `python benchmarks/perf_model.py -o reports/perf.md --overwrite`.", "",
+    sections = set(args.sections.split(","))
+    lines = ["# Performance", "",
+             "Written by `python benchmarks/perf.py -o reports/perf.md --overwrite`.", "",
              "## Machine", "", *machine(), ""]
-    lines += section_64(args.repeats)
-    lines += section_growth(args.repeats, args.budget)
-    lines += section_jacksboro(args.repeats)
+    if "model" in sections:
+        lines += ["# Model build", ""]
+        lines += section_64(args.repeats)
+        lines += section_growth(args.repeats, args.budget)
+        lines += section_jacksboro(args.repeats)
+    if "pdv" in sections:
+        lines += section_pdv(args.repeats)
     write_text_atomic(args.output, "\n".join(lines), overwrite=args.overwrite)
     log(f"wrote {args.output}")
     return 0

@@ -1,0 +1,362 @@
+"""``pdv``: the paper's coupled greedy (Mohan et al., §III.B–D, Listing 1).
+
+Spread-out phase
+    Each active component first gets one start point, the candidate that sees the most unseen
+    coverable targets (the very first point is chosen by visibility alone, as in the paper).
+    Further UAVs take the candidate maximising ``S_o = dd^(1-beta) * V^beta``, where ``dd`` is
+    the cheapest edge-breaking insertion of the candidate into the path through the start points
+    already chosen in its component (at either end or between two consecutive points) and ``V``
+    its visibility.  Every start point updates what is seen.
+Allocation phase
+    Repeatedly the (viewpoint, UAV) pair maximising ``M = V^alpha / dd^(1-alpha)``, with ``V``
+    the unseen coverable targets the viewpoint sees (a partial view counts the instance's
+    ``partial_weight``) and ``dd`` the cheapest insertion into that UAV's path, is inserted, until
+    ``S_c`` is seen.
+
+Decisions the paper leaves open (DESIGN.md is silent on them too):
+
+* ``dd = 0`` (a viewpoint on the way, which costs nothing): when ``alpha < 1`` such a free
+  viewpoint beats every costly one, and among free ones the largest ``V`` wins; with
+  ``alpha = 1`` distance plays no part at all.  A viewpoint with ``V = 0`` is never inserted.
+* A UAV stays in its component: insertion into a path in another component costs ``inf``.
+* Ties go to the lower candidate index, then the lower UAV index, so the result is fully
+  deterministic; the seed is recorded but not needed.
+* With start positions (paper §IV.C) there is no spread-out phase; each path begins at its
+  UAV's start and nothing is inserted before it.
+* If every remaining gain is zero while targets are unseen (possible only with
+  ``partial_weight = 0``), a viewpoint's gain is the number of targets it would complete.
+
+Bookkeeping is incremental: after each insertion the gains drop by the views of the targets just
+seen (bit operations on the rows of the changed bytes only), and the insertion costs of the
+changed path are updated from its two new edges, recomputing the minimum only for candidates
+whose best edge was the one broken.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tcover.solver import Capabilities, Param, SolverResult
+
+#: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
+FREE = 1e-9
+_POPCOUNT = np.array([bin(b).count("1") for b in range(256)], dtype=np.int64)
+
+
+class SeenTracker:
+    """The unseen part of ``S_c`` and every candidate's gain ``V``.
+
+    Parameters
+    ----------
+    visibility
+        The problem's :class:`~tcover.visibility.Visibility`.
+    candidates
+        The problem's candidates (positions, for partial-view directions).
+    coverable
+        ``(N,)`` bool, the targets to see.
+    partial_weight
+        Worth of a partial view in ``V``.
+    """
+
+    def __init__(self, visibility, candidates, coverable: np.ndarray, partial_weight: float):
+        self.vis = visibility
+        self.xyz = candidates.xyz
+        self.weight = float(partial_weight)
+        self.unseen = np.packbits(coverable, bitorder="little")
+        self.remaining = int(coverable.sum())
+        self.normal = visibility.normal_bits
+        self.partial = visibility.partial_bits
+        self.gain = self._count(self.normal, self.unseen).astype(np.float64)
+        if self.partial is not None:
+            self.gain += self.weight * self._count(self.partial, self.unseen)
+        self.opposite = None if visibility.cones is None else float(visibility.cones.opposite_deg)
+        self.azimuths: dict[int, list[float]] = {}
+
+    @staticmethod
+    def _count(rows: np.ndarray, mask: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+        if cols is None:
+            return _POPCOUNT[rows & mask].sum(axis=1)
+        return _POPCOUNT[rows[:, cols] & mask[cols]].sum(axis=1)
+
+    def _targets(self, bits_row: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(np.unpackbits(bits_row & self.unseen, count=self.vis.n_targets,
+                                            bitorder="little"))
+
+    def see(self, k: int) -> int:
+        """Record what candidate ``k`` sees; returns how many targets became seen."""
+        newly = [self._targets(self.normal[k])]
+        if self.partial is not None:
+            newly.append(self._partial_views(k))
+        done = np.unique(np.concatenate(newly))
+        if done.size == 0:
+            return 0
+        delta = np.packbits(np.isin(np.arange(self.vis.n_targets), done), bitorder="little")
+        cols = np.flatnonzero(delta)
+        self.gain -= self._count(self.normal, delta, cols)
+        if self.partial is not None:
+            # Targets seen now no longer count for partial views either.
+            self.gain -= self.weight * self._count(self.partial, delta, cols)
+        self.unseen[cols] &= ~delta[cols]
+        self.remaining -= done.size
+        return int(done.size)
+
+    def _partial_views(self, k: int) -> np.ndarray:
+        """Targets completed by this partial view (opposite to an earlier one); the others
+        remember its direction."""
+        targets = self._targets(self.partial[k])
+        if targets.size == 0:
+            return targets
+        vis = self.vis
+        d = self.xyz[k] - vis.target_xyz[targets]
+        az = np.degrees(np.arctan2(np.einsum("ij,ij->i", d, vis.tangent_v[targets]),
+                                   np.einsum("ij,ij->i", d, vis.tangent_u[targets])))
+        completed = []
+        for p, a in zip(targets.tolist(), az.tolist(), strict=True):
+            earlier = self.azimuths.setdefault(p, [])
+            if any(min(abs(a - b) % 360.0, 360.0 - abs(a - b) % 360.0) > self.opposite
+                   for b in earlier):
+                completed.append(p)
+            else:
+                earlier.append(a)
+        return np.array(completed, dtype=np.int64)
+
+    def completions(self, ks: np.ndarray) -> np.ndarray:
+        """For each candidate in ``ks``, the targets it would complete now (no side effects)."""
+        out = np.zeros(len(ks))
+        for n, k in enumerate(ks):
+            out[n] = self._targets(self.normal[k]).size
+            if self.partial is not None:
+                targets = self._targets(self.partial[k])
+                d = self.xyz[k] - self.vis.target_xyz[targets]
+                az = np.degrees(np.arctan2(np.einsum("ij,ij->i", d, self.vis.tangent_v[targets]),
+                                           np.einsum("ij,ij->i", d, self.vis.tangent_u[targets])))
+                for p, a in zip(targets.tolist(), az.tolist(), strict=True):
+                    if any(min(abs(a - b) % 360.0, 360.0 - abs(a - b) % 360.0) > self.opposite
+                           for b in self.azimuths.get(p, ())):
+                        out[n] += 1
+        return out
+
+
+@dataclass
+class Route:
+    """An open path with its edge-breaking insertion costs for every candidate.
+
+    ``slot`` ``s`` inserts before stop ``s`` (``0``: at the front, ``len``: at the end); the
+    cheapest slot wins, the front-most among equal costs.  With a fixed head (a start position)
+    nothing goes in front of it.
+    """
+
+    stops: list[int]  # candidate indices; -1 for a fixed start node
+    rows: list[np.ndarray]  # distances from each stop to every candidate (metres)
+    options: list[np.ndarray]  # insertion cost at each slot, per candidate
+    best: np.ndarray
+    best_slot: np.ndarray
+    fixed_head: bool
+
+    @classmethod
+    def start(cls, stop: int, row: np.ndarray, fixed_head: bool) -> Route:
+        front = np.full_like(row, np.inf) if fixed_head else row.copy()
+        options = [front, row.copy()]
+        best = np.minimum(front, row)
+        best_slot = np.where(front <= row, 0, 1)
+        return cls([stop], [row], options, best, best_slot, fixed_head)
+
+    def _edge(self, a: int, b: int) -> np.ndarray:
+        """Cost of inserting each candidate between stops ``a`` and ``b`` (positions)."""
+        ra, rb = self.rows[a], self.rows[b]
+        return np.maximum(ra + rb - ra[self.stops[b]], 0.0)
+
+    def insert(self, k: int, row: np.ndarray) -> None:
+        """Insert candidate ``k`` at its cheapest slot; update the costs incrementally."""
+        s = int(self.best_slot[k])
+        broken = self.best_slot == s
+        self.stops.insert(s, k)
+        self.rows.insert(s, row)
+        # The broken slot s becomes two: before k (slot s) and after k (slot s + 1).
+        before = row.copy() if s == 0 else self._edge(s - 1, s)
+        after = row.copy() if s == len(self.stops) - 1 else self._edge(s, s + 1)
+        self.options[s:s + 1] = [before, after]
+        self.best_slot[self.best_slot > s] += 1
+        for slot, cost in ((s, before), (s + 1, after)):
+            # Cheapest slot, the front-most among equal costs (as a scan from the front).
+            better = ((cost < self.best) | ((cost == self.best) & (slot < self.best_slot))) & ~broken
+            self.best[better] = cost[better]
+            self.best_slot[better] = slot
+        # Candidates whose best slot was the broken one: their minimum over every slot.
+        stale = np.flatnonzero(broken)
+        if stale.size:
+            table = np.stack([o[stale] for o in self.options])
+            self.best_slot[stale] = table.argmin(axis=0)
+            self.best[stale] = table.min(axis=0)
+
+    @property
+    def visits(self) -> list[int]:
+        return [k for k in self.stops if k >= 0]
+
+
+class PDVSolver:
+    """The paper's coupled per-distance-visibility greedy (see the module docstring)."""
+
+    name = "pdv"
+    description = ("coupled greedy of the paper: spread-out start points, then allocation by "
+                   "V^alpha / dd^(1-alpha) with edge-breaking insertion")
+    capabilities = Capabilities(cones=True, starts=True, exact=False)
+    parameters = (
+        Param("alpha", float, 0.7, "coupling of visibility and distance in V^a / dd^(1-a)",
+              0.0, 1.0),
+        Param("beta", float, 0.22, "spread-out coupling in dd^(1-b) * V^b", 0.0, 1.0),
+    )
+
+    def available(self) -> bool:
+        return True
+
+    def solve(self, problem, uavs, params, seed, time_limit):
+        return _PDVRun(problem, uavs, params, time_limit).run()
+
+
+class _PDVRun:
+    """One run of the greedy."""
+
+    def __init__(self, problem, uavs, params, time_limit):
+        self.problem = problem
+        self.uavs = uavs
+        self.alpha = float(params["alpha"])
+        self.beta = float(params["beta"])
+        self.deadline = None if time_limit is None else time.perf_counter() + time_limit
+        cones = problem.instance.sensor.cones
+        coverage = problem.coverage_for(uavs)
+        self.active = coverage.active_components
+        self.seen = SeenTracker(problem.visibility, problem.candidates, coverage.coverable,
+                                cones.partial_weight if cones is not None else 1.0)
+        self.chosen = np.zeros(problem.candidates.count, dtype=bool)
+        self.trace: list[list] = []
+        self.timed_out = False
+        self.rows_requested = 0
+        self.spread_points: list[int] = []
+
+    def _late(self) -> bool:
+        self.timed_out = self.deadline is not None and time.perf_counter() > self.deadline
+        return self.timed_out
+
+    def _row(self, graph_node: int) -> np.ndarray:
+        self.rows_requested += 1
+        return self.problem.distances.site_row(graph_node)
+
+    def _pdv(self, gain: np.ndarray, dd: np.ndarray) -> np.ndarray:
+        """The per-distance visibility ``V^alpha / dd^(1-alpha)`` (paper eq. 1)."""
+        return gain**self.alpha / dd ** (1 - self.alpha)
+
+    def _spread_out(self, gain: np.ndarray, dd: np.ndarray) -> np.ndarray:
+        """The spread-out factor ``dd^(1-beta) * V^beta``."""
+        return dd ** (1 - self.beta) * gain**self.beta
+
+    def _gains(self) -> np.ndarray:
+        """``V`` of every candidate not yet chosen (completions if no gain is left)."""
+        gain = np.where(self.chosen, 0.0, self.seen.gain)
+        if not (gain > 0).any() and self.seen.remaining:
+            open_ = np.flatnonzero(~self.chosen)
+            gain[open_] = self.seen.completions(open_)
+        return gain
+
+    def _choose(self, routes: list[Route | None], metric, free_first: bool):
+        """The (candidate, route) maximising ``metric(V, dd)`` over candidates with ``V > 0``
+        and a finite ``dd``; with ``free_first``, free insertions (``dd = 0``) come first,
+        largest ``V`` among them.  Ties: lower candidate, then lower route index."""
+        gain = self._gains()
+        best = None
+        for r, route in enumerate(routes):
+            if route is None:
+                continue
+            cost = route.best
+            ok = (gain > 0) & np.isfinite(cost)
+            if not ok.any():
+                continue
+            free = ok & (cost <= FREE) if free_first else np.zeros_like(ok)
+            if free.any():
+                value = np.where(free, gain, -np.inf)
+                k = int(np.argmax(value))
+                key = (1, float(value[k]))
+            else:
+                score = np.full(gain.shape, -np.inf)
+                score[ok] = metric(gain[ok], cost[ok])
+                k = int(np.argmax(score))
+                key = (0, float(score[k]))
+            if best is None or key > best[0] or (key == best[0] and k < best[1]):
+                best = (key, k, r)
+        return None if best is None else (best[1], best[2])
+
+    def _visit(self, k: int, r: int, route: Route, kind: str) -> None:
+        gain, cost = float(self.seen.gain[k]), float(route.best[k])
+        route.insert(k, self._row(self.problem.candidates.graph_node[k]))
+        self.chosen[k] = True
+        self.seen.see(k)
+        self.trace.append([kind, k, r, gain, cost])
+
+    def _spread(self) -> list[Route | None]:
+        """Start points: one per active component by visibility, then by ``dd^(1-b) V^b``."""
+        cands = self.problem.candidates
+        starts: list[int] = []
+        paths: dict[int, Route] = {}
+        for c in self.active:
+            if len(starts) == self.uavs or self._late():
+                break
+            gain = np.where(self.chosen | (cands.component != c), 0.0, self.seen.gain)
+            if not (gain > 0).any():
+                continue
+            k = int(np.argmax(gain))
+            self.trace.append(["spread", k, len(starts), float(gain[k]), None])
+            paths[c] = Route.start(k, self._row(cands.graph_node[k]), fixed_head=False)
+            self.chosen[k] = True
+            self.seen.see(k)
+            starts.append(k)
+        comps = list(paths)
+        while len(starts) < self.uavs and comps and not self._late():
+            picked = self._choose([paths[c] for c in comps], self._spread_out, free_first=False)
+            if picked is None:
+                break
+            k, i = picked
+            self._visit(k, len(starts), paths[comps[i]], "spread")
+            starts.append(k)
+        self.spread_points = list(starts)
+        routes: list[Route | None] = [Route.start(k, self._row(cands.graph_node[k]), False)
+                                      for k in starts]
+        return routes + [None] * (self.uavs - len(routes))
+
+    def _fixed_starts(self) -> list[Route | None]:
+        return [Route.start(-1, self._row(node), fixed_head=True)
+                for node in self.problem.start_nodes]
+
+    def run(self) -> SolverResult:
+        start = time.perf_counter()
+        seconds_before = self.problem.distances.seconds
+        if self.problem.start_nodes is not None:
+            routes = self._fixed_starts()
+        else:
+            routes = self._spread()
+        spread_s = time.perf_counter() - start
+        while self.seen.remaining and not self._late():
+            picked = self._choose(routes, self._pdv, free_first=self.alpha < 1)
+            if picked is None:
+                break
+            k, r = picked
+            self._visit(k, r, routes[r], "allocate")
+        status = "time_limit" if self.timed_out and self.seen.remaining else "feasible"
+        if self.seen.remaining and not self.timed_out:
+            status = "infeasible"  # nothing left that sees what is unseen
+        oracle = self.problem.distances
+        return SolverResult(
+            routes=[route.visits if route is not None else [] for route in routes],
+            status=status,
+            statistics={
+                "spread_points": self.spread_points,
+                "allocation_steps": sum(1 for t in self.trace if t[0] == "allocate"),
+                "trace": self.trace,
+                "trace_columns": ["phase", "candidate", "uav", "gain", "insertion_m"],
+                "unseen_left": self.seen.remaining,
+                "distance_rows": self.rows_requested,
+                "distance_seconds": oracle.seconds - seconds_before,
+                "spread_seconds": spread_s,
+            })

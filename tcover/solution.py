@@ -1,0 +1,228 @@
+"""Solution files (``tcover-solution/1``, DESIGN.md §7): parse, read, write.
+
+A solution holds, per UAV, the viewpoints in visiting order, the flight polyline through them
+and its length, then the totals, coverage, runtime, bounds and the solver's statistics.
+Coordinates are metres in the instance's frame.  Numbers are written with Python's shortest
+round-tripping repr, so reading a written file gives back exactly the same values.
+
+The stated ``length`` and ``total_length`` are what the file says; :meth:`UAVPlan.flown_length`
+and :meth:`Solution.flown_length` recompute them from the polylines, and ``tcover verify``
+reports any difference.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tcover.errors import InputError
+from tcover.files import write_text_atomic
+from tcover.instance import read_text
+from tcover.solver import STATUSES
+from tcover.validate import check_keys, integer, number, type_name
+
+FORMAT = "tcover-solution/1"
+
+
+def polyline_length(points: np.ndarray) -> float:
+    """Length in metres of a polyline given as ``(n, 3)`` points."""
+    if len(points) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+@dataclass(frozen=True)
+class UAVPlan:
+    """One UAV's plan: ``viewpoints`` ``(k, 3)``, ``flight`` ``(n, 3)`` and the stated length."""
+
+    viewpoints: np.ndarray
+    flight: np.ndarray
+    length: float
+
+    @property
+    def flown_length(self) -> float:
+        """The length of the flight polyline, recomputed (metres)."""
+        return polyline_length(self.flight)
+
+
+@dataclass(frozen=True)
+class CoverageFigures:
+    """Targets seen out of the coverable set ``S_c``; all targets; those nobody can see."""
+
+    seen: int
+    coverable: int
+    targets: int
+    uncoverable: int
+
+    @property
+    def complete(self) -> bool:
+        return self.seen == self.coverable
+
+    @property
+    def fraction(self) -> float:
+        return 1.0 if self.coverable == 0 else self.seen / self.coverable
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A plan for every UAV with its figures.
+
+    ``total_length`` is ``inf`` for an ``infeasible`` status (written as ``null``), and
+    ``lower_bound``/``gap`` are ``None`` where unknown.
+    """
+
+    instance_name: str
+    instance_sha256: str | None
+    solver: str
+    params: dict[str, Any]
+    seed: int
+    status: str
+    uavs: tuple[UAVPlan, ...]
+    total_length: float
+    coverage: CoverageFigures
+    runtime_s: float
+    lower_bound: float | None = None
+    gap: float | None = None
+    statistics: dict[str, Any] = field(default_factory=dict)
+
+    def flown_length(self) -> float:
+        """The sum of the flight polylines' lengths, recomputed (metres)."""
+        return sum(plan.flown_length for plan in self.uavs)
+
+    @property
+    def viewpoint_count(self) -> int:
+        return sum(len(plan.viewpoints) for plan in self.uavs)
+
+
+# --------------------------------------------------------------------------------------------
+# text ↔ data
+
+
+def _points(value: Any, where: str) -> np.ndarray:
+    if not isinstance(value, list):
+        raise InputError(where, f"must be a list of [x, y, z] points, not {type_name(value)}")
+    for k, point in enumerate(value):
+        if (not isinstance(point, list) or len(point) != 3
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c)
+                       for c in point)):
+            raise InputError(f"{where}[{k}]", "must be a point [x, y, z] of three finite numbers")
+    return np.array(value, dtype=np.float64).reshape(-1, 3)
+
+
+def _parse_plan(obj: Any, where: str) -> UAVPlan:
+    check_keys(obj, where, ("viewpoints", "flight", "length"), ("viewpoints", "flight", "length"))
+    viewpoints = _points(obj["viewpoints"], f"{where}.viewpoints")
+    flight = _points(obj["flight"], f"{where}.flight")
+    if len(viewpoints) and not len(flight):
+        raise InputError(f"{where}.flight", "is empty but the UAV has viewpoints")
+    return UAVPlan(viewpoints=viewpoints, flight=flight,
+                   length=number(obj, "length", where, nonnegative=True))
+
+
+def _parse_coverage(obj: Any) -> CoverageFigures:
+    keys = ("seen", "coverable", "targets", "uncoverable")
+    check_keys(obj, "coverage", keys, keys)
+    return CoverageFigures(*(integer(obj, key, "coverage", minimum=0) for key in keys))
+
+
+def parse_solution(text: str, source: str = "solution") -> Solution:
+    """Parse the text of a solution file.
+
+    Raises
+    ------
+    InputError
+        When the text is not JSON or breaks the format (naming the key and why).
+    """
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(source, f"not valid JSON ({exc.msg} at line {exc.lineno}, column "
+                         f"{exc.colno})") from None
+    keys = ("format", "instance", "solver", "params", "seed", "status", "uavs", "total_length",
+            "coverage", "runtime_s", "lower_bound", "gap", "statistics")
+    check_keys(data, "", keys, keys[:-1], root="solution")
+    if data["format"] != FORMAT:
+        raise InputError("format", f"must be {FORMAT!r}, not {data['format']!r}")
+    inst = data["instance"]
+    check_keys(inst, "instance", ("name", "sha256"), ("name", "sha256"))
+    if not isinstance(inst["name"], str):
+        raise InputError("instance.name", "must be a string")
+    if inst["sha256"] is not None and not isinstance(inst["sha256"], str):
+        raise InputError("instance.sha256", "must be a hex digest string or null")
+    if not isinstance(data["solver"], str) or not data["solver"]:
+        raise InputError("solver", "must be the solver's name")
+    for key in ("params", "statistics"):
+        if key in data and not isinstance(data[key], dict):
+            raise InputError(key, f"must be an object, not {type_name(data[key])}")
+    if data["status"] not in STATUSES:
+        raise InputError("status", f"must be one of {', '.join(STATUSES)}, not {data['status']!r}")
+    if not isinstance(data["uavs"], list):
+        raise InputError("uavs", f"must be a list of UAV plans, not {type_name(data['uavs'])}")
+    total = number(data, "total_length", "", nonnegative=True, nullable=True)
+    if total is None and data["status"] != "infeasible":
+        raise InputError("total_length", "is null, which only an infeasible solution may state")
+    return Solution(
+        instance_name=inst["name"],
+        instance_sha256=inst["sha256"],
+        solver=data["solver"],
+        params=data["params"],
+        seed=integer(data, "seed", ""),
+        status=data["status"],
+        uavs=tuple(_parse_plan(p, f"uavs[{k}]") for k, p in enumerate(data["uavs"])),
+        total_length=math.inf if total is None else total,
+        coverage=_parse_coverage(data["coverage"]),
+        runtime_s=number(data, "runtime_s", "", nonnegative=True),
+        lower_bound=number(data, "lower_bound", "", nullable=True),
+        gap=number(data, "gap", "", nullable=True),
+        statistics=data.get("statistics", {}),
+    )
+
+
+def solution_to_dict(solution: Solution) -> dict:
+    """The JSON object of a solution (the inverse of :func:`parse_solution`)."""
+    c = solution.coverage
+    return {
+        "format": FORMAT,
+        "instance": {"name": solution.instance_name, "sha256": solution.instance_sha256},
+        "solver": solution.solver,
+        "params": solution.params,
+        "seed": solution.seed,
+        "status": solution.status,
+        "uavs": [{"viewpoints": plan.viewpoints.tolist(), "flight": plan.flight.tolist(),
+                  "length": plan.length} for plan in solution.uavs],
+        "total_length": None if math.isinf(solution.total_length) else solution.total_length,
+        "coverage": {"seen": c.seen, "coverable": c.coverable, "targets": c.targets,
+                     "uncoverable": c.uncoverable},
+        "runtime_s": solution.runtime_s,
+        "lower_bound": solution.lower_bound,
+        "gap": solution.gap,
+        "statistics": solution.statistics,
+    }
+
+
+def format_solution(solution: Solution) -> str:
+    """The solution as JSON text (one point per line, so diffs stay readable)."""
+    return json.dumps(solution_to_dict(solution), indent=1, allow_nan=False) + "\n"
+
+
+def read_solution(path: str | os.PathLike) -> Solution:
+    """Read and parse a solution file; errors name the file and the key."""
+    path = Path(path)
+    text = read_text(path)
+    try:
+        return parse_solution(text, source=str(path))
+    except InputError as exc:
+        if exc.where == str(path):
+            raise
+        raise InputError(f"{path}: {exc.where}", exc.why) from None
+
+
+def write_solution(solution: Solution, path: str | os.PathLike, *, overwrite: bool = False):
+    """Write a solution file atomically; an existing file is kept unless ``overwrite``."""
+    write_text_atomic(path, format_solution(solution), overwrite=overwrite)

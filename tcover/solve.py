@@ -1,0 +1,162 @@
+"""Run a solver and turn its viewpoint orders into a :class:`~tcover.solution.Solution`.
+
+Solvers return candidate orders only; here they become flight polylines (the hidden shortest
+paths between consecutive stops, from :mod:`tcover.distances`), lengths (recomputed from the
+polylines) and coverage (what the visited viewpoints see of ``S_c``).  Orders that break the
+model — an unknown candidate, a route across components, a wrong number of UAVs — are a bug
+in the solver and raise :class:`SolverError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from tcover.coverage import coverable_by
+from tcover.errors import InputError
+from tcover.problem import Problem
+from tcover.registry import get_solver
+from tcover.solution import CoverageFigures, Solution, UAVPlan, polyline_length
+from tcover.solver import Solver, SolverResult, resolve_params
+
+
+class SolverError(RuntimeError):
+    """A solver returned something that is not a plan for the problem it was given."""
+
+
+def check_support(solver: Solver, problem: Problem) -> None:
+    """Refuse a problem that needs what the solver does not support or has not installed."""
+    if not solver.available():
+        raise InputError("--solver", f"{solver.name} is not available here (its dependencies "
+                         "are not installed)")
+    if problem.instance.sensor.cones is not None and not solver.capabilities.cones:
+        raise InputError("--solver", f"{solver.name} does not support viewing cones "
+                         "(sensor.cones)")
+    if problem.start_nodes is not None and not solver.capabilities.starts:
+        raise InputError("--solver", f"{solver.name} does not support start positions (starts)")
+
+
+def _check_routes(problem: Problem, result: SolverResult, uavs: int, name: str) -> None:
+    if len(result.routes) != uavs:
+        raise SolverError(f"{name} returned {len(result.routes)} routes for {uavs} UAVs")
+    comp = problem.candidates.component
+    for r, route in enumerate(result.routes):
+        if any(not (0 <= int(k) < problem.candidates.count) for k in route):
+            raise SolverError(f"{name}: route {r} names a candidate that does not exist")
+        stops = set(comp[np.asarray(route, dtype=np.int64)].tolist())
+        if problem.start_nodes is not None:
+            stops.add(problem.graph.component_of(problem.start_nodes[r]))
+        if len(stops) > 1:
+            raise SolverError(f"{name}: route {r} crosses flight-graph components {sorted(stops)}")
+
+
+def uav_plan(problem: Problem, route: Iterable[int], start_node: int | None) -> UAVPlan:
+    """The flight of one UAV through its viewpoints (after its start node, if any)."""
+    route = np.asarray(list(route), dtype=np.int64)
+    nodes = problem.candidates.graph_node[route].tolist()
+    if start_node is not None:
+        nodes = [int(start_node)] + nodes
+    pieces = [problem.graph.xyz[nodes[:1]]] if nodes else []
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        pieces.append(problem.distances.polyline(a, b)[1:])
+    flight = np.concatenate(pieces) if pieces else np.zeros((0, 3))
+    return UAVPlan(viewpoints=problem.candidates.xyz[route], flight=flight,
+                   length=polyline_length(flight))
+
+
+def coverage_figures(problem: Problem, routes: Iterable[Iterable[int]], uavs: int) -> CoverageFigures:
+    """How much of ``S_c`` (for ``uavs`` UAVs) the viewpoints of these routes see."""
+    coverage = problem.coverage_for(uavs)
+    visited = np.unique(np.concatenate([np.asarray(list(r), dtype=np.int64) for r in routes]
+                                       or [np.zeros(0, dtype=np.int64)]))
+    seen = coverable_by(problem.visibility, problem.candidates, visited) & coverage.coverable
+    return CoverageFigures(seen=int(seen.sum()), coverable=coverage.n_coverable,
+                           targets=problem.visibility.n_targets,
+                           uncoverable=coverage.n_uncoverable)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def make_solution(problem: Problem, result: SolverResult, *, solver: str, params: Mapping,
+                  seed: int, runtime_s: float) -> Solution:
+    """The solution of a solver's result: geometry, lengths, coverage, bounds and gap."""
+    uavs = len(result.routes)
+    starts = problem.start_nodes
+    plans = tuple(uav_plan(problem, route, None if starts is None else starts[r])
+                  for r, route in enumerate(result.routes))
+    total = math.inf if result.status == "infeasible" else sum(p.length for p in plans)
+    gap = None
+    if result.lower_bound is not None and math.isfinite(total):
+        gap = 0.0 if total <= 0 else max(0.0, (total - result.lower_bound) / total)
+    coverage = problem.coverage_for(uavs)
+    statistics = dict(result.statistics)
+    statistics.setdefault("viewpoints", sum(len(r) for r in result.routes))
+    statistics["active_components"] = list(coverage.active_components)
+    statistics["uncoverable_inactive_components"] = coverage.n_lost_to_inactive
+    return Solution(
+        instance_name=problem.instance.name, instance_sha256=problem.instance.sha256,
+        solver=solver, params=_jsonable(dict(params)), seed=int(seed), status=result.status,
+        uavs=plans, total_length=total, coverage=coverage_figures(problem, result.routes, uavs),
+        runtime_s=float(runtime_s), lower_bound=result.lower_bound, gap=gap,
+        statistics=_jsonable(statistics))
+
+
+def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
+          params: Mapping[str, Any] | Iterable[str] = (), seed: int = 0,
+          time_limit: float | None = None) -> Solution:
+    """Plan with the named (or given) solver and return the checked solution.
+
+    Parameters
+    ----------
+    problem
+        The built problem.
+    solver
+        A registered solver's name, or a solver object.
+    uavs
+        Number of UAVs (default: the problem's).
+    params
+        Solver parameters, as a mapping or ``name=value`` strings; defaults fill the rest.
+    seed
+        Seed passed to the solver; the same seed gives the same solution.
+    time_limit
+        Seconds the solver may use (``None``: no limit).
+
+    Raises
+    ------
+    InputError
+        For an unknown solver or parameter, a value out of range, or a problem the solver does
+        not support.
+    """
+    solver = get_solver(solver) if isinstance(solver, str) else solver
+    uavs = problem.uavs if uavs is None else uavs
+    if uavs < 1:
+        raise InputError("--uavs", f"must be at least 1, got {uavs}")
+    if problem.start_nodes is not None and uavs != len(problem.start_nodes):
+        raise InputError("--uavs", f"{uavs} UAVs but the instance gives "
+                         f"{len(problem.start_nodes)} start positions")
+    if time_limit is not None and not (time_limit >= 0):
+        raise InputError("--time-limit", f"must be a non-negative number of seconds, got {time_limit}")
+    check_support(solver, problem)
+    values = resolve_params(solver, params)
+    start = time.perf_counter()
+    result = solver.solve(problem, uavs, values, seed, time_limit)
+    runtime = time.perf_counter() - start
+    _check_routes(problem, result, uavs, solver.name)
+    return make_solution(problem, result, solver=solver.name, params=values, seed=seed,
+                         runtime_s=runtime)

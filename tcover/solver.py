@@ -1,0 +1,148 @@
+"""What a solver is: a small protocol that plug-ins match without inheriting (DESIGN.md §6).
+
+A solver takes the built :class:`~tcover.problem.Problem`, the number of UAVs, its parameters, a
+seed and a time limit, and returns for each UAV the ordered candidate viewpoints it visits.  It
+never computes geometry: :mod:`tcover.solve` turns the orders into flight polylines, lengths and
+coverage.  Solvers declare what they support and their parameters, so the CLI can refuse what a
+solver cannot do before running it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+from tcover.errors import InputError
+
+#: Statuses a solver may report.  ``feasible``: every coverable target is seen; ``optimal``: and
+#: proven shortest; ``time_limit``: stopped by the time limit, the best plan so far (it may not
+#: see everything); ``infeasible``: the solver established that it cannot see every coverable
+#: target (its length is reported as ``inf``).
+STATUSES = ("feasible", "optimal", "time_limit", "infeasible")
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a solver supports: viewing cones, user-given start positions, exact optimality."""
+
+    cones: bool
+    starts: bool
+    exact: bool
+
+    def describe(self) -> str:
+        return ", ".join(f"{name} {'yes' if getattr(self, name) else 'no'}"
+                         for name in ("cones", "starts", "exact"))
+
+
+@dataclass(frozen=True)
+class Param:
+    """A solver parameter: its type (``float``, ``int`` or ``bool``), default and bounds."""
+
+    name: str
+    kind: type
+    default: Any
+    help: str
+    low: float | None = None
+    high: float | None = None
+
+    def parse(self, text: str) -> Any:
+        """The value of ``--param name=text``; :class:`InputError` if it does not fit."""
+        where = f"--param {self.name}"
+        if self.kind is bool:
+            if text.lower() in ("1", "true", "yes", "on"):
+                return True
+            if text.lower() in ("0", "false", "no", "off"):
+                return False
+            raise InputError(where, f"must be true or false, not {text!r}")
+        try:
+            value = self.kind(text)
+        except ValueError:
+            raise InputError(where, f"must be {'an integer' if self.kind is int else 'a number'}, "
+                             f"not {text!r}") from None
+        self.check(value)
+        return value
+
+    def check(self, value: Any) -> None:
+        where = f"--param {self.name}"
+        if self.kind is not bool and not math.isfinite(value):
+            raise InputError(where, "must be finite")
+        if self.low is not None and value < self.low:
+            raise InputError(where, f"must be at least {self.low:g}, got {value:g}")
+        if self.high is not None and value > self.high:
+            raise InputError(where, f"must be at most {self.high:g}, got {value:g}")
+
+
+@dataclass
+class SolverResult:
+    """What a solver returns.
+
+    Attributes
+    ----------
+    routes
+        One list per UAV of candidate indices in visiting order (after the UAV's start position,
+        when the instance gives one).
+    status
+        One of :data:`STATUSES`.
+    lower_bound
+        A proven lower bound on the total length in metres, or ``None``.
+    statistics
+        Solver-specific figures (JSON-ready), recorded in the solution file.
+    """
+
+    routes: list[list[int]]
+    status: str
+    lower_bound: float | None = None
+    statistics: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.status not in STATUSES:
+            raise ValueError(f"unknown status {self.status!r}")
+
+
+@runtime_checkable
+class Solver(Protocol):
+    """A route planner for the built problem."""
+
+    name: str
+    description: str
+    capabilities: Capabilities
+    parameters: tuple[Param, ...]
+
+    def available(self) -> bool:
+        """Whether everything the solver needs is installed."""
+
+    def solve(self, problem, uavs: int, params: Mapping[str, Any], seed: int,
+              time_limit: float | None) -> SolverResult:
+        """Plan routes for ``uavs`` UAVs on ``problem`` within ``time_limit`` seconds."""
+
+
+def resolve_params(solver: Solver, given: Mapping[str, Any] | Iterable[str] = ()) -> dict:
+    """The solver's parameters with defaults filled in.
+
+    ``given`` is either a mapping of values or ``name=value`` strings (``--param``).  Unknown
+    names and values out of range raise :class:`InputError`.
+    """
+    declared = {p.name: p for p in solver.parameters}
+    values = {p.name: p.default for p in solver.parameters}
+    items = given.items() if isinstance(given, Mapping) else [_split(text) for text in given]
+    for name, value in items:
+        if name not in declared:
+            known = ", ".join(declared) or "none"
+            raise InputError(f"--param {name}", f"{solver.name} has no such parameter (it has "
+                             f"{known})")
+        param = declared[name]
+        if isinstance(value, str):
+            value = param.parse(value)
+        else:
+            param.check(value)
+        values[name] = value
+    return values
+
+
+def _split(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise InputError("--param", f"expected name=value, got {text!r}")
+    return name.strip(), value.strip()

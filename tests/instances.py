@@ -1,0 +1,56 @@
+"""Named instances shared by the solver, solution and verifier tests (as dicts)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from conftest import ROOT, instance_dict
+
+
+def demo() -> dict:
+    """The shipped demo: 48×48 hills, two outposts, three UAVs."""
+    return json.loads((ROOT / "instances" / "demo.json").read_text())
+
+
+def small_hills() -> dict:
+    """16×20 hills with non-square cells, one outpost, two UAVs."""
+    return instance_dict(name="small-hills")
+
+
+def cones() -> dict:
+    """14×14 undulations with viewing cones and a sensor range, two UAVs."""
+    return instance_dict(
+        name="cones",
+        terrain={"generator": {"family": "undulations", "seed": 4, "rows": 14, "cols": 14,
+                               "relief": 40}, "cell_size": [8, 6]},
+        outposts=[{"x": 10, "y": 10, "mast": 3}],
+        sensor={"range": 120, "cones": {"theta0_deg": 35, "theta_max_deg": 75}})
+
+
+def two_shadows(uavs: int = 1) -> dict:
+    """Paper Fig. 2: two hidden regions behind two hills; one UAV leaves one unflown."""
+    y, x = np.mgrid[0:20, 0:40].astype(float)
+    hills = (40 * np.exp(-((x - 9) ** 2 + (y - 10) ** 2) / 18.0)
+             + 40 * np.exp(-((x - 31) ** 2 + (y - 10) ** 2) / 18.0))
+    return instance_dict(name="two-shadows",
+                         terrain={"heights": hills.round(3).tolist(), "cell_size": 10},
+                         outposts=[{"x": 200, "y": 100, "mast": 3}], uavs=uavs,
+                         flight={"clearance": 2, "max_agl": 60, "margin": 1})
+
+
+def exposed() -> dict:
+    """Flat open ground under a tall mast: nothing is flyable, nothing coverable."""
+    return instance_dict(name="exposed", terrain={"heights": np.zeros((8, 8)).tolist(),
+                                                  "cell_size": 10},
+                         outposts=[{"x": 35, "y": 35, "mast": 30}])
+
+
+def with_starts() -> dict:
+    """small_hills with the UAVs' start positions given."""
+    return instance_dict(name="with-starts", starts=[[150, 170], [180, 0]])
+
+
+NAMED = {"demo": demo, "small-hills": small_hills, "cones": cones, "two-shadows": two_shadows,
+         "exposed": exposed, "with-starts": with_starts}

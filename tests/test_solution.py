@@ -1,0 +1,95 @@
+"""Solution files: written atomically, read back losslessly, malformed ones refused."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+import instances
+from conftest import build
+from tcover.errors import InputError
+from tcover.solution import format_solution, parse_solution, read_solution, write_solution
+from tcover.solve import solve
+
+
+@pytest.fixture(scope="module")
+def solution():
+    return solve(build(instances.cones()), "pdv", seed=3)
+
+
+def test_write_then_read_is_lossless(solution, tmp_path):
+    path = tmp_path / "s.json"
+    write_solution(solution, path)
+    again = read_solution(path)
+    for f in dataclasses.fields(solution):
+        if f.name != "uavs":
+            assert getattr(again, f.name) == getattr(solution, f.name), f.name
+    for a, b in zip(again.uavs, solution.uavs, strict=True):
+        np.testing.assert_array_equal(a.viewpoints, b.viewpoints)
+        np.testing.assert_array_equal(a.flight, b.flight)
+        assert a.length == b.length
+    assert format_solution(again) == format_solution(solution)
+
+
+def test_the_file_has_the_documented_keys(solution):
+    data = json.loads(format_solution(solution))
+    assert data["format"] == "tcover-solution/1"
+    assert set(data) == {"format", "instance", "solver", "params", "seed", "status", "uavs",
+                         "total_length", "coverage", "runtime_s", "lower_bound", "gap",
+                         "statistics"}
+    assert set(data["instance"]) == {"name", "sha256"}
+    assert set(data["uavs"][0]) == {"viewpoints", "flight", "length"}
+    assert set(data["coverage"]) == {"seen", "coverable", "targets", "uncoverable"}
+    assert data["lower_bound"] is None and data["gap"] is None
+    assert data["params"] == {"alpha": 0.7, "beta": 0.22}
+
+
+def test_existing_files_are_kept_unless_overwrite(solution, tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text("precious")
+    with pytest.raises(InputError, match="already exists"):
+        write_solution(solution, path)
+    assert path.read_text() == "precious"
+    write_solution(solution, path, overwrite=True)
+    assert read_solution(path).solver == "pdv"
+
+
+def test_an_infeasible_solution_states_no_length(solution):
+    failed = dataclasses.replace(solution, status="infeasible", total_length=math.inf)
+    text = format_solution(failed)
+    assert json.loads(text)["total_length"] is None
+    assert parse_solution(text).total_length == math.inf
+
+
+def _broken(solution, edit):
+    data = json.loads(format_solution(solution))
+    edit(data)
+    return json.dumps(data)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("uavs"), "uavs: missing required key"),
+    (lambda d: d.update(format="tcover-solution/0"), "format: must be 'tcover-solution/1'"),
+    (lambda d: d.update(status="great"), "status: must be one of feasible"),
+    (lambda d: d.update(total_length=None), "total_length: is null, which only an infeasible"),
+    (lambda d: d["uavs"][0].update(flight=[[1, 2]]), "uavs[0].flight[0]: must be a point"),
+    (lambda d: d["uavs"][1].update(length=-1), "uavs[1].length: must not be negative"),
+    (lambda d: d["coverage"].pop("seen"), "coverage.seen: missing required key"),
+    (lambda d: d.update(extra=1), "extra: unknown key"),
+    (lambda d: d["uavs"][0].update(flight=[]), "uavs[0].flight: is empty but the UAV has"),
+])
+def test_malformed_solutions_name_the_key(solution, edit, message):
+    with pytest.raises(InputError) as info:
+        parse_solution(_broken(solution, edit))
+    assert message in str(info.value)
+
+
+def test_read_names_the_file(tmp_path):
+    path = tmp_path / "bad.json"
+    path.write_text('{"format": "tcover-solution/1"}')
+    with pytest.raises(InputError, match=r"bad\.json: instance: missing required key"):
+        read_solution(path)

@@ -1,0 +1,118 @@
+"""One conformance suite for every registered solver: new solvers join without new test code.
+
+For each solver and named instance: the solution verifies by the reference rules, sees all of
+``S_c``, states exactly the lengths and coverage the verifier recounts, is the same for the same
+seed, honours a time limit, and reports uncoverable targets and unsupported inputs honestly.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+import instances
+from conftest import build
+from tcover.errors import InputError
+from tcover.instance import parse_instance
+from tcover.registry import get_solver, solver_names
+from tcover.solution import format_solution
+from tcover.solve import solve
+from tcover.verify import verify_solution
+
+SOLVERS = solver_names()
+#: Instances small enough for every solver, including exact ones.
+CASES = ["small-hills", "cones", "two-shadows", "exposed", "with-starts"]
+
+
+@pytest.fixture(scope="module")
+def problems():
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            data = instances.NAMED[name]()
+            cache[name] = (parse_instance(json.dumps(data)), build(data))
+        return cache[name]
+
+    return get
+
+
+def _supported(solver, problem) -> bool:
+    caps = get_solver(solver).capabilities
+    return ((problem.instance.sensor.cones is None or caps.cones)
+            and (problem.start_nodes is None or caps.starts))
+
+
+def _without_timings(solution) -> str:
+    data = json.loads(format_solution(solution))
+    data["runtime_s"] = 0
+    data["statistics"] = {k: v for k, v in data["statistics"].items() if "seconds" not in k}
+    return json.dumps(data, sort_keys=True)
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_solution_verifies_and_states_what_the_verifier_recounts(solver, case, problems):
+    instance, problem = problems(case)
+    if not _supported(solver, problem):
+        with pytest.raises(InputError, match="does not support"):
+            solve(problem, solver, seed=1)
+        return
+    solution = solve(problem, solver, seed=1, time_limit=60)
+    assert solution.status in ("feasible", "optimal")
+    report = verify_solution(instance, solution, problem)
+    assert report.valid, [v.message for v in report.violations]
+    assert solution.coverage.seen == solution.coverage.coverable == report.coverable
+    assert report.seen == solution.coverage.seen
+    assert solution.coverage.uncoverable == report.uncoverable
+    assert solution.coverage.targets - solution.coverage.coverable == solution.coverage.uncoverable
+    assert solution.total_length == pytest.approx(report.total_length, rel=1e-12, abs=1e-9)
+    for plan, flown in zip(solution.uavs, report.flown_lengths, strict=True):
+        assert plan.length == pytest.approx(flown, rel=1e-12, abs=1e-9)
+    if solution.lower_bound is not None:
+        assert solution.lower_bound <= solution.total_length + 1e-6
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_same_seed_same_solution(solver, problems):
+    _, problem = problems("small-hills")
+    first = solve(problem, solver, seed=7, time_limit=60)
+    again = solve(build(instances.small_hills()), solver, seed=7, time_limit=60)
+    assert _without_timings(first) == _without_timings(again)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_time_limit_is_honoured_and_marked(solver):
+    problem = build(instances.demo(), uavs=2)
+    start = time.perf_counter()
+    solution = solve(problem, solver, seed=0, time_limit=0.0)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 2.0  # the limit plus geometry and a little overhead
+    assert solution.status in ("time_limit", "feasible", "optimal")
+    if solution.status == "time_limit":
+        # The best plan so far: hidden and honest about what it misses.
+        report = verify_solution(problem.instance, solution, problem)
+        assert {v.kind for v in report.violations} <= {"coverage"}
+        assert report.seen == solution.coverage.seen <= solution.coverage.coverable
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_uncoverable_targets_are_reported_not_hidden(solver, problems):
+    _, problem = problems("two-shadows")
+    solution = solve(problem, solver, seed=0, time_limit=60)
+    assert solution.statistics["uncoverable_inactive_components"] > 50
+    assert solution.coverage.uncoverable >= solution.statistics["uncoverable_inactive_components"]
+    _, exposed = problems("exposed")
+    empty = solve(exposed, solver, seed=0, time_limit=60)
+    assert empty.coverage.coverable == 0 and empty.coverage.uncoverable == 64
+    assert empty.total_length == 0 and all(len(p.flight) == 0 for p in empty.uavs)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_solver_declares_itself(solver):
+    s = get_solver(solver)
+    assert s.name == solver and s.description
+    assert isinstance(s.available(), bool)
+    assert {p.name for p in s.parameters} == set(s.parameters and [p.name for p in s.parameters])
