@@ -39,105 +39,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tcover.coverage import SeenTracker
 from tcover.solver import Capabilities, Param, SolverResult
 
 #: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
 FREE = 1e-9
-_POPCOUNT = np.array([bin(b).count("1") for b in range(256)], dtype=np.int64)
-
-
-class SeenTracker:
-    """The unseen part of ``S_c`` and every candidate's gain ``V``.
-
-    Parameters
-    ----------
-    visibility
-        The problem's :class:`~tcover.visibility.Visibility`.
-    candidates
-        The problem's candidates (positions, for partial-view directions).
-    coverable
-        ``(N,)`` bool, the targets to see.
-    partial_weight
-        Worth of a partial view in ``V``.
-    """
-
-    def __init__(self, visibility, candidates, coverable: np.ndarray, partial_weight: float):
-        self.vis = visibility
-        self.xyz = candidates.xyz
-        self.weight = float(partial_weight)
-        self.unseen = np.packbits(coverable, bitorder="little")
-        self.remaining = int(coverable.sum())
-        self.normal = visibility.normal_bits
-        self.partial = visibility.partial_bits
-        self.gain = self._count(self.normal, self.unseen).astype(np.float64)
-        if self.partial is not None:
-            self.gain += self.weight * self._count(self.partial, self.unseen)
-        self.opposite = None if visibility.cones is None else float(visibility.cones.opposite_deg)
-        self.azimuths: dict[int, list[float]] = {}
-
-    @staticmethod
-    def _count(rows: np.ndarray, mask: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
-        if cols is None:
-            return _POPCOUNT[rows & mask].sum(axis=1)
-        return _POPCOUNT[rows[:, cols] & mask[cols]].sum(axis=1)
-
-    def _targets(self, bits_row: np.ndarray) -> np.ndarray:
-        return np.flatnonzero(np.unpackbits(bits_row & self.unseen, count=self.vis.n_targets,
-                                            bitorder="little"))
-
-    def see(self, k: int) -> int:
-        """Record what candidate ``k`` sees; returns how many targets became seen."""
-        newly = [self._targets(self.normal[k])]
-        if self.partial is not None:
-            newly.append(self._partial_views(k))
-        done = np.unique(np.concatenate(newly))
-        if done.size == 0:
-            return 0
-        delta = np.packbits(np.isin(np.arange(self.vis.n_targets), done), bitorder="little")
-        cols = np.flatnonzero(delta)
-        self.gain -= self._count(self.normal, delta, cols)
-        if self.partial is not None:
-            # Targets seen now no longer count for partial views either.
-            self.gain -= self.weight * self._count(self.partial, delta, cols)
-        self.unseen[cols] &= ~delta[cols]
-        self.remaining -= done.size
-        return int(done.size)
-
-    def _partial_views(self, k: int) -> np.ndarray:
-        """Targets completed by this partial view (opposite to an earlier one); the others
-        remember its direction."""
-        targets = self._targets(self.partial[k])
-        if targets.size == 0:
-            return targets
-        vis = self.vis
-        d = self.xyz[k] - vis.target_xyz[targets]
-        az = np.degrees(np.arctan2(np.einsum("ij,ij->i", d, vis.tangent_v[targets]),
-                                   np.einsum("ij,ij->i", d, vis.tangent_u[targets])))
-        completed = []
-        for p, a in zip(targets.tolist(), az.tolist(), strict=True):
-            earlier = self.azimuths.setdefault(p, [])
-            if any(min(abs(a - b) % 360.0, 360.0 - abs(a - b) % 360.0) > self.opposite
-                   for b in earlier):
-                completed.append(p)
-            else:
-                earlier.append(a)
-        return np.array(completed, dtype=np.int64)
-
-    def completions(self, ks: np.ndarray) -> np.ndarray:
-        """For each candidate in ``ks``, the targets it would complete now (no side effects)."""
-        out = np.zeros(len(ks))
-        for n, k in enumerate(ks):
-            out[n] = self._targets(self.normal[k]).size
-            if self.partial is not None:
-                targets = self._targets(self.partial[k])
-                d = self.xyz[k] - self.vis.target_xyz[targets]
-                az = np.degrees(np.arctan2(np.einsum("ij,ij->i", d, self.vis.tangent_v[targets]),
-                                           np.einsum("ij,ij->i", d, self.vis.tangent_u[targets])))
-                for p, a in zip(targets.tolist(), az.tolist(), strict=True):
-                    if any(min(abs(a - b) % 360.0, 360.0 - abs(a - b) % 360.0) > self.opposite
-                           for b in self.azimuths.get(p, ())):
-                        out[n] += 1
-        return out
 
 
 @dataclass

@@ -20,72 +20,46 @@ import numpy as np
 from numba import njit
 
 from tcover.candidates import Candidates
-from tcover.visibility import Visibility
+from tcover.visibility import Visibility, azimuth_gap, azimuths
+
+_POPCOUNT = np.array([bin(b).count("1") for b in range(256)], dtype=np.int64)
 
 
 @njit(cache=True)
-def _azimuth(ex, ey, ez, p, targ, tu, tv):
-    d0, d1, d2 = ex - targ[p, 0], ey - targ[p, 1], ez - targ[p, 2]
-    return np.degrees(np.arctan2(d0 * tv[p, 0] + d1 * tv[p, 1] + d2 * tv[p, 2],
-                                 d0 * tu[p, 0] + d1 * tu[p, 1] + d2 * tu[p, 2]))
-
-
-@njit(cache=True)
-def _partial_pairs_cover(partial_bits, chosen, cand_xyz, targ, tu, tv, needed, opposite_deg):
-    """Targets in ``needed`` seen partially by two chosen candidates more than
-    ``opposite_deg`` apart (azimuth difference on the tangent plane)."""
-    n_targets = needed.shape[0]
-    count = np.zeros(n_targets + 1, dtype=np.int64)
-    for k in chosen:
-        row = partial_bits[k]
-        for b in range(row.shape[0]):
-            byte = row[b]
-            while byte:
-                bit = 0
-                while not (byte >> bit) & 1:
-                    bit += 1
-                byte &= ~np.uint8(1 << bit)
-                p = b * 8 + bit
-                if needed[p]:
-                    count[p + 1] += 1
-    start = np.cumsum(count)
-    az = np.empty(start[-1])
-    fill = start[:-1].copy()
-    for k in chosen:
-        row = partial_bits[k]
-        for b in range(row.shape[0]):
-            byte = row[b]
-            while byte:
-                bit = 0
-                while not (byte >> bit) & 1:
-                    bit += 1
-                byte &= ~np.uint8(1 << bit)
-                p = b * 8 + bit
-                if needed[p]:
-                    az[fill[p]] = _azimuth(cand_xyz[k, 0], cand_xyz[k, 1], cand_xyz[k, 2], p,
-                                           targ, tu, tv)
-                    fill[p] += 1
-    covered = np.zeros(n_targets, dtype=np.bool_)
-    for p in range(n_targets):
-        lo, hi = start[p], start[p + 1]
-        if hi - lo < 2:
-            continue
-        angles = np.sort(az[lo:hi])
-        n = angles.shape[0]
+def _opposite_pair_in_groups(angles, starts, opposite_deg):
+    """For each group ``angles[starts[g]:starts[g+1]]`` (sorted), whether two of its azimuths
+    are more than ``opposite_deg`` apart around the circle."""
+    out = np.zeros(starts.shape[0] - 1, dtype=np.bool_)
+    for g in range(out.shape[0]):
+        group = angles[starts[g]:starts[g + 1]]
+        n = group.shape[0]
         for a in range(n):
             # The best partner of an azimuth is the one nearest to the opposite direction.
-            want = angles[a] + 180.0
-            if want >= 180.0:
+            want = group[a] + 180.0
+            if want > 180.0:
                 want -= 360.0
-            idx = np.searchsorted(angles, want)
+            idx = np.searchsorted(group, want)
             for c in (idx - 1, idx):
-                diff = abs(angles[a] - angles[c % n]) % 360.0
+                diff = abs(group[a] - group[c % n]) % 360.0
                 if min(diff, 360.0 - diff) > opposite_deg:
-                    covered[p] = True
-                    break
-            if covered[p]:
+                    out[g] = True
+            if out[g]:
                 break
-    return covered
+    return out
+
+
+def _partial_views(partial_bits, chosen, wanted, n_targets, block=256):
+    """(candidate, target) pairs of partial views of the ``wanted`` targets."""
+    mask = np.packbits(wanted, bitorder="little")
+    ks, ps = [], []
+    for start in range(0, len(chosen), block):
+        rows = chosen[start:start + block]
+        hit = np.unpackbits(partial_bits[rows] & mask, axis=1, count=n_targets,
+                            bitorder="little")
+        r, p = np.nonzero(hit)
+        ks.append(rows[r])
+        ps.append(p)
+    return np.concatenate(ks), np.concatenate(ps)
 
 
 def coverable_by(visibility: Visibility, candidates: Candidates, chosen: np.ndarray) -> np.ndarray:
@@ -97,10 +71,15 @@ def coverable_by(visibility: Visibility, candidates: Candidates, chosen: np.ndar
     normal_or = np.bitwise_or.reduce(visibility.normal_bits[chosen], axis=0)
     covered = np.unpackbits(normal_or, count=n, bitorder="little").astype(bool)
     if visibility.partial_bits is not None:
-        covered |= _partial_pairs_cover(
-            visibility.partial_bits, chosen, candidates.xyz, visibility.target_xyz,
-            visibility.tangent_u, visibility.tangent_v, ~covered,
-            float(visibility.cones.opposite_deg))
+        k, p = _partial_views(visibility.partial_bits, chosen, ~covered, n)
+        az = azimuths(candidates.xyz[k], visibility.target_xyz[p], visibility.tangent_u[p],
+                      visibility.tangent_v[p])
+        order = np.lexsort((az, p))
+        p, az = p[order], az[order]
+        targets, starts = np.unique(p, return_index=True)
+        paired = _opposite_pair_in_groups(az, np.append(starts, len(p)),
+                                          float(visibility.cones.opposite_deg))
+        covered[targets[paired]] = True
     return covered
 
 
@@ -180,3 +159,91 @@ def choose_coverage(visibility: Visibility, candidates: Candidates, uavs: int) -
         chosen.append(-best_key[2])
         covered = best_cover
     return Coverage(uavs, tuple(chosen), covered, everything)
+
+
+class SeenTracker:
+    """What a growing set of viewpoints has seen of ``S_c``, and every candidate's gain ``V``.
+
+    Shared by the solvers: ``V`` counts the unseen targets a candidate sees normally plus
+    ``partial_weight`` times those it sees partially (paper §III.D); :meth:`see` applies the
+    model's rules (a normal view, or a partial view opposite to an earlier one) and updates the
+    gains from the targets just seen only.
+
+    Parameters
+    ----------
+    visibility
+        The problem's :class:`~tcover.visibility.Visibility`.
+    candidates
+        The problem's candidates (positions, for partial-view directions).
+    coverable
+        ``(N,)`` bool, the targets to see.
+    partial_weight
+        Worth of a partial view in ``V``.
+    """
+
+    def __init__(self, visibility, candidates, coverable: np.ndarray, partial_weight: float):
+        self.vis = visibility
+        self.xyz = candidates.xyz
+        self.weight = float(partial_weight)
+        self.unseen = np.packbits(coverable, bitorder="little")
+        self.remaining = int(coverable.sum())
+        self.normal = visibility.normal_bits
+        self.partial = visibility.partial_bits
+        self.gain = self._count(self.normal, self.unseen).astype(np.float64)
+        if self.partial is not None:
+            self.gain += self.weight * self._count(self.partial, self.unseen)
+        self.opposite = None if visibility.cones is None else float(visibility.cones.opposite_deg)
+        self.azimuths: dict[int, list[float]] = {}
+
+    @staticmethod
+    def _count(rows: np.ndarray, mask: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+        if cols is None:
+            return _POPCOUNT[rows & mask].sum(axis=1)
+        return _POPCOUNT[rows[:, cols] & mask[cols]].sum(axis=1)
+
+    def _targets(self, bits_row: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(np.unpackbits(bits_row & self.unseen, count=self.vis.n_targets,
+                                            bitorder="little"))
+
+    def see(self, k: int) -> int:
+        """Record what candidate ``k`` sees; returns how many targets became seen."""
+        newly = [self._targets(self.normal[k])]
+        if self.partial is not None:
+            newly.append(self._partial_views(k))
+        done = np.unique(np.concatenate(newly))
+        if done.size == 0:
+            return 0
+        delta = np.packbits(np.isin(np.arange(self.vis.n_targets), done), bitorder="little")
+        cols = np.flatnonzero(delta)
+        self.gain -= self._count(self.normal, delta, cols)
+        if self.partial is not None:
+            # Targets seen now no longer count for partial views either.
+            self.gain -= self.weight * self._count(self.partial, delta, cols)
+        self.unseen[cols] &= ~delta[cols]
+        self.remaining -= done.size
+        return int(done.size)
+
+    def _partial_views(self, k: int, record: bool = True) -> np.ndarray:
+        """Unseen targets that a partial view from ``k`` completes (opposite to an earlier
+        partial view); with ``record``, the other targets remember its direction."""
+        targets = self._targets(self.partial[k])
+        if targets.size == 0:
+            return targets
+        vis = self.vis
+        az = azimuths(self.xyz[k], vis.target_xyz[targets], vis.tangent_u[targets],
+                      vis.tangent_v[targets])
+        completed = []
+        for p, a in zip(targets.tolist(), az.tolist(), strict=True):
+            earlier = self.azimuths.get(p, [])
+            if earlier and (azimuth_gap(a, np.array(earlier)) > self.opposite).any():
+                completed.append(p)
+            elif record:
+                self.azimuths.setdefault(p, []).append(a)
+        return np.array(completed, dtype=np.int64)
+
+    def completions(self, ks: np.ndarray) -> np.ndarray:
+        """For each candidate in ``ks``, how many targets it would complete now."""
+        out = np.array([self._targets(self.normal[k]).size for k in ks], dtype=np.float64)
+        if self.partial is not None:
+            out += [self._partial_views(k, record=False).size for k in ks]
+        return out

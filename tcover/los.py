@@ -161,75 +161,65 @@ def _line_walk(a, b, origin, inv_step, n):
     return lo, 1, hi - lo + 1
 
 
+# Each kernel walks the x-lines ``x = x0 + j*dx``; the y-lines are the x-lines of the transposed
+# grid with x and y swapped, which gives exactly the reference's arithmetic for them.
+
+
+@njit(cache=True, inline="always")
+def _blocked_on_x_lines(hl, x0, y0, dx, dy, ax, ay, az, bx, by, dz, eps):
+    ny, nx = hl.shape
+    inv, rdy = 1.0 / (bx - ax), 1.0 / dy
+    u0, u1 = (x0 - ax) * inv, dx * inv
+    c0, c1 = (ay - y0) * rdy, (by - ay) * rdy
+    j, step, count = _line_walk(ax, bx, x0, 1.0 / dx, nx)
+    for _ in range(count):
+        t = u0 + j * u1
+        if eps < t < 1.0 - eps:
+            f = c0 + t * c1
+            i = min(max(int(f), 0), ny - 2)  # int() then clamp equals floor() then clamp
+            h = hl[i, j]
+            if h + (f - i) * (hl[i + 1, j] - h) > az + t * dz:
+                return True
+        j += step
+    return False
+
+
 @njit(cache=True)
 def segment_blocked(hl, x0, y0, dx, dy, ax, ay, az, bx, by, bz, eps):
     """Fast :func:`segment_blocked_reference` for one segment (stops at the first blocker)."""
-    ny, nx = hl.shape
-    rdx, rdy = 1.0 / dx, 1.0 / dy
     dz = bz - az
-    if bx != ax:
-        inv = 1.0 / (bx - ax)
-        u0, u1 = (x0 - ax) * inv, dx * inv
-        c0, c1 = (ay - y0) * rdy, (by - ay) * rdy
-        j, step, count = _line_walk(ax, bx, x0, rdx, nx)
-        for _ in range(count):
-            t = u0 + j * u1
-            if eps < t < 1.0 - eps:
-                f = c0 + t * c1
-                i = min(max(int(f), 0), ny - 2)  # int() then clamp equals floor() then clamp
-                h = hl[i, j]
-                if h + (f - i) * (hl[i + 1, j] - h) > az + t * dz:
-                    return True
-            j += step
-    if by != ay:
-        inv = 1.0 / (by - ay)
-        u0, u1 = (y0 - ay) * inv, dy * inv
-        c0, c1 = (ax - x0) * rdx, (bx - ax) * rdx
-        i, step, count = _line_walk(ay, by, y0, rdy, ny)
-        for _ in range(count):
-            t = u0 + i * u1
-            if eps < t < 1.0 - eps:
-                f = c0 + t * c1
-                j = min(max(int(f), 0), nx - 2)
-                h = hl[i, j]
-                if h + (f - j) * (hl[i, j + 1] - h) > az + t * dz:
-                    return True
-            i += step
-    return False
+    if bx != ax and _blocked_on_x_lines(hl, x0, y0, dx, dy, ax, ay, az, bx, by, dz, eps):
+        return True
+    return by != ay and _blocked_on_x_lines(hl.T, y0, x0, dy, dx, ay, ax, az, by, bx, dz, eps)
+
+
+@njit(cache=True, inline="always")
+def _required_on_x_lines(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, eps):
+    ny, nx = hl.shape
+    inv, rdy = 1.0 / (qx - ex), 1.0 / dy
+    u0, u1 = (x0 - ex) * inv, dx * inv
+    c0, c1 = (ey - y0) * rdy, (qy - ey) * rdy
+    j, step, count = _line_walk(ex, qx, x0, 1.0 / dx, nx)
+    best = -np.inf
+    for _ in range(count):
+        t = u0 + j * u1
+        if eps < t < 1.0 - eps:
+            f = c0 + t * c1
+            i = min(max(int(f), 0), ny - 2)
+            h = hl[i, j]
+            best = max(best, ez + (h + (f - i) * (hl[i + 1, j] - h) - ez) / t)
+        j += step
+    return best
 
 
 @njit(cache=True)
 def required_height(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, eps):
     """Fast :func:`required_height_reference` for one end point."""
-    ny, nx = hl.shape
-    rdx, rdy = 1.0 / dx, 1.0 / dy
     best = -np.inf
     if qx != ex:
-        inv = 1.0 / (qx - ex)
-        u0, u1 = (x0 - ex) * inv, dx * inv
-        c0, c1 = (ey - y0) * rdy, (qy - ey) * rdy
-        j, step, count = _line_walk(ex, qx, x0, rdx, nx)
-        for _ in range(count):
-            t = u0 + j * u1
-            if eps < t < 1.0 - eps:
-                f = c0 + t * c1
-                i = min(max(int(f), 0), ny - 2)
-                h = hl[i, j]
-                best = max(best, ez + (h + (f - i) * (hl[i + 1, j] - h) - ez) / t)
-            j += step
+        best = _required_on_x_lines(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, eps)
     if qy != ey:
-        inv = 1.0 / (qy - ey)
-        u0, u1 = (y0 - ey) * inv, dy * inv
-        c0, c1 = (ex - x0) * rdx, (qx - ex) * rdx
-        i, step, count = _line_walk(ey, qy, y0, rdy, ny)
-        for _ in range(count):
-            t = u0 + i * u1
-            if eps < t < 1.0 - eps:
-                f = c0 + t * c1
-                j = min(max(int(f), 0), nx - 2)
-                h = hl[i, j]
-                best = max(best, ez + (h + (f - j) * (hl[i, j + 1] - h) - ez) / t)
-            i += step
+        best = max(best, _required_on_x_lines(hl.T, y0, x0, dy, dx, ey, ex, ez, qy, qx, eps))
     return best
 
 

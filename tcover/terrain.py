@@ -122,6 +122,16 @@ _ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter
              "dx", "dy", "nodata_value")
 
 
+def _asc_origin(header: dict[str, float], axis: str, cell: float, where: str) -> float:
+    """The lower-left node centre along ``axis`` from ``{axis}llcenter`` or ``{axis}llcorner``
+    (a corner is half a cell outside the first node)."""
+    if f"{axis}llcenter" in header:
+        return header[f"{axis}llcenter"]
+    if f"{axis}llcorner" in header:
+        return header[f"{axis}llcorner"] + cell / 2
+    raise InputError(where, f"header lacks {axis}llcorner or {axis}llcenter")
+
+
 def parse_asc(text: str, where: str = "asc") -> AscGrid:
     """Parse an ESRI ASCII grid (``ncols``, ``nrows``, ``xll{corner,center}``,
     ``yll{corner,center}``, ``cellsize`` or ``dx``/``dy``, optional ``NODATA_value``)."""
@@ -155,18 +165,8 @@ def parse_asc(text: str, where: str = "asc") -> AscGrid:
     if min(cell) <= 0:
         raise InputError(where, "cell size must be positive")
     nx, ny = int(header["ncols"]), int(header["nrows"])
-    if "xllcenter" in header:
-        x0 = header["xllcenter"]
-    elif "xllcorner" in header:
-        x0 = header["xllcorner"] + cell[0] / 2
-    else:
-        raise InputError(where, "header lacks xllcorner or xllcenter")
-    if "yllcenter" in header:
-        y0 = header["yllcenter"]
-    elif "yllcorner" in header:
-        y0 = header["yllcorner"] + cell[1] / 2
-    else:
-        raise InputError(where, "header lacks yllcorner or yllcenter")
+    x0 = _asc_origin(header, "x", cell[0], where)
+    y0 = _asc_origin(header, "y", cell[1], where)
     try:
         values = np.array(" ".join(lines[k:]).split(), dtype=np.float64)
     except ValueError:

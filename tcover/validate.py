@@ -47,24 +47,27 @@ def type_name(value: Any) -> str:
     return type(value).__name__
 
 
-def number(
-    obj: dict,
-    key: str,
-    path: str,
-    default: Any = ...,
-    *,
-    positive: bool = False,
-    nonnegative: bool = False,
-    nullable: bool = False,
-) -> float | None:
-    where = join_key(path, key)
+_ABSENT = object()
+
+
+def _lookup(obj: dict, key: str, path: str, default: Any, nullable: bool):
+    """The value at ``key``, or ``_ABSENT`` with the default to return instead."""
     if key not in obj:
         if default is ...:
-            raise InputError(where, "missing required key")
-        return default
-    value = obj[key]
-    if value is None and nullable:
-        return None
+            raise InputError(join_key(path, key), "missing required key")
+        return _ABSENT, default
+    if obj[key] is None and nullable:
+        return _ABSENT, None
+    return obj[key], None
+
+
+def number(obj: dict, key: str, path: str, default: Any = ..., *, positive: bool = False,
+           nonnegative: bool = False, nullable: bool = False) -> float | None:
+    """A finite number at ``key`` (``default`` if absent; ``...`` = required)."""
+    value, fallback = _lookup(obj, key, path, default, nullable)
+    if value is _ABSENT:
+        return fallback
+    where = join_key(path, key)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(where, f"must be a number, not {type_name(value)}")
     value = float(value)
@@ -78,15 +81,12 @@ def number(
 
 
 def integer(obj: dict, key: str, path: str, default: Any = ..., *, minimum: int | None = None,
-             nullable: bool = False) -> int | None:
+            nullable: bool = False) -> int | None:
+    """An integer at ``key`` (a float with an integer value is accepted)."""
+    value, fallback = _lookup(obj, key, path, default, nullable)
+    if value is _ABSENT:
+        return fallback
     where = join_key(path, key)
-    if key not in obj:
-        if default is ...:
-            raise InputError(where, "missing required key")
-        return default
-    value = obj[key]
-    if value is None and nullable:
-        return None
     if isinstance(value, bool) or not isinstance(value, int):
         if isinstance(value, float) and value.is_integer():
             value = int(value)

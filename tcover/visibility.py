@@ -96,11 +96,11 @@ def views_opposite(target, normal, a, b, opposite_deg: float) -> bool:
     return math.degrees(math.acos(max(-1.0, min(1.0, cos_angle)))) > opposite_deg
 
 
-def azimuths(viewpoint, targets_xyz, tangent_u, tangent_v) -> np.ndarray:
-    """Azimuth in degrees ``(-180, 180]`` of ``viewpoint`` around each target on its tangent
-    plane.  Two partial views are opposite iff their circular azimuth difference exceeds
-    ``opposite_deg``."""
-    d = np.asarray(viewpoint, dtype=float) - targets_xyz
+def azimuths(viewpoints, targets_xyz, tangent_u, tangent_v) -> np.ndarray:
+    """Azimuth in degrees ``(-180, 180]`` of each viewpoint around its target on the target's
+    tangent plane (``viewpoints`` ``(3,)`` or ``(n, 3)``, the rest ``(n, 3)``).  Two partial
+    views are opposite iff their :func:`azimuth_gap` exceeds ``opposite_deg``."""
+    d = np.asarray(viewpoints, dtype=float) - targets_xyz
     return np.degrees(np.arctan2(np.einsum("ij,ij->i", d, tangent_v),
                                  np.einsum("ij,ij->i", d, tangent_u)))
 

@@ -101,7 +101,7 @@ def test_solve_prints_the_table_and_writes_the_solution(tmp_path, capsys):
 @pytest.mark.parametrize("extra, message", [
     (["--solver", "nope"], "--solver: unknown solver 'nope'"),
     (["--solver", "pdv", "--param", "alpha=3"], "--param alpha: must be at most 1"),
-    (["--solver", "pdv", "--time-limit", "-1"], "must be a non-negative number"),
+    (["--solver", "pdv", "--time-limit", "-1"], "must be at least 0.0, got -1"),
     (["--solver", "pdv", "--uavs", "0"], "must be at least 1"),
 ])
 def test_solve_refuses_bad_options_with_exit_2(extra, message, capsys):

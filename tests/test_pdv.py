@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 import instances
 from conftest import build, instance_dict
-from solvers.pdv import FREE, Route, SeenTracker
-from tcover.coverage import coverable_by
+from solvers.pdv import FREE, Route
+from tcover.coverage import SeenTracker, coverable_by
 from tcover.instance import parse_instance
 from tcover.solve import solve
 from tcover.verify import verify_solution

@@ -151,3 +151,31 @@ def test_verify_command_exit_codes(demo, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("tcover: error: ") and "instance: missing required key" in err
     assert main(["verify", inst, str(tmp_path / "absent.json")]) == 2
+
+
+@pytest.mark.parametrize("tamper, message", [
+    ("moved", "is seen by outpost 1"),
+    ("cut", "is not on its flight"),
+    ("dropped", "coverable targets are not seen"),
+    ("length", "the solution states"),
+])
+def test_each_tampering_exits_1_with_its_message(demo, tmp_path, capsys, tamper, message):
+    problem, solution = demo
+    plan = solution.uavs[0]
+    if tamper == "moved":
+        flight = plan.flight.copy()
+        k = int(np.flatnonzero((flight == plan.viewpoints[0]).all(axis=1))[0])
+        flight[k, 2] += 400.0  # far above max_agl, in plain view
+        changed = _replace_plan(solution, 0, flight=flight)
+    elif tamper == "cut":
+        k = int(np.flatnonzero((plan.flight == plan.viewpoints[1]).all(axis=1))[0])
+        changed = _replace_plan(solution, 0, flight=np.delete(plan.flight, [k], axis=0))
+    elif tamper == "dropped":
+        changed = _replace_plan(solution, 0, viewpoints=plan.viewpoints[1:])
+    else:
+        changed = _replace_plan(solution, 0, length=plan.length * 2)
+    path = tmp_path / "tampered.json"
+    write_solution(changed, path)
+    assert main(["verify", str(ROOT / "instances" / "demo.json"), str(path)]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("invalid: ") and message in out

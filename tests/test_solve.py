@@ -1,0 +1,82 @@
+"""Turning a solver's orders into a solution: geometry, honesty about failure, bad orders."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import instances
+from conftest import build
+from tcover.errors import InputError
+from tcover.solution import format_solution
+from tcover.solve import SolverError, solve, uav_plan
+from tcover.solver import Capabilities, Param, SolverResult
+
+
+class FixedRoutes:
+    """A stand-in solver that returns whatever routes and status it is given."""
+
+    name = "fixed"
+    description = "returns preset routes"
+    capabilities = Capabilities(cones=False, starts=False, exact=False)
+    parameters = (Param("unused", float, 1.0, "nothing"),)
+
+    def __init__(self, routes, status="feasible", lower_bound=None):
+        self.routes, self.status, self.lower_bound = routes, status, lower_bound
+
+    def available(self):
+        return True
+
+    def solve(self, problem, uavs, params, seed, time_limit):
+        return SolverResult([list(r) for r in self.routes], self.status, self.lower_bound)
+
+
+@pytest.fixture(scope="module")
+def hills():
+    return build(instances.small_hills())
+
+
+def test_flights_follow_the_hidden_shortest_paths(hills):
+    comp = hills.candidates.component
+    route = np.flatnonzero(comp == comp[0])[:3].tolist()
+    plan = uav_plan(hills, route, None)
+    np.testing.assert_array_equal(plan.viewpoints, hills.candidates.xyz[route])
+    d = hills.distances
+    nodes = hills.candidates.graph_node[route]
+    assert plan.length == pytest.approx(d.distance(nodes[0], nodes[1])
+                                        + d.distance(nodes[1], nodes[2]), rel=1e-12)
+    for v in plan.viewpoints:
+        assert (plan.flight == v).all(axis=1).any()
+
+
+def test_an_infeasible_result_reports_inf_never_a_length(hills):
+    solution = solve(hills, FixedRoutes([[0], []], status="infeasible"))
+    assert solution.total_length == math.inf
+    assert json.loads(format_solution(solution))["total_length"] is None
+    assert solution.coverage.seen < solution.coverage.coverable
+
+
+def test_a_lower_bound_gives_the_gap(hills):
+    solution = solve(hills, FixedRoutes([[0, 1], []], lower_bound=1.0))
+    assert solution.gap == pytest.approx((solution.total_length - 1.0) / solution.total_length)
+
+
+def test_orders_that_break_the_model_are_a_solver_error(hills):
+    comp = hills.candidates.component
+    across = [int(np.flatnonzero(comp == 0)[0]), int(np.flatnonzero(comp == 1)[0])]
+    with pytest.raises(SolverError, match="crosses flight-graph components"):
+        solve(hills, FixedRoutes([across, []]))
+    with pytest.raises(SolverError, match="returned 1 routes for 2 UAVs"):
+        solve(hills, FixedRoutes([[0]]))
+    with pytest.raises(SolverError, match="does not exist"):
+        solve(hills, FixedRoutes([[10_000], []]))
+
+
+def test_unsupported_inputs_are_refused_before_solving():
+    with pytest.raises(InputError, match="fixed does not support viewing cones"):
+        solve(build(instances.cones()), FixedRoutes([[], []]))
+    with pytest.raises(InputError, match="fixed does not support start positions"):
+        solve(build(instances.with_starts()), FixedRoutes([[], []]))
