@@ -158,8 +158,9 @@ def _check_start(report: Verification, problem: Problem, u: int, flight: np.ndar
                    f"({node[0]:.1f}, {node[1]:.1f})", u)
 
 
-def _seen_targets(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray) -> np.ndarray:
-    """Which of the targets ``wanted`` (bool) the viewpoints see, confirmed by the reference."""
+def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: which of the targets ``wanted`` the viewpoints ``(k, 3)`` see, every view
+    confirmed by the reference rules (the fast rows only propose candidates)."""
     terrain, sensor = problem.terrain, problem.instance.sensor
     targets = terrain_targets(terrain)
     seen = np.zeros(targets.flat.size, dtype=bool)
@@ -255,7 +256,7 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     coverage = problem.coverage_for(uavs)
     viewpoints = np.concatenate([p.viewpoints for p in solution.uavs]) \
         if solution.viewpoint_count else np.zeros((0, 3))
-    seen = _seen_targets(problem, np.unique(viewpoints, axis=0), coverage.coverable)
+    seen = reference_seen(problem, np.unique(viewpoints, axis=0), coverage.coverable)
     report.seen = int((seen & coverage.coverable).sum())
     report.coverable = coverage.n_coverable
     report.targets = problem.visibility.n_targets

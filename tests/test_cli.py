@@ -68,9 +68,14 @@ def test_the_installed_command_never_prints_a_traceback():
 def test_solvers_lists_each_with_capabilities(capsys):
     assert main(["solvers"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("pdv  coupled greedy")
-    assert "supports: cones yes, starts yes, exact no" in out
-    assert "--param alpha=0.7" in out
+    from tcover.registry import solver_names
+
+    names = [line.split()[0] for line in out.splitlines() if not line.startswith(" ")]
+    assert names == solver_names()
+    pdv = out[out.index("pdv "):]
+    assert pdv.startswith("pdv          coupled greedy")
+    assert "supports: cones yes, starts yes, exact no" in pdv
+    assert "--param alpha=0.7" in pdv
 
 
 def test_solve_prints_the_table_and_writes_the_solution(tmp_path, capsys):

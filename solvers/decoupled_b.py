@@ -1,0 +1,173 @@
+"""``decoupled-b``: the paper's method B — distance first, then visibility (paper §I, §IV.A).
+
+1. The candidates (the exposure surface's viewpoints) are clustered by distance into one
+   cluster per UAV, inside each active flight-graph component: every active component gets at
+   least one cluster and the rest go to components in proportion to their candidates (largest
+   remainder).  Clustering is k-means (k-means++ seeding from the solver's seed, scipy) on the
+   candidates' horizontal positions.  *Why k-means on position rather than k-medoids on flight
+   distance:* k-medoids needs the flight distance between every pair of candidates — one
+   Dijkstra row per candidate, seconds to minutes on our instances — while inside one component
+   hidden flight distance follows horizontal distance closely; clusters never span components.
+2. For each cluster, a greedy guard set (:func:`~solvers.guards.greedy_guards`) for the targets
+   of ``S_c`` that the cluster's candidates see, guards taken from that cluster only.  Targets
+   that only a pair of partial views from two clusters can see are then covered by a greedy
+   repair over all candidates, each repair guard joining its own cluster.
+3. For each cluster, a Christofides tour (``networkx``) over the metric closure of its guards
+   (flight distances), opened into a path by dropping its longest edge.  With start positions,
+   clusters are the start positions' nearest candidates within their component, the tour
+   includes the start, and it is opened at the start (the longer of its two edges dropped).
+
+The redundancy the paper blames for B's poor results — targets seen by the guards of several
+clusters — is counted in the statistics (``redundant_targets``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import networkx as nx
+import numpy as np
+from scipy.cluster.vq import kmeans2
+
+from solvers.guards import greedy_guards
+from tcover.coverage import coverable_by
+from tcover.solver import Capabilities, SolverResult
+
+
+def cluster_counts(sizes: list[int], uavs: int) -> list[int]:
+    """Clusters per component: at least one each, the rest by size (largest remainder), never
+    more than a component's candidates."""
+    counts = [1] * len(sizes)
+    spare = uavs - len(sizes)
+    while spare > 0:
+        room = [s - c for s, c in zip(sizes, counts, strict=True)]
+        if max(room, default=0) <= 0:
+            break
+        share = [s / c if r > 0 else -1.0 for s, c, r in zip(sizes, counts, room, strict=True)]
+        counts[int(np.argmax(share))] += 1
+        spare -= 1
+    return counts
+
+
+def kmeans_labels(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means labels ``0..k-1`` of ``points`` with no empty cluster (an empty one takes the
+    point farthest from its cluster's centre)."""
+    if k <= 1 or len(points) <= k:
+        return np.arange(len(points)) % max(k, 1) if k > 1 else np.zeros(len(points), int)
+    centres, labels = kmeans2(points, k, minit="++", seed=rng, missing="warn")
+    for empty in [c for c in range(k) if not (labels == c).any()]:
+        far = np.linalg.norm(points - centres[labels], axis=1)
+        far[np.bincount(labels, minlength=k)[labels] <= 1] = -1.0
+        labels[int(np.argmax(far))] = empty
+    return labels
+
+
+def open_tour(nodes: list[int], d: np.ndarray, fixed: int | None = None) -> list[int]:
+    """A Christofides tour over ``nodes`` (indices into the symmetric metric ``d``) opened into
+    a path: at its longest edge, or at ``fixed`` (dropping the longer of its two edges)."""
+    if len(nodes) <= 2:
+        return list(nodes) if fixed is None else [fixed] + [n for n in nodes if n != fixed]
+    graph = nx.Graph()
+    graph.add_weighted_edges_from((a, b, float(d[a, b])) for i, a in enumerate(nodes)
+                                  for b in nodes[i + 1:])
+    cycle = nx.algorithms.approximation.christofides(graph, weight="weight")[:-1]
+    n = len(cycle)
+    if fixed is None:
+        cut = max(range(n), key=lambda i: (d[cycle[i], cycle[(i + 1) % n]], -i))
+        return cycle[cut + 1:] + cycle[:cut + 1]
+    at = cycle.index(fixed)
+    ring = cycle[at:] + cycle[:at]  # starts at fixed
+    # Leaving fixed forwards drops its edge to the last node, and backwards the one to ring[1].
+    return ring if d[fixed, ring[-1]] >= d[fixed, ring[1]] else [fixed] + ring[1:][::-1]
+
+
+class DecoupledBSolver:
+    """Method B of the paper: cluster by distance, guard each cluster, Christofides paths."""
+
+    name = "decoupled-b"
+    description = ("method B: k-means clusters of the exposure surface, a greedy guard set per "
+                   "cluster, Christofides tours opened into paths")
+    capabilities = Capabilities(cones=True, starts=True, exact=False)
+    parameters = ()
+
+    def available(self) -> bool:
+        return True
+
+    def _clusters(self, problem, uavs, rng) -> list[np.ndarray]:
+        cands = problem.candidates
+        coverage = problem.coverage_for(uavs)
+        xy = cands.xyz[:, :2]
+        if problem.start_nodes is not None:
+            starts = problem.graph.xyz[problem.start_nodes, :2]
+            comps = [problem.graph.component_of(s) for s in problem.start_nodes]
+            owner = np.full(cands.count, -1)
+            for c in set(comps):
+                mine = np.flatnonzero(cands.component == c)
+                uav_ids = [u for u in range(uavs) if comps[u] == c]
+                near = np.argmin(np.linalg.norm(xy[mine, None] - starts[None, uav_ids], axis=2),
+                                 axis=1)
+                owner[mine] = np.array(uav_ids)[near]
+            return [np.flatnonzero(owner == u) for u in range(uavs)]
+        active = list(coverage.active_components)
+        members = [np.flatnonzero(cands.component == c) for c in active]
+        clusters = []
+        for idx, k in zip(members, cluster_counts([len(m) for m in members], uavs), strict=True):
+            labels = kmeans_labels(xy[idx], k, rng)
+            clusters += [idx[labels == c] for c in range(k)]
+        return clusters + [np.zeros(0, dtype=np.int64)] * (uavs - len(clusters))
+
+    @staticmethod
+    def _metric(problem, chosen: list[int], start: int | None) -> np.ndarray:
+        """Symmetric flight distances among the guards (and the start, last)."""
+        oracle = problem.distances
+        nodes = problem.candidates.graph_node[chosen]
+        n = len(chosen) + (start is not None)
+        d = np.zeros((n, n))
+        if chosen:
+            d[:len(chosen), :len(chosen)] = oracle.site_rows(nodes)[:, chosen]
+        if start is not None and chosen:
+            d[-1, :-1] = d[:-1, -1] = oracle.site_rows([start])[0, chosen]
+        return (d + d.T) / 2  # Dijkstra rows agree only to the last bits
+
+    def solve(self, problem, uavs, params, seed, time_limit):
+        start = time.perf_counter()
+        rng = np.random.default_rng(seed)
+        vis, cands = problem.visibility, problem.candidates
+        coverable = problem.coverage_for(uavs).coverable
+        clusters = self._clusters(problem, uavs, rng)
+        guards = []
+        for members in clusters:
+            allowed = np.zeros(cands.count, dtype=bool)
+            allowed[members] = True
+            wanted = coverable_by(vis, cands, members) & coverable
+            chosen, _ = greedy_guards(problem, wanted, allowed)
+            guards.append(chosen)
+        covered = coverable_by(vis, cands, np.array([g for gs in guards for g in gs], dtype=int))
+        in_clusters = np.zeros(cands.count, dtype=bool)
+        in_clusters[np.concatenate(clusters)] = True
+        repair, unseen = greedy_guards(problem, coverable & ~covered, in_clusters)
+        cluster_of = {int(k): u for u, members in enumerate(clusters) for k in members}
+        for k in repair:
+            guards[cluster_of[k]].append(k)
+        seen_by = [coverable_by(vis, cands, np.array(g, dtype=int)) & coverable for g in guards]
+        multiplicity = np.sum(seen_by, axis=0) if seen_by else np.zeros(vis.n_targets)
+        routes, timed_out = [], False
+        for u, chosen in enumerate(guards):
+            if time_limit is not None and time.perf_counter() - start > time_limit:
+                timed_out = True
+                routes.append(list(chosen))  # best so far: the guards in the order chosen
+                continue
+            fixed = None if problem.start_nodes is None else int(problem.start_nodes[u])
+            metric = self._metric(problem, chosen, fixed)
+            order = open_tour(list(range(len(metric))), metric,
+                              fixed=None if fixed is None else len(chosen))
+            routes.append([chosen[i] for i in order if i < len(chosen)])
+        status = "time_limit" if timed_out else ("feasible" if not unseen else "infeasible")
+        return SolverResult(routes, status, statistics={
+            "clusters": [len(m) for m in clusters],
+            "guards_per_cluster": [len(g) for g in guards],
+            "guards": sum(len(g) for g in guards),
+            "repair_guards": len(repair),
+            "redundant_targets": int((multiplicity >= 2).sum()),
+            "redundant_views": int(np.maximum(multiplicity - 1, 0).sum()),
+        })
