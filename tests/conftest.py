@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
 
 from tcover.instance import parse_instance
 from tcover.problem import build_problem
@@ -29,6 +30,21 @@ def make_terrain(heights, dx=1.0, dy=1.0, x0=0.0, y0=0.0, valid=None) -> Terrain
     heights = np.where(valid, heights, np.nan)
     return Terrain(heights=heights, valid=valid, los_heights=fill_nodata(heights, valid),
                    dx=float(dx), dy=float(dy), x0=float(x0), y0=float(y0))
+
+
+@st.composite
+def height_grids(draw, max_height=20.0, max_cell=3.0, max_offset=50.0):
+    """``(heights, x0, y0, dx, dy)``: a random small height field (3–9 nodes a side) with
+    distinct cell sizes ``dx != dy`` and an offset origin."""
+    ny = draw(st.integers(3, 9))
+    nx = draw(st.integers(3, 9))
+    values = draw(st.lists(st.floats(0, max_height, allow_nan=False), min_size=ny * nx,
+                           max_size=ny * nx))
+    dx = draw(st.floats(0.5, max_cell))
+    dy = draw(st.floats(0.5, max_cell).filter(lambda v: abs(v - dx) > 1e-3))
+    x0 = draw(st.floats(-max_offset, max_offset))
+    y0 = draw(st.floats(-max_offset, max_offset))
+    return np.array(values).reshape(ny, nx), x0, y0, dx, dy
 
 
 def instance_dict(**overrides) -> dict:

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import make_terrain
+from conftest import height_grids, make_terrain
 from tcover.exposure import compute_exposure, outpost_eyes, z_vis_grid, z_vis_reference
 from tcover.instance import FlightSpec, Outpost
 from tcover.los import segment_blocked_reference
@@ -16,14 +16,8 @@ from tcover.los import segment_blocked_reference
 
 @st.composite
 def terrains_with_outpost(draw):
-    ny = draw(st.integers(3, 9))
-    nx = draw(st.integers(3, 9))
-    values = draw(st.lists(st.floats(0, 30, allow_nan=False), min_size=ny * nx,
-                           max_size=ny * nx))
-    dx = draw(st.floats(0.5, 4.0))
-    dy = draw(st.floats(0.5, 4.0).filter(lambda v: abs(v - dx) > 1e-3))
-    terrain = make_terrain(np.array(values).reshape(ny, nx), dx, dy,
-                           x0=draw(st.floats(-100, 100)), y0=draw(st.floats(-100, 100)))
+    hl, x0, y0, dx, dy = draw(height_grids(max_height=30.0, max_cell=4.0, max_offset=100.0))
+    terrain = make_terrain(hl, dx, dy, x0=x0, y0=y0)
     outpost = Outpost(x=draw(st.floats(terrain.x0, terrain.x1)),
                       y=draw(st.floats(terrain.y0, terrain.y1)),
                       mast=draw(st.floats(0.0, 10.0)),

@@ -8,6 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import height_grids
 from tcover.los import (
     LOS_EPS,
     crossings_reference,
@@ -19,19 +20,7 @@ from tcover.los import (
     segments_blocked_reference_batch,
 )
 
-
-@st.composite
-def terrains(draw):
-    """A random small height field with distinct cell sizes and an offset origin."""
-    ny = draw(st.integers(3, 9))
-    nx = draw(st.integers(3, 9))
-    values = draw(st.lists(st.floats(0, 20, allow_nan=False), min_size=ny * nx,
-                           max_size=ny * nx))
-    dx = draw(st.floats(0.5, 3.0))
-    dy = draw(st.floats(0.5, 3.0).filter(lambda v: abs(v - dx) > 1e-3))
-    x0 = draw(st.floats(-50, 50))
-    y0 = draw(st.floats(-50, 50))
-    return np.array(values).reshape(ny, nx), x0, y0, dx, dy
+terrains = height_grids
 
 
 def _point(draw, hl, x0, y0, dx, dy, z_lo=-5.0, z_hi=40.0):
