@@ -32,7 +32,7 @@ SCALE = 1000
 
 
 def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
-                 starts: np.ndarray | None = None, start_distances: np.ndarray | None = None,
+                 start_distances: np.ndarray | None = None,
                  start_components: np.ndarray | None = None, solutions: int = 200,
                  seconds: float = 10.0, seed: int = 0) -> tuple[list[list[int]] | None, dict]:
     """Open paths over ``n`` guards for ``uavs`` vehicles minimising the summed length.
@@ -45,9 +45,9 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         ``(n,)`` component of each guard.
     uavs
         Number of vehicles.
-    starts, start_distances, start_components
-        With start positions: ``start_distances`` ``(uavs, n)`` from each start to each guard,
-        and each start's component (``starts`` only flags that they are given).
+    start_distances, start_components
+        With start positions: ``(uavs, n)`` distances from each start to each guard, and each
+        start's component.
     solutions, seconds
         Stop guided local search after this many solutions or seconds, whichever first.
     seed
@@ -63,7 +63,7 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
 
     n = len(distances)
     order = np.random.default_rng(seed).permutation(n)
-    with_starts = starts is not None
+    with_starts = start_distances is not None
     # Nodes: 0 the depot (free end, and free start without start positions), 1..n the guards
     # in permuted order, then one node per start.
     n_nodes = 1 + n + (uavs if with_starts else 0)
@@ -180,8 +180,7 @@ class DecoupledASolver:
             budget = min(budget, max(remaining, 0.0))
         extra = {}
         if problem.start_nodes is not None:
-            extra = {"starts": problem.start_nodes,
-                     "start_distances": problem.distances.site_rows(problem.start_nodes)[:, guards],
+            extra = {"start_distances": problem.distances.site_rows(problem.start_nodes)[:, guards],
                      "start_components": np.array([problem.graph.component_of(s)
                                                    for s in problem.start_nodes])}
         routes, route_stats = route_guards(d, cands.component[guards], uavs,

@@ -52,8 +52,10 @@ def cluster_counts(sizes: list[int], uavs: int) -> list[int]:
 def kmeans_labels(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
     """k-means labels ``0..k-1`` of ``points`` with no empty cluster (an empty one takes the
     point farthest from its cluster's centre)."""
-    if k <= 1 or len(points) <= k:
-        return np.arange(len(points)) % max(k, 1) if k > 1 else np.zeros(len(points), int)
+    if k <= 1:
+        return np.zeros(len(points), dtype=int)
+    if len(points) <= k:  # one point a cluster (cluster_counts never asks for more)
+        return np.arange(len(points))
     centres, labels = kmeans2(points, k, minit="++", seed=rng, missing="warn")
     for empty in [c for c in range(k) if not (labels == c).any()]:
         far = np.linalg.norm(points - centres[labels], axis=1)

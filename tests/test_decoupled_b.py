@@ -34,14 +34,15 @@ def test_exactly_one_cluster_per_uav_and_paths_stay_in_them(demo, uavs):
 def test_redundancy_is_counted_and_reported(demo):
     solution = solve(demo, "decoupled-b", uavs=4, seed=2)
     vis, cands, cov = demo.visibility, demo.candidates, demo.coverage_for(4).coverable
-    routes = solution.statistics  # recomputed below from the flown viewpoints
+    stats = solution.statistics
+    # Recomputed from the flown viewpoints: which clusters' guards see each target.
     seen = [coverable_by(vis, cands, np.flatnonzero((cands.xyz[:, None] == p.viewpoints[None])
                                                     .all(axis=2).any(axis=1))) & cov
             for p in solution.uavs]
     multiplicity = np.sum(seen, axis=0)
-    assert routes["redundant_targets"] == int((multiplicity >= 2).sum()) > 0
-    assert routes["redundant_views"] == int(np.maximum(multiplicity - 1, 0).sum())
-    assert routes["guards"] == solution.viewpoint_count
+    assert stats["redundant_targets"] == int((multiplicity >= 2).sum()) > 0
+    assert stats["redundant_views"] == int(np.maximum(multiplicity - 1, 0).sum())
+    assert stats["guards"] == solution.viewpoint_count
 
 
 def test_more_clusters_more_redundancy_on_the_demo(demo):
