@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from tcover.errors import InputError
 from tcover.instance import read_instance
@@ -107,8 +108,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
     instance = read_instance(args.instance)
     solver = get_solver(args.solver)
     if args.output and not args.overwrite:
-        from pathlib import Path
-
         if Path(args.output).exists():
             raise InputError(args.output, "already exists (pass --overwrite to replace it)")
     progress = None if args.quiet else _stderr_progress
@@ -142,6 +141,48 @@ def cmd_verify(args: argparse.Namespace) -> int:
     report = verify_solution(instance, solution, check_digest=not args.any_instance)
     print(_format_verification(report, solution))
     return EXIT_OK if report.valid else EXIT_INVALID
+
+
+def cmd_suite(args: argparse.Namespace) -> int:
+    from tcover.suite import write_suite
+
+    paths = write_suite(args.spec, args.output, overwrite=args.overwrite)
+    print(f"wrote {len(paths)} instances to {args.output}")
+    return EXIT_OK
+
+
+def cmd_optima(args: argparse.Namespace) -> int:
+    from tcover.optima import write_optima
+
+    output = args.output or str(Path(args.suite) / "optima.json")
+    data = write_optima(args.suite, output, time_limit=args.time_limit,
+                        cross_check=not args.no_cpsat, overwrite=args.overwrite,
+                        progress=None if args.quiet else
+                        (lambda name: print(f"tcover: certifying {name}...", file=sys.stderr,
+                                            flush=True)))
+    records = data["instances"].values()
+    certified = sum(r["certified"] for r in records)
+    print(f"{certified} of {len(records)} optima certified (time limit {args.time_limit:g} s); "
+          f"wrote {output}")
+    return EXIT_OK
+
+
+def cmd_gaps(args: argparse.Namespace) -> int:
+    from tcover.gaps import mean_gaps, write_gaps
+
+    optima = args.optima or str(Path(args.suite) / "optima.json")
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    for name in solvers:
+        get_solver(name)
+    rows = write_gaps(args.suite, optima, solvers, args.output, args.record,
+                      time_limit=args.time_limit, overwrite=args.overwrite,
+                      progress=None if args.quiet else
+                      (lambda what: print(f"tcover: {what}...", file=sys.stderr, flush=True)))
+    for name, m in mean_gaps(rows).items():
+        gap = "—" if m["mean_gap"] is None else f"{100 * m['mean_gap']:.2f}%"
+        print(f"{name:<12} mean gap {gap:>8}  failed {m['failed']}/{m['runs']}")
+    print(f"wrote {args.output}" + (f" and {args.record}" if args.record else ""))
+    return EXIT_OK
 
 
 def _number_at_least(kind: type, minimum: float, what: str):
@@ -207,6 +248,41 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--any-instance", action="store_true",
                         help="check even if the solution records another instance's digest")
     verify.set_defaults(func=cmd_verify)
+
+    suite = sub.add_parser("suite", help="write the instance files of a suite spec",
+                           description="Expand a suite spec (tcover-suite/1) into one instance "
+                           "file per instance; the same spec always gives the same files.")
+    suite.add_argument("spec", help="suite spec file (tcover-suite/1 JSON)")
+    suite.add_argument("-o", "--output", required=True, help="folder for the instance files")
+    suite.add_argument("--overwrite", action="store_true", help="replace existing files")
+    suite.set_defaults(func=cmd_suite)
+
+    optima = sub.add_parser("optima", help="certify the optimum of every instance of a suite",
+                            description="Solve every instance of a suite folder with milp "
+                            "(cross-checked by cpsat), verify, and write the optima file.")
+    optima.add_argument("suite", help="folder of instance files")
+    optima.add_argument("-o", "--output", default=None,
+                        help="optima file (default SUITE/optima.json)")
+    optima.add_argument("--time-limit", type=_non_negative_float, default=60.0,
+                        help="seconds per instance and exact solver (default 60)")
+    optima.add_argument("--no-cpsat", action="store_true", help="skip the CP-SAT cross-check")
+    optima.add_argument("--overwrite", action="store_true")
+    optima.add_argument("--quiet", action="store_true")
+    optima.set_defaults(func=cmd_optima)
+
+    gaps = sub.add_parser("gaps", help="optimality gaps of solvers on a suite with optima",
+                          description="Run solvers on every instance of a suite, verify, and "
+                          "write the gap report (and a JSON record for regression tests).")
+    gaps.add_argument("suite", help="folder of instance files")
+    gaps.add_argument("--optima", default=None, help="optima file (default SUITE/optima.json)")
+    gaps.add_argument("--solvers", default="pdv,decoupled-a,decoupled-b,milp,cpsat")
+    gaps.add_argument("-o", "--output", default="reports/gaps.md")
+    gaps.add_argument("--record", default=None, help="also write the gaps as JSON here")
+    gaps.add_argument("--time-limit", type=_non_negative_float, default=60.0)
+    gaps.add_argument("--overwrite", action="store_true")
+    gaps.add_argument("--quiet", action="store_true")
+    gaps.set_defaults(func=cmd_gaps)
+
     return parser
 
 

@@ -22,8 +22,12 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes, *, overwrite: bool 
         raise InputError(str(path), "already exists (pass --overwrite to replace it)")
     if not path.parent.is_dir():
         raise InputError(str(path), f"folder {str(path.parent)!r} does not exist")
+    # mkstemp makes a private (0600) file; give the result the usual permissions instead, or
+    # keep those of the file it replaces.
+    mode = path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~_umask()
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -33,6 +37,12 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes, *, overwrite: bool 
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, *, overwrite: bool = False) -> None:

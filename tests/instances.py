@@ -52,5 +52,29 @@ def with_starts() -> dict:
     return instance_dict(name="with-starts", starts=[[150, 170], [180, 0]])
 
 
+def capped(make, most: int = 40):
+    """A variant of a named instance with at most ``most`` candidates (for exact solvers)."""
+
+    def variant() -> dict:
+        data = make()
+        data["name"] = f"{data['name']}-{most}"
+        data["candidates"] = {"max": most}
+        return data
+
+    return variant
+
+
+def small_suite(name: str):
+    """An instance of instances/small/ (certified optimum)."""
+
+    def load() -> dict:
+        return json.loads((ROOT / "instances" / "small" / f"{name}.json").read_text())
+
+    return load
+
+
 NAMED = {"demo": demo, "small-hills": small_hills, "cones": cones, "two-shadows": two_shadows,
-         "exposed": exposed, "with-starts": with_starts}
+         "exposed": exposed, "with-starts": with_starts,
+         "small-hills-25": capped(small_hills, 25), "with-starts-25": capped(with_starts, 25),
+         "cones-25": capped(cones, 25), "two-shadows-25": capped(two_shadows, 25),
+         "small-21-cones-starts": small_suite("small-21-undulations")}

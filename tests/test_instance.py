@@ -102,3 +102,15 @@ def test_heights_null_is_nodata_when_declared():
     inst = parse_instance(json.dumps(instance_dict(terrain={"heights": [[1, None], [3, 4]],
                                                             "cell_size": 1, "nodata": "nan"})))
     assert np.isnan(inst.terrain.heights[0, 1])
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    inst = parse_instance(json.dumps(instance_dict()))
+    path = tmp_path / "inst.json"
+    write_instance(inst, path)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask

@@ -22,8 +22,10 @@ from tcover.solve import solve
 from tcover.verify import verify_solution
 
 SOLVERS = solver_names()
-#: Instances small enough for every solver, including exact ones.
-CASES = ["small-hills", "cones", "two-shadows", "exposed", "with-starts"]
+#: Instances small enough for every solver, exact ones included, to finish in seconds (CP-SAT
+#: proves about 30 viewpoints): the behaviours, not the scale, are under test here.
+CASES = ["small-hills-25", "cones-25", "two-shadows-25", "exposed", "with-starts-25",
+         "small-21-cones-starts"]
 
 
 @pytest.fixture(scope="module")
@@ -77,15 +79,17 @@ def test_solution_verifies_and_states_what_the_verifier_recounts(solver, case, p
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_same_seed_same_solution(solver, problems):
-    _, problem = problems("small-hills")
+    _, problem = problems("small-hills-25")
     first = solve(problem, solver, seed=7, time_limit=60)
-    again = solve(build(instances.small_hills()), solver, seed=7, time_limit=60)
+    again = solve(build(instances.NAMED["small-hills-25"]()), solver, seed=7, time_limit=60)
     assert _without_timings(first) == _without_timings(again)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_time_limit_is_honoured_and_marked(solver):
-    problem = build(instances.demo(), uavs=2)
+    data = instances.demo()
+    data["candidates"] = {"stride": 2}  # 158 candidates: too many to finish in no time
+    problem = build(data, uavs=2)
     start = time.perf_counter()
     solution = solve(problem, solver, seed=0, time_limit=0.0)
     elapsed = time.perf_counter() - start
@@ -100,7 +104,7 @@ def test_time_limit_is_honoured_and_marked(solver):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_uncoverable_targets_are_reported_not_hidden(solver, problems):
-    _, problem = problems("two-shadows")
+    _, problem = problems("two-shadows-25")
     solution = solve(problem, solver, seed=0, time_limit=60)
     assert solution.statistics["uncoverable_inactive_components"] > 50
     assert solution.coverage.uncoverable >= solution.statistics["uncoverable_inactive_components"]

@@ -1,0 +1,124 @@
+"""The exact MILP against independent oracles, its reductions and its time limit."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import instances
+from conftest import build
+from solvers.milp import cover_data
+from tcover.solve import solve
+from tcover.verify import verify_solution
+from tiny import TINY, exhaustive_optimum, flow_optimum
+
+
+@pytest.fixture(scope="module", params=sorted(TINY))
+def tiny(request):
+    return build(TINY[request.param])
+
+
+def test_tiny_instances_are_tiny(tiny):
+    assert 3 <= tiny.candidates.count <= 10
+    assert tiny.coverage.n_coverable > 0
+
+
+def test_milp_equals_exhaustive_enumeration(tiny):
+    solution = solve(tiny, "milp", time_limit=60)
+    assert solution.status == "optimal"
+    assert verify_solution(tiny.instance, solution, tiny).valid
+    expected = exhaustive_optimum(tiny, tiny.uavs)
+    assert solution.total_length == pytest.approx(expected, rel=1e-6, abs=1e-6)
+    assert solution.lower_bound == pytest.approx(expected, rel=1e-6, abs=1e-6)
+
+
+def test_compact_flow_formulation_agrees(tiny):
+    if tiny.start_nodes is not None:
+        pytest.skip("the flow formulation here has free starts")
+    milp = solve(tiny, "milp", time_limit=60)
+    assert flow_optimum(tiny, tiny.uavs) == pytest.approx(milp.total_length, rel=1e-6,
+                                                             abs=1e-6)
+
+
+def test_milp_with_start_positions_equals_enumeration():
+    data = dict(TINY["tiny-ridges-2uav"])
+    problem = build(data)
+    xy = problem.graph.xyz[problem.candidates.graph_node[[0, -1]], :2]
+    data = dict(data, name="tiny-starts", starts=xy.tolist())
+    problem = build(data)
+    solution = solve(problem, "milp", time_limit=60)
+    assert solution.status == "optimal"
+    assert verify_solution(problem.instance, solution, problem).valid
+    assert solution.total_length == pytest.approx(exhaustive_optimum(problem, 2), rel=1e-6)
+
+
+def test_reductions_keep_only_what_can_matter():
+    problem = build(instances.small_hills())
+    data = cover_data(problem, problem.uavs)
+    normal = problem.visibility.dense()
+    # Dropped viewpoints see nothing of S_c or lie where no UAV flies; no kept target is
+    # dominated by another.
+    kept = set(data.cand.tolist())
+    active = set(problem.coverage.active_components)
+    for k in range(problem.candidates.count):
+        if k not in kept:
+            assert (int(problem.candidates.component[k]) not in active
+                    or not (normal[k] & problem.coverage.coverable).any())
+    sets = [set(s.tolist()) for s in data.normal]
+    for a, sa in enumerate(sets):
+        for b, sb in enumerate(sets):
+            assert a == b or not (sa < sb)
+    # A target seen by a single viewpoint fixes it.
+    for k in data.fixed:
+        assert any(len(s) == 1 and k in s for s in sets)
+    assert data.dropped_targets > 0
+
+
+def test_a_short_time_limit_returns_a_verified_incumbent_and_bound():
+    data = instances.demo()
+    data["candidates"] = {"stride": 2}
+    problem = build(data, uavs=2)
+    start = time.perf_counter()
+    solution = solve(problem, "milp", time_limit=3.0)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 3.0 + 1.5
+    assert solution.status == "time_limit"
+    assert verify_solution(problem.instance, solution, problem).valid
+    assert 0 < solution.lower_bound <= solution.total_length
+    assert 0 < solution.gap < 1
+
+
+def test_statistics_report_cuts_and_bounds():
+    problem = build(instances.small_hills())
+    stats = solve(problem, "milp", time_limit=60).statistics
+    assert stats["cut_rounds"] >= 1 and stats["mip_solves"] >= 1
+    assert stats["cuts"]["subtour"] + stats["cuts"]["covering"] > 0
+    assert stats["root_bound"] > 0 and stats["viewpoints"] <= problem.candidates.count
+    assert np.isfinite(stats["first_incumbent"]["length"])
+
+
+def test_cycles_no_path_reaches_are_repaired_into_paths():
+    """A timed-out incumbent may hold subtours: they are cut open and joined to the paths."""
+    from solvers.milp import build_model, cycles_without_ends, routes_of, values_of
+
+    problem = build(instances.small_hills(), uavs=1)
+    data = cover_data(problem, 1)
+    model = build_model(data, 1, None, None)
+    ncol = model.h.getNumCol()
+    nodes = list(range(min(data.n, 6)))
+    assert len(nodes) >= 5
+    path, cycle = nodes[:2], nodes[2:5]
+    values = values_of(model, [path], ncol)
+    index = {(int(a), int(b)): int(c) for (a, b), c in zip(model.links, model.link_cols,
+                                                            strict=True)}
+    for a, b in zip(cycle, cycle[1:] + cycle[:1], strict=True):
+        values[index[(min(a, b), max(a, b))]] = 1.0
+    values[model.y[cycle]] = 1.0
+    lost = cycles_without_ends(model, values)
+    assert [sorted(g.tolist()) for g in lost] == [sorted(cycle)]
+    routes = routes_of(model, data, values, 1)
+    assert len(routes) == 1 and sorted(routes[0]) == sorted(path + cycle)
+    # The repaired plan is a real path: no cycle is left.
+    assert cycles_without_ends(model, values_of(model, routes, ncol)) == []
