@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.pdv import PDVSolver
-from tcover.solver import Capabilities, Param, SolverResult
+from tcover.solver import Capabilities, Param, SolverResult, importable
 from tcover.visibility import azimuth_gap, azimuths
 
 SCALE = 10**6  # micrometres
@@ -49,11 +49,7 @@ class CPSATSolver:
     )
 
     def available(self) -> bool:
-        try:
-            from ortools.sat.python import cp_model  # noqa: F401
-        except ImportError:
-            return False
-        return True
+        return importable("ortools.sat.python.cp_model")
 
     def solve(self, problem, uavs, params, seed, time_limit):
         from ortools.sat.python import cp_model

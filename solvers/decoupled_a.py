@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from solvers.guards import greedy_guards
-from tcover.solver import Capabilities, Param, SolverResult
+from tcover.solver import Capabilities, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
 SCALE = 1000
@@ -153,11 +153,7 @@ class DecoupledASolver:
     )
 
     def available(self) -> bool:
-        try:
-            import ortools  # noqa: F401
-        except ImportError:
-            return False
-        return True
+        return importable("ortools.constraint_solver.pywrapcp")
 
     def solve(self, problem, uavs, params, seed, time_limit):
         start = time.perf_counter()

@@ -45,7 +45,7 @@ from scipy.sparse.csgraph import connected_components, maximum_flow
 from solvers.guards import quiet_highs
 from solvers.pdv import PDVSolver
 from tcover.errors import InputError
-from tcover.solver import Capabilities, Param, SolverResult
+from tcover.solver import Capabilities, Param, SolverResult, importable
 from tcover.visibility import azimuth_gap, azimuths
 
 CAP_SCALE = 10**6
@@ -613,11 +613,7 @@ class MILPSolver:
     )
 
     def available(self) -> bool:
-        try:
-            import highspy  # noqa: F401
-        except ImportError:
-            return False
-        return True
+        return importable("highspy")
 
     def solve(self, problem, uavs, params, seed, time_limit):
         return _MILPRun(problem, uavs, params, seed, time_limit).run()

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -185,6 +187,62 @@ def cmd_gaps(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _int_list(text: str, what: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(what, f"expected integers separated by commas, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise InputError(what, f"expected positive integers, got {text!r}")
+    return sorted(set(values))
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tcover.bench import bench, parse_param_grid
+
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    for name in solvers:
+        get_solver(name)
+    uavs = None if args.uavs is None else _int_list(args.uavs, "--uavs")
+    grid = parse_param_grid(args.param, solvers)
+    bar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True,
+                       desc="tcover bench", mininterval=1.0)
+        bar.update(done - bar.n)
+
+    command = "tcover " + shlex.join(args.argv)
+    signal.signal(signal.SIGTERM, _interrupt)  # a killed bench stops its workers too
+    try:
+        counts = bench(args.suite, args.output, solvers, uavs=uavs, grid=grid, seeds=args.seeds,
+                       cones=args.cones, time_limit=args.time_limit, workers=args.workers,
+                       scheduler=args.scheduler, command=command,
+                       progress=None if args.quiet else progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"{counts['runs']} runs: {counts['verified']} verified, {counts['failed']} failed; "
+          f"{counts['skipped']} already in {Path(args.output) / 'results.jsonl'}")
+    return EXIT_INVALID if counts["failed"] else EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from tcover.report import write_report
+
+    for path in write_report(args.folder, overwrite=args.overwrite):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
 def _number_at_least(kind: type, minimum: float, what: str):
     """An argparse type: a ``kind`` number that is at least ``minimum``."""
 
@@ -283,13 +341,46 @@ def build_parser() -> argparse.ArgumentParser:
     gaps.add_argument("--quiet", action="store_true")
     gaps.set_defaults(func=cmd_gaps)
 
+    import os
+
+    bench = sub.add_parser("bench", help="run solvers over a suite and record verified results",
+                           description="Run every (instance, solver, parameters, UAVs, seed) "
+                           "of a suite, verify each solution and append one row per run to "
+                           "OUTPUT/results.jsonl; rerunning skips finished runs.")
+    bench.add_argument("suite", help="folder of instance files")
+    bench.add_argument("--solvers", default="pdv,decoupled-a,decoupled-b")
+    bench.add_argument("--uavs", default=None,
+                       help="UAV counts, e.g. 2,3,4,5 (default: each instance's own)")
+    bench.add_argument("--cones", action="store_true",
+                       help="use viewing cones (the instance's, or the defaults) everywhere")
+    bench.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
+                       help="sweep a parameter of the solvers that have it (repeatable)")
+    bench.add_argument("--seeds", type=_positive_int, default=1, help="seeds 0..N-1 (1)")
+    bench.add_argument("--time-limit", type=_non_negative_float, default=None,
+                       help="seconds per run (default: the solvers' own caps)")
+    bench.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                       help="local processes (default: one per core)")
+    bench.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on this Dask distributed scheduler, e.g. tcp://host:8786")
+    bench.add_argument("-o", "--output", required=True, help="folder for results.jsonl")
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    bench.set_defaults(func=cmd_bench)
+
+    report = sub.add_parser("report", help="tables and figures from a bench's results",
+                            description="Write FOLDER/report.md and PNG figures recomputed "
+                            "from FOLDER/results.jsonl.")
+    report.add_argument("folder", help="a bench's output folder")
+    report.add_argument("--overwrite", action="store_true")
+    report.set_defaults(func=cmd_report)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``tcover`` command; returns the exit status."""
     try:
+        argv = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(argv)
+        args.argv = argv
         return args.func(args)
     except InputError as exc:
         print(f"tcover: error: {exc}", file=sys.stderr)

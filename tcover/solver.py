@@ -146,3 +146,13 @@ def _split(text: str) -> tuple[str, str]:
     if not sep or not name:
         raise InputError("--param", f"expected name=value, got {text!r}")
     return name.strip(), value.strip()
+
+
+def importable(module: str) -> bool:
+    """Whether ``module`` can be imported (a solver's :meth:`Solver.available`)."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a parent package is missing
+        return False

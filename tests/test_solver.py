@@ -32,3 +32,11 @@ def test_bad_parameters_are_refused_with_the_reason(given, message):
 def test_results_only_take_known_statuses():
     with pytest.raises(ValueError):
         SolverResult(routes=[], status="done")
+
+
+def test_importable_tells_installed_modules_from_missing_ones():
+    from tcover.solver import importable
+
+    assert importable("numpy") and importable("ortools.sat.python.cp_model")
+    assert not importable("no_such_module_tcover")
+    assert not importable("no_such_package_tcover.sub")

@@ -1,0 +1,335 @@
+"""Benchmark runs over a suite of instances (``tcover bench``).
+
+A *run* is one (instance, solver, parameter overrides, UAV count, seed, cone model) and gives
+one row of ``results.jsonl``: the verified length and coverage, runtime, status, and the lower
+bound and certified optimum where known.  A run whose solution does not verify is recorded with
+``verified: false`` (and its first violations) and never counted by the report.
+
+Runs that share an instance, cone model and UAV count form one *task*, so a worker builds each
+model once.  Tasks go to local processes (``workers``) or to a Dask distributed cluster
+(``scheduler``); the caller appends rows as tasks finish, each line flushed and synced, so an
+interrupted bench loses nothing already written, and rerunning it skips the finished runs (a
+line cut short by the interruption is dropped).  Dask workers must see the suite folder at the
+same path (a shared file system) and have tcover installed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import itertools
+import json
+import os
+import platform
+import socket
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from tcover.errors import InputError
+from tcover.instance import ConeSpec, Instance, read_instance
+from tcover.optima import optimum_of
+from tcover.problem import Problem, build_problem
+from tcover.registry import get_solver
+from tcover.solve import solve
+from tcover.suite import suite_instances
+from tcover.verify import verify_solution
+
+RESULTS = "results.jsonl"
+CONFIG = "bench.json"
+#: Fields that identify a run; a row with the same values is the same run.
+KEY_FIELDS = ("instance", "solver", "params", "uavs", "seed", "cones")
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """The runs of one instance under one cone setting and UAV count.
+
+    ``runs`` holds ``(solver, params, seed)`` with ``params`` the overrides as a mapping.
+    ``optimum`` is the certified optimum when it applies (same UAVs, same cone model);
+    ``family`` the terrain family of a generated terrain.
+    """
+
+    path: str
+    instance: str
+    cones: bool
+    uavs: int
+    runs: tuple[tuple[str, Mapping[str, Any], int], ...]
+    time_limit: float | None
+    optimum: float | None
+    family: str | None = None
+
+
+def run_key(row: Mapping[str, Any]) -> str:
+    """The identity of a run as a string (params key-sorted)."""
+    return json.dumps([row[k] for k in KEY_FIELDS], sort_keys=True)
+
+
+def param_grid(solver: str, grid: Mapping[str, Sequence[str]]) -> list[dict[str, Any]]:
+    """Every combination of the grid's values for the parameters ``solver`` declares.
+
+    Parameters a solver does not declare are left out for it, so ``--param alpha=...`` sweeps
+    ``pdv`` while a baseline in the same bench runs once with its defaults.
+    """
+    declared = {p.name: p for p in get_solver(solver).parameters}
+    names = [n for n in grid if n in declared]
+    values = [[declared[n].parse(v) for v in grid[n]] for n in names]
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+
+
+def parse_param_grid(texts: Iterable[str], solvers: Sequence[str]) -> dict[str, list[str]]:
+    """``name=v1,v2,...`` strings to a grid; each name must belong to one of the solvers."""
+    grid: dict[str, list[str]] = {}
+    declared = {p.name for s in solvers for p in get_solver(s).parameters}
+    for text in texts:
+        name, sep, values = text.partition("=")
+        name = name.strip()
+        if not sep or not name or not values.strip():
+            raise InputError("--param", f"expected name=v1,v2,..., got {text!r}")
+        if name not in declared:
+            raise InputError(f"--param {name}", f"none of {', '.join(solvers)} has this parameter")
+        if name in grid:
+            raise InputError(f"--param {name}", "given twice")
+        grid[name] = [v.strip() for v in values.split(",") if v.strip()]
+    for solver in solvers:
+        param_grid(solver, grid)  # refuse bad values before any run starts
+    return grid
+
+
+def _optimum_for(record: dict | None, instance: Instance, uavs: int, cones: bool):
+    """The certified optimum, if it is for this file, UAV count and cone model."""
+    if record is None or uavs != instance.uavs or record.get("sha256") != instance.sha256:
+        return None
+    if cones != (instance.sensor.cones is not None):
+        return None
+    return optimum_of(record)
+
+
+def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
+               uavs: Sequence[int] | None = None, grid: Mapping[str, Sequence[str]] = {},
+               seeds: int = 1, cones: bool = False, time_limit: float | None = None,
+               done: set[str] = frozenset()) -> list[Task]:
+    """The tasks of a bench, leaving out the runs in ``done`` (keys from :func:`run_key`).
+
+    ``uavs`` ``None`` uses each instance's own UAV count.  A run's ``cones`` is the model it
+    uses: ``cones`` asks for it everywhere, and an instance with its own cones always uses them.
+    The certified optima of ``folder/optima.json`` (if present) are attached where they apply.
+    """
+    from tcover.optima import read_optima
+
+    optima_path = Path(folder) / "optima.json"
+    optima = read_optima(optima_path) if optima_path.exists() else {}
+    combos = [(s, p) for s in solvers for p in param_grid(s, grid)]
+    tasks = []
+    for path in suite_instances(folder):
+        instance = read_instance(path)
+        uses_cones = cones or instance.sensor.cones is not None
+        for m in (uavs or [instance.uavs]):
+            runs = []
+            for (solver, params), seed in itertools.product(combos, range(seeds)):
+                key = run_key({"instance": path.stem, "solver": solver, "params": params,
+                               "uavs": m, "seed": seed, "cones": uses_cones})
+                if key not in done:
+                    runs.append((solver, params, seed))
+            if runs:
+                optimum = _optimum_for(optima.get(path.stem), instance, m, uses_cones)
+                family = instance.terrain.generator.family if instance.terrain.generator \
+                    else None
+                tasks.append(Task(str(path.resolve()), path.stem, uses_cones, m, tuple(runs),
+                                  time_limit, optimum, family))
+    return tasks
+
+
+def with_cones(instance: Instance) -> Instance:
+    """The instance under the cone model (its own cones, or the defaults of paper §III.D)."""
+    if instance.sensor.cones is not None:
+        return instance
+    sensor = dataclasses.replace(instance.sensor, cones=ConeSpec())
+    return dataclasses.replace(instance, sensor=sensor)
+
+
+#: The last model each worker thread built: consecutive tasks of one instance reuse it.
+_last_model = threading.local()
+
+
+def _model(path: str, cones: bool) -> tuple[Instance, Problem]:
+    instance = read_instance(path)
+    key = (path, instance.sha256, cones)
+    if getattr(_last_model, "key", None) != key:
+        if cones:
+            instance = with_cones(instance)
+        _last_model.key, _last_model.value = key, (instance, build_problem(instance))
+    return _last_model.value
+
+
+def _one_run(instance: Instance, problem: Problem, task: Task, solver: str,
+             params: Mapping[str, Any], seed: int) -> dict:
+    row: dict[str, Any] = {"instance": task.instance, "solver": solver, "params": dict(params),
+                           "uavs": task.uavs, "seed": seed, "cones": task.cones,
+                           "time_limit": task.time_limit, "optimum": task.optimum,
+                           "family": task.family}
+    try:
+        solution = solve(problem, solver, uavs=task.uavs, params=params, seed=seed,
+                         time_limit=task.time_limit)
+        report = verify_solution(instance, solution, problem)
+    except Exception as exc:  # noqa: BLE001 - one broken run must not stop a bench of hundreds
+        why = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}"
+        return row | {"status": "error", "verified": False, "error": why}
+    row |= {"status": solution.status, "verified": report.valid,
+            "length": report.total_length if report.valid else None,
+            "seen": report.seen, "coverable": report.coverable,
+            "runtime_s": round(solution.runtime_s, 4), "lower_bound": solution.lower_bound,
+            "viewpoints": solution.viewpoint_count}
+    if not report.valid:
+        row["violations"] = [v.message for v in report.violations[:5]]
+    return row
+
+
+def run_task(task: Task) -> list[dict]:
+    """Build the task's model (or reuse the last one) and do its runs; one row per run."""
+    try:
+        instance, problem = _model(task.path, task.cones)
+    except InputError as exc:
+        return [{"instance": task.instance, "solver": s, "params": dict(p), "uavs": task.uavs,
+                 "seed": seed, "cones": task.cones, "status": "error", "verified": False,
+                 "error": str(exc)} for s, p, seed in task.runs]
+    host = socket.gethostname()
+    rows = []
+    for solver, params, seed in task.runs:
+        row = _one_run(instance, problem, task, solver, params, seed)
+        row["host"] = host
+        row["finished"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------------------------------
+# The results file
+
+
+def read_results(folder: str | os.PathLike, *, repair: bool = False) -> list[dict]:
+    """The rows of ``folder/results.jsonl``.
+
+    A last line without its newline is what an interrupted write leaves: it is ignored, and with
+    ``repair`` cut from the file so that appending starts on a fresh line.  Any other line that
+    is not a row is refused.
+    """
+    path = Path(folder) / RESULTS
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    complete = data[: data.rfind(b"\n") + 1]
+    if repair and len(complete) != len(data):
+        with open(path, "r+b") as handle:
+            handle.truncate(len(complete))
+    rows = []
+    for number, line in enumerate(complete.decode("utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}:{number}", f"not a JSON row ({exc.msg})") from None
+        if not isinstance(row, dict) or any(k not in row for k in KEY_FIELDS + ("verified",)):
+            raise InputError(f"{path}:{number}", "is not a bench row (needs "
+                             + ", ".join(KEY_FIELDS + ("verified",)) + ")")
+        rows.append(row)
+    return rows
+
+
+def append_rows(folder: str | os.PathLike, rows: Iterable[dict]) -> None:
+    """Append rows to ``results.jsonl``, flushed and synced so a crash keeps them."""
+    with open(Path(folder) / RESULTS, "a", encoding="utf-8") as handle:
+        for row in rows:
+            handle.write(json.dumps(row, sort_keys=True) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def machine() -> dict:
+    """Where a bench ran: host, platform, Python, cores."""
+    return {"host": socket.gethostname(), "platform": platform.platform(),
+            "python": platform.python_version(), "cpus": os.cpu_count()}
+
+
+def record_command(folder: str | os.PathLike, command: str, engine: str) -> None:
+    """Add this invocation to ``bench.json`` (the commands that wrote the results)."""
+    path = Path(folder) / CONFIG
+    config = json.loads(path.read_text()) if path.exists() else {"commands": []}
+    config["commands"].append({"command": command, "engine": engine, "machine": machine(),
+                               "started": datetime.datetime.now(datetime.UTC)
+                               .isoformat(timespec="seconds")})
+    from tcover.files import write_text_atomic
+
+    write_text_atomic(path, json.dumps(config, indent=1) + "\n", overwrite=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Engines
+
+
+def run_local(tasks: Sequence[Task], workers: int) -> Iterator[list[dict]]:
+    """Rows of each task as it finishes, on ``workers`` local processes (1: in this one)."""
+    if workers <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield run_task(task)
+        return
+    import multiprocessing
+
+    # spawn, not fork: OR-Tools and numba keep threads that a forked child must not inherit.
+    # Leaving the block (also on an interrupt) terminates the workers.
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        yield from pool.imap_unordered(run_task, tasks)
+
+
+def run_dask(tasks: Sequence[Task], scheduler: str) -> Iterator[list[dict]]:
+    """Rows of each task as it finishes, on the Dask distributed cluster at ``scheduler``."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler", "needs Dask distributed (pip install "
+                         "'tcover[dask]')") from None
+    try:
+        client = Client(scheduler, timeout=10)
+    except (OSError, TimeoutError) as exc:
+        raise InputError("--scheduler", f"cannot reach {scheduler}: {exc}") from None
+    with client:
+        futures = [client.submit(run_task, task, pure=False) for task in tasks]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequence[str], *,
+          uavs: Sequence[int] | None = None, grid: Mapping[str, Sequence[str]] = {},
+          seeds: int = 1, cones: bool = False, time_limit: float | None = None,
+          workers: int = 1, scheduler: str | None = None, command: str = "",
+          progress: Callable[[int, int], None] | None = None) -> dict:
+    """Run every run of a bench not yet in ``output/results.jsonl``; returns counts.
+
+    ``progress(done, total)`` is called after every finished task.
+    """
+    for name in solvers:
+        get_solver(name)
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    done = {run_key(r) for r in read_results(output, repair=True)}
+    tasks = plan_tasks(folder, solvers, uavs=uavs, grid=grid, seeds=seeds, cones=cones,
+                       time_limit=time_limit, done=done)
+    total = sum(len(t.runs) for t in tasks)
+    counts = {"skipped": len(done), "runs": total, "verified": 0, "failed": 0}
+    if not tasks:
+        return counts
+    record_command(output, command, scheduler or f"local, {workers} processes")
+    engine = run_dask(tasks, scheduler) if scheduler else run_local(tasks, workers)
+    finished = 0
+    if progress:
+        progress(0, total)
+    for rows in engine:
+        append_rows(output, rows)
+        finished += len(rows)
+        counts["verified"] += sum(r["verified"] for r in rows)
+        counts["failed"] += sum(not r["verified"] for r in rows)
+        if progress:
+            progress(finished, total)
+    return counts
