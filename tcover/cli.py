@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shlex
 import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from tcover.errors import InputError
 from tcover.instance import read_instance
@@ -243,6 +246,119 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _floats(text: str, what: str, counts: tuple[int, ...]) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(what, f"expected numbers separated by commas, got {text!r}") from None
+    if len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise InputError(what, f"expected {' or '.join(map(str, counts))} finite numbers, "
+                         f"got {text!r}")
+    return values
+
+
+def _georef_for(terrain, origin: str | None):
+    """The terrain's own georeference, or the local one ``--origin LON,LAT`` sets up."""
+    from tcover.geo import local_georeference
+
+    if origin is not None:
+        if terrain.georef is not None:
+            raise InputError("--origin", "the instance's terrain has its own CRS; drop --origin")
+        return local_georeference(*_floats(origin, "--origin", (2,)))
+    if terrain.georef is None:
+        raise InputError("--origin", "the instance has no CRS (its terrain is in local metres); "
+                         "give --origin LON,LAT, the longitude and latitude of its (0, 0)")
+    return terrain.georef
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from tcover.export import export
+
+    instance = read_instance(args.instance)
+    solution = read_solution(args.solution)
+    problem = build_problem(instance, uavs=len(solution.uavs) or None)
+    georef = _georef_for(problem.terrain, args.origin)
+    if not args.no_verify:
+        report = verify_solution(instance, solution, problem)
+        if not report.valid:
+            print(_format_verification(report, solution))
+            print("tcover: refusing to export a plan that does not verify (--no-verify exports "
+                  "it anyway)", file=sys.stderr)
+            return EXIT_INVALID
+    paths = export(solution, problem.terrain, georef, args.format, args.output,
+                   overwrite=args.overwrite,
+                   **({"firmware": args.firmware, "cruise_speed": args.cruise_speed,
+                       "hover_speed": args.hover_speed} if args.format == "plan" else {}))
+    for path in paths:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+EXPOSURE_LAYERS = ("exposure", "ceiling", "hidden-agl")
+
+
+def cmd_exposure(args: argparse.Namespace) -> int:
+    from tcover.exposure import compute_exposure
+    from tcover.geo import write_raster
+    from tcover.problem import check_memory
+    from tcover.terrain import load_terrain, terrain_shape
+
+    instance = read_instance(args.instance)
+    check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
+    terrain = load_terrain(instance.terrain, instance.base_dir)
+    exposure = compute_exposure(terrain, instance.outposts, instance.flight)
+    layer = {"exposure": exposure.exposure_ceiling, "ceiling": exposure.ceiling,
+             "hidden-agl": exposure.exposure_ceiling - terrain.heights}[args.layer]
+    values = np.where(terrain.valid, layer, np.nan)
+    write_raster(args.output, values, terrain, overwrite=args.overwrite)
+    if terrain.georef is None and not args.output.endswith(".npy"):
+        print("tcover: note: the instance has no CRS; the raster is in its local metres",
+              file=sys.stderr)
+    seen = np.isfinite(values)
+    print(f"wrote {args.output}: {args.layer}, {terrain.ny} × {terrain.nx} cells, "
+          f"{int(seen.sum())} seen by an outpost at some altitude, "
+          f"{int((terrain.valid & ~seen).sum())} never (+inf)")
+    return EXIT_OK
+
+
+def cmd_make_instance(args: argparse.Namespace) -> int:
+    from tcover.make_instance import make_instance
+
+    text = make_instance(args.dem, args.output, uavs=args.uavs,
+                         outposts=[_floats(o, "--outpost", (3, 4)) for o in args.outpost],
+                         frame=args.frame, name=args.name, cell_size=args.cell_size,
+                         crs=args.crs, nodata=args.nodata,
+                         flight={"clearance": args.clearance, "max_agl": args.max_agl,
+                                 "margin": args.margin},
+                         sensor_range=args.sensor_range, cones=args.cones,
+                         candidates={"stride": args.stride, "max": args.max_candidates})
+    from tcover.files import write_text_atomic
+
+    write_text_atomic(args.output, text, overwrite=args.overwrite)
+    print(f"wrote {args.output}")
+    return EXIT_OK
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from tcover.files import write_bytes_atomic
+    from tcover.plot import plot_map
+
+    instance = read_instance(args.instance)
+    solution = read_solution(args.solution) if args.solution else None
+    if solution is not None and solution.instance_sha256 and instance.sha256 \
+            and solution.instance_sha256 != instance.sha256:
+        raise InputError("solution", f"was made for instance {solution.instance_name!r}, not "
+                         "this file")
+    uavs = len(solution.uavs) if solution is not None and solution.uavs else None
+    problem = build_problem(instance, uavs=uavs)
+    if Path(args.output).exists() and not args.overwrite:
+        raise InputError(args.output, "already exists (pass --overwrite to replace it)")
+    write_bytes_atomic(args.output, plot_map(problem, solution, view=args.view),
+                       overwrite=args.overwrite)
+    print(f"wrote {args.output}")
+    return EXIT_OK
+
+
 def _number_at_least(kind: type, minimum: float, what: str):
     """An argparse type: a ``kind`` number that is at least ``minimum``."""
 
@@ -365,6 +481,73 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("-o", "--output", required=True, help="folder for results.jsonl")
     bench.add_argument("--quiet", action="store_true", help="no progress bar")
     bench.set_defaults(func=cmd_bench)
+
+    exp = sub.add_parser("export", help="ground-station missions and map files of a solution",
+                         description="Write one file per UAV (uav1.plan, ...) into a folder: "
+                         "QGroundControl plans, QGC WPL 110 waypoints, GeoJSON or KML, in WGS 84 "
+                         "with absolute altitudes. The solution is verified first.")
+    exp.add_argument("instance", help="instance file")
+    exp.add_argument("solution", help="solution file")
+    exp.add_argument("--format", required=True, choices=("plan", "waypoints", "geojson", "kml"))
+    exp.add_argument("-o", "--output", required=True, help="folder for the files")
+    exp.add_argument("--origin", default=None, metavar="LON,LAT",
+                     help="for an instance without CRS: where its (0, 0) metres are")
+    exp.add_argument("--firmware", default="px4", choices=("px4", "ardupilot", "generic"))
+    exp.add_argument("--cruise-speed", type=_non_negative_float, default=15.0, help="m/s")
+    exp.add_argument("--hover-speed", type=_non_negative_float, default=5.0, help="m/s")
+    exp.add_argument("--no-verify", action="store_true", help="export even if it does not verify")
+    exp.add_argument("--overwrite", action="store_true")
+    exp.set_defaults(func=cmd_export)
+
+    ras = sub.add_parser("exposure", help="the exposure surface as a georeferenced raster",
+                         description="Write the exposure surface of all outposts (the lowest "
+                         "altitude any outpost sees above each cell; +inf where none does) as a "
+                         "GeoTIFF in the DEM's CRS, or .npy.")
+    ras.add_argument("instance", help="instance file")
+    ras.add_argument("-o", "--output", required=True, help="a .tif/.tiff or .npy file")
+    ras.add_argument("--layer", default="exposure", choices=EXPOSURE_LAYERS,
+                     help="exposure (m), ceiling (highest hidden flight altitude, m) or "
+                     "hidden-agl (exposure minus terrain, m)")
+    ras.add_argument("--overwrite", action="store_true")
+    ras.set_defaults(func=cmd_exposure)
+
+    plot = sub.add_parser("plot", help="a map of an instance and (optionally) its plan",
+                          description="Hillshade, exposed ground, outposts, each UAV's path and "
+                          "viewpoints, and coverage (seen, unseen, uncoverable) as a PNG.")
+    plot.add_argument("instance", help="instance file")
+    plot.add_argument("solution", nargs="?", default=None, help="solution file (optional)")
+    plot.add_argument("-o", "--output", required=True, help="PNG file")
+    plot.add_argument("--view", default="2d", choices=("2d", "3d"),
+                      help="3d adds a perspective view beside the map")
+    plot.add_argument("--overwrite", action="store_true")
+    plot.set_defaults(func=cmd_plot)
+
+    make = sub.add_parser("make-instance", help="an instance file for a DEM",
+                          description="Write a tcover-instance/1 file for a DEM (GeoTIFF, "
+                          ".asc, .npy, .npz) with outposts by longitude/latitude or in the "
+                          "DEM's CRS.")
+    make.add_argument("dem", help="the DEM file; the instance refers to it by relative path")
+    make.add_argument("-o", "--output", required=True, help="instance file to write")
+    make.add_argument("--uavs", type=_positive_int, required=True)
+    make.add_argument("--outpost", action="append", default=[], metavar="LON,LAT,MAST[,RANGE]",
+                      help="an outpost (repeatable); metres for mast and range")
+    make.add_argument("--frame", default="lonlat", choices=("lonlat", "crs"),
+                      help="outposts in longitude/latitude (default) or the DEM's own "
+                      "coordinates")
+    make.add_argument("--name", default=None)
+    make.add_argument("--cell-size", type=float, default=None,
+                      help="for .npy/.npz: cell size in the DEM's units")
+    make.add_argument("--crs", default=None, help="the DEM's CRS when the file has none")
+    make.add_argument("--nodata", type=float, default=None, help="value marking missing cells")
+    make.add_argument("--clearance", type=_non_negative_float, default=10.0)
+    make.add_argument("--max-agl", type=_non_negative_float, default=120.0)
+    make.add_argument("--margin", type=_non_negative_float, default=2.0)
+    make.add_argument("--sensor-range", type=_non_negative_float, default=None)
+    make.add_argument("--cones", action="store_true", help="use the default viewing cones")
+    make.add_argument("--stride", type=_positive_int, default=1)
+    make.add_argument("--max-candidates", type=_positive_int, default=None)
+    make.add_argument("--overwrite", action="store_true")
+    make.set_defaults(func=cmd_make_instance)
 
     report = sub.add_parser("report", help="tables and figures from a bench's results",
                             description="Write FOLDER/report.md and PNG figures recomputed "

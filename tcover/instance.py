@@ -25,7 +25,7 @@ from tcover.validate import check_keys, integer, join_key, number, pair, type_na
 
 FORMAT = "tcover-instance/1"
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
-TERRAIN_FILE_SUFFIXES = (".npy", ".npz", ".asc")
+TERRAIN_FILE_SUFFIXES = (".npy", ".npz", ".asc", ".tif", ".tiff")
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,9 @@ class TerrainSpec:
     Exactly one of ``heights`` (inline rows), ``file`` (relative to the instance file) or
     ``generator`` is set.  ``cell_size`` is ``(dx, dy)`` in metres; ``None`` only for ``.asc``
     files, whose header gives it.  ``origin`` is the metre position of node ``(0, 0)``.
+    ``crs`` is the coordinate reference system the grid is given in (a GeoTIFF's own, if it
+    has one, comes from the file); with a geographic CRS, ``cell_size`` and ``origin`` are
+    degrees and the loader turns them into metres (:mod:`tcover.geo`).
     """
 
     heights: np.ndarray | None = None
@@ -68,6 +71,7 @@ class TerrainSpec:
     origin: tuple[float, float] | None = None
     nodata: float | None = None
     first_row: str = "south"
+    crs: str | None = None
 
 
 @dataclass(frozen=True)
@@ -186,7 +190,7 @@ def _parse_generator(obj: Any, where: str) -> GeneratorSpec:
 def _parse_terrain(obj: Any) -> TerrainSpec:
     where = "terrain"
     check_keys(obj, where, ("heights", "file", "array", "generator", "cell_size", "origin",
-                             "nodata", "first_row"))
+                             "nodata", "first_row", "crs"))
     sources = [key for key in ("heights", "file", "generator") if key in obj]
     if len(sources) != 1:
         raise InputError(where, "needs exactly one of heights, file or generator"
@@ -211,10 +215,19 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
             raise InputError("terrain.array", "must be the name of an array in the .npz file")
 
     is_asc = file is not None and file.lower().endswith(".asc")
+    is_tif = file is not None and file.lower().endswith((".tif", ".tiff"))
+    if is_tif:
+        for key in ("cell_size", "origin", "first_row"):
+            if key in obj:
+                raise InputError(f"terrain.{key}", "comes from the GeoTIFF's georeference; "
+                                 "remove it")
+    crs = obj.get("crs")
+    if crs is not None and (not isinstance(crs, str) or not crs.strip()):
+        raise InputError("terrain.crs", "must be a CRS string such as \"EPSG:32633\"")
     cell_size = None
     if "cell_size" in obj:
         cell_size = pair(obj["cell_size"], "terrain.cell_size", positive=True)
-    elif not is_asc:
+    elif not (is_asc or is_tif):
         raise InputError("terrain.cell_size", "missing required key (metres per cell, a number "
                          "or [dx, dy])")
     origin = pair(obj["origin"], "terrain.origin") if "origin" in obj else None
@@ -234,7 +247,8 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
     if is_asc and first_row != "north":
         raise InputError("terrain.first_row", "an ESRI .asc file always lists its northern row first")
     return TerrainSpec(heights=heights, file=file, array=array, generator=generator,
-                       cell_size=cell_size, origin=origin, nodata=nodata, first_row=first_row)
+                       cell_size=cell_size, origin=origin, nodata=nodata, first_row=first_row,
+                       crs=crs)
 
 
 def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
@@ -411,7 +425,10 @@ def instance_to_dict(instance: Instance) -> dict:
         terrain["origin"] = list(spec.origin)
     if spec.nodata is not None:
         terrain["nodata"] = "nan" if math.isnan(spec.nodata) else spec.nodata
-    terrain["first_row"] = spec.first_row
+    if spec.crs is not None:
+        terrain["crs"] = spec.crs
+    if not (spec.file or "").lower().endswith((".tif", ".tiff")):
+        terrain["first_row"] = spec.first_row
     out: dict[str, Any] = {
         "format": FORMAT,
         "name": instance.name,

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import ndimage
 
 from tcover.errors import InputError
+from tcover.geo import Georeference, georeference_for, read_geotiff
 from tcover.instance import TerrainSpec, read_text
 
 
@@ -38,6 +39,9 @@ class Terrain:
         Cell size in metres along x (columns) and y (rows).
     x0, y0
         Metre position of node ``(0, 0)``.
+    georef
+        Where the frame sits on the Earth (:class:`tcover.geo.Georeference`), when the source
+        has a CRS.
     """
 
     heights: np.ndarray
@@ -47,6 +51,7 @@ class Terrain:
     dy: float
     x0: float = 0.0
     y0: float = 0.0
+    georef: Georeference | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -212,6 +217,19 @@ def _npz_array_name(archive_names: list[str], spec: TerrainSpec) -> str:
                      "name the heights with 'array'")
 
 
+def _geotiff_shape(path: Path) -> tuple[int, int]:
+    try:
+        import rasterio
+    except ImportError:
+        raise InputError("terrain.file", "GeoTIFF terrains need rasterio") from None
+    try:
+        with rasterio.open(path) as src:
+            return src.height, src.width
+    except rasterio.errors.RasterioError as exc:
+        raise InputError(f"terrain.file ({path.name})", f"cannot be read as GeoTIFF ({exc})") \
+            from None
+
+
 def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int, int]:
     """The grid size ``(rows, cols)`` of a terrain source, read without loading its values.
 
@@ -226,6 +244,8 @@ def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int,
     try:
         if suffix == ".npy":
             shape = np.load(path, mmap_mode="r").shape
+        elif suffix in (".tif", ".tiff"):
+            shape = _geotiff_shape(path)
         elif suffix == ".npz":
             with zipfile.ZipFile(path) as archive:
                 name = _npz_array_name(archive.namelist(), spec)
@@ -253,28 +273,53 @@ def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int,
     return int(shape[0]), int(shape[1])
 
 
-def _raw_heights(spec: TerrainSpec, base_dir: Path | None):
-    """Heights as stored (first row as the source has it), cell size, origin, nodata."""
+@dataclass
+class _Raw:
+    """A source's heights as stored, with what it says of its grid."""
+
+    heights: np.ndarray
+    cell: tuple[float, float] | None
+    origin: tuple[float, float] | None
+    nodata: float | None
+    where: str
+    north_first: bool
+    crs: str | None
+
+
+def _raw_heights(spec: TerrainSpec, base_dir: Path | None) -> _Raw:
+    """Heights as stored (first row as the source has it), cell size, origin, nodata, CRS."""
     cell, origin, nodata = spec.cell_size, spec.origin, spec.nodata
+    north_first = spec.first_row == "north"
     if spec.heights is not None:
-        return spec.heights, cell, origin, nodata, "terrain.heights"
+        return _Raw(spec.heights, cell, origin, nodata, "terrain.heights", north_first, spec.crs)
     if spec.generator is not None:
         from tcover.generate import generate_heights
 
         g = spec.generator
         heights = generate_heights(g.family, g.rows, g.cols, relief=g.relief, seed=g.seed)
-        return heights, cell, origin, nodata, "terrain.generator"
+        return _Raw(heights, cell, origin, nodata, "terrain.generator", north_first, spec.crs)
     path = _resolve(spec, base_dir)
     suffix = path.suffix.lower()
     where = f"terrain.file ({path.name})"
+    crs = spec.crs
     try:
-        if suffix == ".npy":
+        if suffix in (".tif", ".tiff"):
+            tif = read_geotiff(path)
+            if tif.crs is not None and spec.crs is not None:
+                raise InputError("terrain.crs", "the GeoTIFF has its own CRS; remove crs")
+            heights, cell, origin = tif.heights, tif.cell, tif.origin
+            nodata = tif.nodata if nodata is None else nodata
+            north_first, crs = not tif.south_first, tif.crs or spec.crs
+        elif suffix == ".npy":
             heights = np.load(path, allow_pickle=False)
         elif suffix == ".npz":
             with np.load(path, allow_pickle=False) as archive:
                 heights = archive[_npz_array_name(list(archive.files), spec)]
         else:
             grid = read_asc(path)
+            prj = path.with_suffix(".prj")
+            if crs is None and prj.is_file():  # ESRI's sidecar holds the grid's CRS
+                crs = prj.read_text(encoding="utf-8", errors="replace").strip() or None
             heights = grid.heights
             # The instance's own values, when given, override the header (for example metres
             # for a grid whose header is in degrees).
@@ -287,7 +332,7 @@ def _raw_heights(spec: TerrainSpec, base_dir: Path | None):
         raise InputError(where, f"cannot be read ({exc})") from None
     if not np.issubdtype(heights.dtype, np.number) or np.issubdtype(heights.dtype, np.complexfloating):
         raise InputError(where, f"heights must be real numbers, not {heights.dtype}")
-    return heights, cell, origin, nodata, where
+    return _Raw(heights, cell, origin, nodata, where, north_first, crs)
 
 
 def fill_nodata(heights: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -315,14 +360,16 @@ def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
         For a missing or unreadable file, a grid smaller than 2×2, NaN without a declared
         ``nodata``, infinite heights, or a grid that is all nodata.
     """
-    raw, cell, origin, nodata, where = _raw_heights(spec, base_dir)
+    source = _raw_heights(spec, base_dir)
+    raw, cell, origin, nodata, where = (source.heights, source.cell, source.origin,
+                                        source.nodata, source.where)
     if raw.ndim != 2:
         raise InputError(where, f"heights must be a 2-D grid, got {raw.ndim} dimensions")
     if raw.shape[0] < 2 or raw.shape[1] < 2:
         raise InputError(where, f"the grid must be at least 2×2 nodes, got {raw.shape[0]}×"
                          f"{raw.shape[1]}")
     heights = np.array(raw, dtype=np.float64)
-    if spec.first_row == "north":
+    if source.north_first:
         heights = heights[::-1].copy()
     if np.isinf(heights).any():
         raise InputError(where, "heights contain infinite values")
@@ -339,5 +386,11 @@ def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
     if cell is None:
         raise InputError("terrain.cell_size", "missing required key")
     origin = origin or (0.0, 0.0)
+    georef = None
+    if source.crs is not None:
+        dx, dy, x0, y0, georef = georeference_for(source.crs, cell, origin, heights.shape,
+                                                  "terrain.crs")
+        cell, origin = (dx, dy), (x0, y0)
     return Terrain(heights=heights, valid=valid, los_heights=fill_nodata(heights, valid),
-                   dx=float(cell[0]), dy=float(cell[1]), x0=float(origin[0]), y0=float(origin[1]))
+                   dx=float(cell[0]), dy=float(cell[1]), x0=float(origin[0]), y0=float(origin[1]),
+                   georef=georef)

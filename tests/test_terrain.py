@@ -57,6 +57,22 @@ def test_asc_with_centre_origin_no_nodata_and_non_square_cells(tmp_path):
     np.testing.assert_array_equal(terrain.heights, [[4, 5, 6], [1, 2, 3]])
 
 
+def test_asc_with_a_prj_sidecar_in_degrees_gets_metres_and_a_georeference(tmp_path):
+    pytest.importorskip("pyproj")
+    from pyproj import CRS
+
+    text = ASC_CORNER.replace("cellsize 10", "cellsize 0.001").replace(
+        "xllcorner 100", "xllcorner 8.5").replace("yllcorner 200", "yllcorner 47.4")
+    assert "0.001" in text and "8.5" in text
+    (tmp_path / "dem.asc").write_text(text)
+    (tmp_path / "dem.prj").write_text(CRS("EPSG:4326").to_wkt("WKT1_ESRI"))
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.asc"}), tmp_path)
+    assert terrain.georef.kind == "geographic"
+    assert 74 < terrain.dx < 76 and 111 < terrain.dy < 112  # metres per 0.001° at 47.4°N
+    lon, lat = terrain.georef.to_lonlat(0, 0)
+    assert lon == pytest.approx(8.5005) and lat == pytest.approx(47.4005)
+
+
 def test_instance_values_override_the_asc_header(tmp_path):
     (tmp_path / "dem.asc").write_text(ASC_CENTER)
     terrain = load_terrain(_spec(tmp_path, {"file": "dem.asc", "cell_size": [3, 4],

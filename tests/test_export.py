@@ -1,0 +1,230 @@
+"""``tcover export``: QGroundControl plans, WPL waypoints, GeoJSON and KML that land where they
+should.
+
+The missions are planned with ``pdv`` on ``hills-utm`` and ``hills-geo``: the same 20 × 24
+generated hills terrain written by the tests as a GeoTIFF in EPSG:32633 (25 m cells) and in
+EPSG:4326 (1 arc-second cells at 46.5°N), one outpost, two UAVs; and on the local-metre
+``small-hills`` instance with ``--origin``.
+"""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+rasterio = pytest.importorskip("rasterio")
+from pyproj import Geod, Transformer  # noqa: E402
+from rasterio.transform import Affine  # noqa: E402
+
+from conftest import instance_dict  # noqa: E402
+from tcover.cli import main  # noqa: E402
+from tcover.generate import generate_heights  # noqa: E402
+from tcover.instance import read_instance  # noqa: E402
+from tcover.problem import build_problem  # noqa: E402
+from tcover.solution import read_solution  # noqa: E402
+
+ROWS, COLS = 20, 24
+ARCSEC = 1 / 3600
+CRS = {"utm": ("EPSG:32633", Affine(25, 0, 500000, 0, -25, 5150000)),
+       "geo": ("EPSG:4326", Affine(ARCSEC, 0, 14.0, 0, -ARCSEC, 46.5 + ROWS * ARCSEC))}
+
+
+def _mission(tmp_path, kind: str):
+    """(instance path, solution path) of the named GeoTIFF instance, solved by pdv."""
+    crs, transform = CRS[kind]
+    heights = generate_heights("hills", ROWS, COLS, relief=40, seed=3).astype(np.float32)
+    dem = tmp_path / f"{kind}.tif"
+    with rasterio.open(dem, "w", driver="GTiff", width=COLS, height=ROWS, count=1,
+                       dtype="float32", crs=crs, transform=transform) as dst:
+        dst.write(heights, 1)
+    with rasterio.open(dem) as src:
+        lon, lat = Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(
+            *src.xy(ROWS // 2, COLS // 2))
+    path = tmp_path / f"hills-{kind}.json"
+    assert main(["make-instance", str(dem), "-o", str(path), "--uavs", "2", "--clearance", "3",
+                 "--max-agl", "60", "--margin", "1", "--sensor-range", "200",
+                 f"--outpost={lon},{lat},3"]) == 0
+    solution = tmp_path / f"hills-{kind}.solution.json"
+    assert main(["solve", str(path), "--solver", "pdv", "-o", str(solution), "--quiet"]) == 0
+    return path, solution
+
+
+@pytest.fixture(params=["utm", "geo"])
+def mission(request, tmp_path):
+    return (request.param, *_mission(tmp_path, request.param))
+
+
+def _export(instance, solution, fmt, out, *extra) -> int:
+    return main(["export", str(instance), str(solution), "--format", fmt, "-o", str(out), *extra])
+
+
+def _expected(instance, solution):
+    """Per UAV, its flight vertices in lon/lat/alt, computed by pyproj from the metre frame."""
+    inst = read_instance(instance)
+    terrain = build_problem(inst).terrain
+    ref = terrain.georef
+    src = Transformer.from_crs(ref.crs, "EPSG:4326", always_xy=True)
+    out = []
+    for plan in read_solution(solution).uavs:
+        if not len(plan.viewpoints):
+            continue
+        u, v = ref.to_source(plan.flight[:, 0], plan.flight[:, 1])
+        lon, lat = src.transform(u, v)
+        out.append((np.column_stack([lon, lat, plan.flight[:, 2]]), plan))
+    return out, terrain
+
+
+def check_plan(data: dict) -> None:
+    """QGroundControl's required keys and types for a .plan file, strictly."""
+    assert data["fileType"] == "Plan" and data["version"] == 1
+    assert isinstance(data["groundStation"], str)
+    assert data["geoFence"]["polygons"] == [] and data["geoFence"]["circles"] == []
+    assert data["rallyPoints"]["points"] == []
+    mission = data["mission"]
+    for key, kind in (("firmwareType", int), ("vehicleType", int), ("version", int),
+                      ("cruiseSpeed", float), ("hoverSpeed", float)):
+        assert type(mission[key]) is kind, key
+    home = mission["plannedHomePosition"]
+    assert len(home) == 3 and all(type(c) is float for c in home)
+    for k, item in enumerate(mission["items"]):
+        assert item["type"] == "SimpleItem" and item["doJumpId"] == k + 1
+        assert type(item["autoContinue"]) is bool
+        assert type(item["command"]) is int and type(item["frame"]) is int
+        assert len(item["params"]) == 7
+        assert all(p is None or type(p) is float for p in item["params"])
+
+
+def test_plan_files_pass_the_strict_checker_and_round_trip_coordinates(mission, tmp_path):
+    kind, instance, solution = mission
+    assert _export(instance, solution, "plan", tmp_path / "plan") == 0
+    expected, terrain = _expected(instance, solution)
+    assert len(expected) == 2
+    for k, (vertices, plan) in enumerate(expected):
+        data = json.loads((tmp_path / "plan" / f"uav{k + 1}.plan").read_text())
+        check_plan(data)
+        items = data["mission"]["items"]
+        assert [i["command"] for i in items[:2]] == [22, 16] and items[-1]["command"] == 21
+        waypoints = [i for i in items if i["command"] == 16]
+        assert len(waypoints) == len(vertices)
+        got = np.array([[i["params"][5], i["params"][4], i["params"][6]] for i in waypoints])
+        assert np.abs(got[:, :2] - vertices[:, :2]).max() < 1e-7
+        assert np.allclose(got[:, 2], vertices[:, 2])
+        assert all(i["frame"] == 0 for i in waypoints)
+        shots = [i for i in items if i["command"] == 2000]
+        assert len(shots) == len(plan.viewpoints)
+
+
+def test_waypoints_load_in_pymavlink_with_counts_frames_commands_and_coordinates(mission,
+                                                                                tmp_path):
+    mavwp = pytest.importorskip("pymavlink.mavwp")
+    kind, instance, solution = mission
+    assert _export(instance, solution, "waypoints", tmp_path / "wp") == 0
+    expected, terrain = _expected(instance, solution)
+    for k, (vertices, plan) in enumerate(expected):
+        loader = mavwp.MAVWPLoader()
+        count = loader.load(str(tmp_path / "wp" / f"uav{k + 1}.waypoints"))
+        items = [loader.wp(i) for i in range(count)]
+        # home, take-off, one waypoint per vertex, a camera trigger per viewpoint, land
+        assert count == 1 + 1 + len(vertices) + len(plan.viewpoints) + 1
+        assert items[0].seq == 0 and items[0].current == 1
+        assert [m.command for m in items[:2]] == [16, 22] and items[-1].command == 21
+        waypoints = [m for m in items[2:] if m.command == 16]
+        assert all(m.frame == 0 for m in waypoints)
+        got = np.array([[m.y, m.x, m.z] for m in waypoints])
+        assert np.abs(got[:, :2] - vertices[:, :2]).max() < 1e-7
+        assert np.allclose(got[:, 2], vertices[:, 2])
+        assert sum(m.command == 2000 and m.frame == 2 for m in items) == len(plan.viewpoints)
+
+
+def test_viewpoints_exported_and_converted_back_land_within_half_a_metre(mission, tmp_path):
+    kind, instance, solution = mission
+    assert _export(instance, solution, "geojson", tmp_path / "gj") == 0
+    inst = read_instance(instance)
+    terrain = build_problem(inst).terrain
+    crs, transform = CRS[kind]
+    back = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    geod = Geod(ellps="WGS84")
+    with rasterio.open(tmp_path / f"{kind}.tif") as src:
+        lon_sw, lat_sw = src.xy(ROWS - 1, 0)
+    plans = [p for p in read_solution(solution).uavs if len(p.viewpoints)]
+    assert len(plans) == 2
+    for k, plan in enumerate(plans):
+        data = json.loads((tmp_path / "gj" / f"uav{k + 1}.geojson").read_text())
+        points = [f["geometry"]["coordinates"] for f in data["features"]
+                  if f["geometry"]["type"] == "Point"]
+        assert len(points) == len(plan.viewpoints)
+        for (lon, lat, alt), (x, y, z) in zip(points, plan.viewpoints, strict=True):
+            if kind == "utm":  # the frame is the CRS: pyproj's inverse gives the metres
+                u, v = back.transform(lon, lat)
+                assert abs(u - x) < 0.5 and abs(v - y) < 0.5
+            else:  # metres from the south-west node, east along the parallel and north
+                east = geod.inv(lon_sw, lat, lon, lat)[2]
+                north = geod.inv(lon, lat_sw, lon, lat)[2]
+                assert abs(east - (x - terrain.x0)) < 0.5 and abs(north - (y - terrain.y0)) < 0.5
+            assert alt == z
+
+
+def test_geojson_is_rfc7946_longitude_first_with_the_datum_stated(tmp_path):
+    instance, solution = _mission(tmp_path, "geo")
+    assert _export(instance, solution, "geojson", tmp_path / "gj") == 0
+    data = json.loads((tmp_path / "gj" / "uav1.geojson").read_text())
+    assert data["type"] == "FeatureCollection" and "crs" not in data
+    line = data["features"][0]
+    assert line["geometry"]["type"] == "LineString"
+    lon, lat, alt = line["geometry"]["coordinates"][0]
+    assert 14 < lon < 14.01 and 46.5 < lat < 46.51  # longitude first
+    assert "vertical datum" in line["properties"]["altitude"]
+    assert line["properties"]["length_m"] > 0
+
+
+def test_kml_has_absolute_paths_and_viewpoints(tmp_path):
+    instance, solution = _mission(tmp_path, "utm")
+    assert _export(instance, solution, "kml", tmp_path / "kml") == 0
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    plans = [p for p in read_solution(solution).uavs if len(p.viewpoints)]
+    for k, plan in enumerate(plans):
+        root = ET.parse(tmp_path / "kml" / f"uav{k + 1}.kml").getroot()
+        line = root.find(".//k:LineString", ns)
+        assert line.find("k:altitudeMode", ns).text == "absolute"
+        coords = line.find("k:coordinates", ns).text.split()
+        assert len(coords) == len(plan.flight)
+        assert float(coords[0].split(",")[2]) == plan.flight[0, 2]
+        assert len(root.findall(".//k:Point", ns)) == len(plan.viewpoints)
+
+
+def test_a_local_instance_needs_origin(tmp_path, capsys):
+    path = tmp_path / "local.json"
+    path.write_text(json.dumps(instance_dict(name="small-hills")))
+    solution = tmp_path / "local.solution.json"
+    assert main(["solve", str(path), "--solver", "pdv", "-o", str(solution), "--quiet"]) == 0
+    assert _export(path, solution, "plan", tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert "--origin" in err and "no CRS" in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+    assert _export(path, solution, "waypoints", tmp_path / "out", "--origin", "8.5,47.4") == 0
+    mavwp = pytest.importorskip("pymavlink.mavwp")
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(tmp_path / "out" / "uav1.waypoints"))
+    first = read_solution(solution).uavs[0].flight[0]
+    aeqd = Transformer.from_crs("EPSG:4326", "+proj=aeqd +lat_0=47.4 +lon_0=8.5 +datum=WGS84",
+                                always_xy=True)
+    x, y = aeqd.transform(loader.wp(2).y, loader.wp(2).x)
+    assert abs(x - first[0]) < 0.5 and abs(y - first[1]) < 0.5
+
+
+def test_existing_files_are_kept_and_an_invalid_plan_is_not_exported(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "utm")
+    assert _export(instance, solution, "kml", tmp_path / "kml") == 0
+    assert _export(instance, solution, "kml", tmp_path / "kml") == 2
+    assert "already exists" in capsys.readouterr().err
+    assert _export(instance, solution, "kml", tmp_path / "kml", "--overwrite") == 0
+    data = json.loads(solution.read_text())
+    data["uavs"][0]["length"] += 5.0  # a misstated length: the verifier refuses it
+    data["total_length"] += 5.0
+    solution.write_text(json.dumps(data))
+    assert _export(instance, solution, "plan", tmp_path / "bad") == 1
+    assert not (tmp_path / "bad").exists()
+    assert _export(instance, solution, "plan", tmp_path / "bad", "--no-verify") == 0

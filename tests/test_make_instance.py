@@ -1,0 +1,113 @@
+"""``tcover make-instance`` and ``tcover exposure`` on GeoTIFFs the tests write: ``utm``
+(EPSG:32633, 25 m cells) and ``geo`` (EPSG:4326, 1 arc-second cells), 20 × 24 hills."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+rasterio = pytest.importorskip("rasterio")
+from pyproj import Transformer  # noqa: E402
+from rasterio.transform import Affine  # noqa: E402
+
+from tcover.cli import main  # noqa: E402
+from tcover.exposure import compute_exposure  # noqa: E402
+from tcover.generate import generate_heights  # noqa: E402
+from tcover.instance import read_instance  # noqa: E402
+from tcover.terrain import load_terrain  # noqa: E402
+
+ROWS, COLS = 20, 24
+ARCSEC = 1 / 3600
+
+
+def _dem(tmp_path, crs, transform, name):
+    heights = generate_heights("hills", ROWS, COLS, relief=40, seed=3).astype(np.float32)
+    path = tmp_path / "dem" / name
+    path.parent.mkdir(exist_ok=True)
+    with rasterio.open(path, "w", driver="GTiff", width=COLS, height=ROWS, count=1,
+                       dtype="float32", crs=crs, transform=transform) as dst:
+        dst.write(heights, 1)
+    return path
+
+
+@pytest.fixture
+def utm(tmp_path):
+    return _dem(tmp_path, "EPSG:32633", Affine(25, 0, 500000, 0, -25, 5150000), "utm.tif")
+
+
+@pytest.fixture
+def geo(tmp_path):
+    return _dem(tmp_path, "EPSG:4326", Affine(ARCSEC, 0, 14.0, 0, -ARCSEC, 46.51), "geo.tif")
+
+
+def test_lonlat_outposts_land_on_the_right_metres(utm, tmp_path):
+    lon, lat = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True).transform(
+        500200.0, 5149800.0)
+    out = tmp_path / "inst" / "utm.json"
+    out.parent.mkdir()
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "2",
+                 f"--outpost={lon},{lat},5,300", "--sensor-range", "150", "--cones"]) == 0
+    data = json.loads(out.read_text())
+    assert data["terrain"] == {"file": "../dem/utm.tif"}  # relative to the instance
+    (outpost,) = data["outposts"]
+    assert outpost["x"] == pytest.approx(500200, abs=1e-3)
+    assert outpost["y"] == pytest.approx(5149800, abs=1e-3)
+    assert outpost["mast"] == 5 and outpost["range"] == 300
+    instance = read_instance(out)
+    assert instance.uavs == 2 and instance.sensor.cones is not None
+    assert instance.sensor.range == 150
+
+
+def test_outposts_in_the_dems_own_coordinates(geo, tmp_path):
+    out = tmp_path / "geo.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1", "--frame", "crs",
+                 "--outpost", "14.0010,46.5050,5"]) == 0
+    terrain = load_terrain(read_instance(out).terrain, out.parent)
+    (outpost,) = json.loads(out.read_text())["outposts"]
+    lon, lat = terrain.georef.to_lonlat(outpost["x"], outpost["y"])
+    assert lon == pytest.approx(14.0010, abs=1e-7) and lat == pytest.approx(46.5050, abs=1e-7)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--outpost=13.0,46.5,5"], "--outpost 1: (13.0, 46.5, 5) lies outside"),
+    (["--outpost", "14.001,46.505"], "--outpost: expected 3 or 4 finite numbers"),
+    (["--outpost", "a,b,c"], "--outpost: expected numbers"),
+])
+def test_bad_outposts_are_refused_with_one_line(geo, tmp_path, capsys, args, message):
+    out = tmp_path / "bad.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1", *args]) == 2
+    err = capsys.readouterr().err
+    assert message.split(" (")[0] in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_a_dem_without_crs_cannot_take_lonlat(tmp_path, capsys):
+    np.save(tmp_path / "h.npy", np.zeros((5, 5)))
+    out = tmp_path / "h.json"
+    assert main(["make-instance", str(tmp_path / "h.npy"), "-o", str(out), "--uavs", "1",
+                 "--cell-size", "10", "--outpost", "1,1,5"]) == 2
+    assert "no CRS" in capsys.readouterr().err
+    assert main(["make-instance", str(tmp_path / "h.npy"), "-o", str(out), "--uavs", "1",
+                 "--cell-size", "10", "--frame", "crs", "--outpost", "20,20,5"]) == 0
+    assert json.loads(out.read_text())["outposts"][0]["x"] == 20
+
+
+def test_exposure_raster_is_georeferenced_and_matches_the_model(utm, tmp_path):
+    inst = tmp_path / "utm.json"
+    assert main(["make-instance", str(utm), "-o", str(inst), "--uavs", "1", "--frame", "crs",
+                 "--outpost", "500200,5149800,5"]) == 0
+    out = tmp_path / "ceiling.tif"
+    assert main(["exposure", str(inst), "-o", str(out)]) == 0
+    instance = read_instance(inst)
+    terrain = load_terrain(instance.terrain, instance.base_dir)
+    expected = compute_exposure(terrain, instance.outposts, instance.flight).exposure_ceiling
+    with rasterio.open(out) as src, rasterio.open(utm) as dem:
+        assert src.crs == dem.crs and src.transform == dem.transform
+        band = src.read(1)
+    assert np.allclose(band[::-1], expected.astype(np.float32), equal_nan=True)
+    assert np.isfinite(band).any() and np.isinf(band).sum() == np.isinf(expected).sum()
+    assert main(["exposure", str(inst), "-o", str(out)]) == 2  # kept without --overwrite
+    npy = tmp_path / "agl.npy"
+    assert main(["exposure", str(inst), "-o", str(npy), "--layer", "hidden-agl"]) == 0
+    assert np.allclose(np.load(npy), expected - terrain.heights, equal_nan=True)
