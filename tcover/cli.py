@@ -285,6 +285,21 @@ def cmd_export(args: argparse.Namespace) -> int:
             print("tcover: refusing to export a plan that does not verify (--no-verify exports "
                   "it anyway)", file=sys.stderr)
             return EXIT_INVALID
+    if args.simplify:
+        from tcover.simplify import simplify_solution
+
+        simpler = simplify_solution(problem, solution)
+        report = verify_solution(instance, simpler, problem)  # new geometry: checked again
+        if not report.valid:
+            print(_format_verification(report, simpler))
+            print("tcover: the simplified flight does not verify; export without --simplify",
+                  file=sys.stderr)
+            return EXIT_INVALID
+        for u, (old, new) in enumerate(zip(solution.uavs, simpler.uavs, strict=True)):
+            if len(old.viewpoints):
+                print(f"UAV {u + 1}: {len(old.flight)} → {len(new.flight)} flight vertices, "
+                      f"{old.length:.1f} → {new.length:.1f} m")
+        solution = simpler
     paths = export(solution, problem.terrain, georef, args.format, args.output,
                    overwrite=args.overwrite,
                    **({"firmware": args.firmware, "cruise_speed": args.cruise_speed,
@@ -496,6 +511,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--cruise-speed", type=_non_negative_float, default=15.0, help="m/s")
     exp.add_argument("--hover-speed", type=_non_negative_float, default=5.0, help="m/s")
     exp.add_argument("--no-verify", action="store_true", help="export even if it does not verify")
+    exp.add_argument("--simplify", action="store_true",
+                     help="replace runs of flight vertices by hidden straight chords (fewer "
+                     "waypoints); the result is verified again")
     exp.add_argument("--overwrite", action="store_true")
     exp.set_defaults(func=cmd_export)
 

@@ -222,3 +222,16 @@ def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec)
     return FlightGraph(node_flat=node_flat, graph_id=graph_id, levels=levels, xyz=xyz,
                        adjacency=adjacency, component=component,
                        n_components=int(component.max() + 1) if n else 0, edges_tested=tested)
+
+
+def hidden_segments(terrain: Terrain, exposure: Exposure, flight: FlightSpec, a: np.ndarray,
+                    b: np.ndarray) -> np.ndarray:
+    """``(k,)`` bool: whether each straight segment ``a[k] → b[k]`` (``(k, 3)`` metres, both
+    ends in the corridor) passes the test every flight-graph edge passes (module docstring)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    if len(a) == 0:
+        return np.zeros(0, dtype=bool)
+    return _edges_hidden(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
+                         a, b, exposure.eyes, exposure.ranges, flight.clearance,
+                         flight.max_agl, flight.margin, LOS_EPS)

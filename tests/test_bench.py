@@ -91,17 +91,23 @@ def test_a_line_cut_short_by_a_crash_is_dropped_and_redone(mini, tmp_path):
     assert _lengths(rows) == _lengths(json.loads(line) for line in lines)
 
 
-def test_killed_bench_resumes_without_duplicates(mini, tmp_path):
-    out = tmp_path / "out"
-    command = [sys.executable, "-m", "tcover.cli", "bench", str(mini), "-o", str(out),
-               "--solvers", "pdv,decoupled-a,decoupled-b", "--uavs", "1,2,3", "--seeds", "4",
-               "--workers", "1", "--quiet"]
+def _bench_until_first_row(suite, out, *args) -> subprocess.Popen:
+    """A ``tcover bench`` subprocess, returned once its first row is on disk."""
+    command = [sys.executable, "-m", "tcover.cli", "bench", str(suite), "-o", str(out),
+               "--quiet", *args]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     results = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while not (results.exists() and results.read_text().count("\n") >= 1):
         assert process.poll() is None and time.monotonic() < deadline, "bench ended early"
         time.sleep(0.02)
+    return process
+
+
+def test_killed_bench_resumes_without_duplicates(mini, tmp_path):
+    out = tmp_path / "out"
+    process = _bench_until_first_row(mini, out, "--solvers", "pdv,decoupled-a,decoupled-b",
+                                     "--uavs", "1,2,3", "--seeds", "4", "--workers", "1")
     process.send_signal(signal.SIGKILL)
     process.wait()
     written = len(read_results(out))
@@ -131,15 +137,8 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
 def test_terminated_bench_stops_its_worker_processes(mini, tmp_path):
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "tcover.cli", "bench", str(mini), "-o", str(out),
-               "--solvers", "pdv,decoupled-a", "--uavs", "1,2,3", "--seeds", "6",
-               "--workers", "2", "--quiet"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    results = out / "results.jsonl"
-    deadline = time.monotonic() + 120
-    while not (results.exists() and results.read_text().count("\n") >= 1):
-        assert process.poll() is None and time.monotonic() < deadline, "bench ended early"
-        time.sleep(0.02)
+    process = _bench_until_first_row(mini, out, "--solvers", "pdv,decoupled-a", "--uavs",
+                                     "1,2,3", "--seeds", "6", "--workers", "2")
     workers = _children(process.pid)
     assert workers
     process.terminate()

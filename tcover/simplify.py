@@ -1,0 +1,64 @@
+"""Fewer waypoints for a hidden flight (``tcover export --simplify``).
+
+A flight follows the hidden graph vertex by vertex, which on a real DEM can mean thousands of
+waypoints, more than many autopilots store.  Greedily from each kept vertex, the farthest later
+vertex (within ``window`` vertices, never past a viewpoint) whose straight chord passes the
+flight graph's own edge test (:func:`tcover.flight.hidden_segments`) replaces the vertices in
+between.  Viewpoints stay vertices, in order, so coverage is unchanged and a chord is never
+longer than the path it replaces.  The result is a new plan; the caller verifies it with the
+reference rules before it is used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from tcover.flight import hidden_segments
+from tcover.problem import Problem
+from tcover.solution import Solution, UAVPlan, polyline_length
+
+
+def _viewpoint_indices(flight: np.ndarray, viewpoints: np.ndarray) -> list[int]:
+    found, start = [], 0
+    for v in viewpoints:
+        k = start + int(np.argmin(np.abs(flight[start:] - v).max(axis=1)))
+        found.append(k)
+        start = k
+    return found
+
+
+def simplify_flight(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, *,
+                    window: int = 64) -> np.ndarray:
+    """The kept vertices of ``flight`` (``(n, 3)``), first and last and every viewpoint's
+    included."""
+    n = len(flight)
+    if n <= 2:
+        return flight
+    must = sorted(set(_viewpoint_indices(flight, viewpoints)) | {0, n - 1})
+    kept = [0]
+    for stop in must[1:]:
+        i = kept[-1]
+        while i < stop:
+            ends = np.arange(i + 1, min(stop, i + window) + 1)
+            ok = hidden_segments(problem.terrain, problem.exposure, problem.instance.flight,
+                                 np.repeat(flight[i][None], len(ends), axis=0), flight[ends])
+            ok[0] = True  # the flight's own segment
+            i = int(ends[np.flatnonzero(ok)[-1]])
+            kept.append(i)
+    return flight[kept]
+
+
+def simplify_solution(problem: Problem, solution: Solution, *, window: int = 64) -> Solution:
+    """The solution with every UAV's flight simplified and its lengths recomputed (bounds and
+    gaps dropped: a chord may be shorter than any path of the graph they were proven on)."""
+    plans = []
+    for plan in solution.uavs:
+        flight = simplify_flight(problem, plan.flight, plan.viewpoints, window=window) \
+            if len(plan.flight) else plan.flight
+        plans.append(UAVPlan(viewpoints=plan.viewpoints, flight=flight,
+                             length=polyline_length(flight)))
+    return dataclasses.replace(solution, uavs=tuple(plans),
+                               total_length=sum(p.length for p in plans), lower_bound=None,
+                               gap=None)
