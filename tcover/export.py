@@ -30,7 +30,7 @@ import numpy as np
 from tcover.errors import InputError
 from tcover.files import write_text_atomic
 from tcover.geo import Georeference
-from tcover.solution import Solution
+from tcover.solution import Solution, viewpoint_vertices
 from tcover.terrain import Terrain
 
 FORMATS = {"plan": "plan", "waypoints": "waypoints", "geojson": "geojson", "kml": "kml"}
@@ -76,20 +76,6 @@ def _lonlatalt(points: np.ndarray, georef: Georeference) -> np.ndarray:
     return np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat), points[:, 2]])
 
 
-def _viewpoint_vertices(flight: np.ndarray, viewpoints: np.ndarray) -> list[int]:
-    """The index of the flight vertex at each viewpoint, in order (the polyline passes
-    through them in order)."""
-    found, start = [], 0
-    for v in viewpoints:
-        d = np.abs(flight[start:] - v).max(axis=1)
-        k = start + int(np.argmin(d))
-        if d[k - start] > 1e-6:
-            raise InputError("solution", f"viewpoint {v.tolist()} is not a vertex of its flight")
-        found.append(k)
-        start = k
-    return found
-
-
 def build_missions(solution: Solution, terrain: Terrain, georef: Georeference) -> list[Mission]:
     """The missions of every UAV that flies (a UAV with no viewpoints gets none)."""
     nan = float("nan")
@@ -100,7 +86,10 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference) -
         flight = plan.flight if len(plan.flight) else plan.viewpoints[:1]
         path = _lonlatalt(flight, georef)
         views = _lonlatalt(plan.viewpoints, georef)
-        shots = _viewpoint_vertices(flight, plan.viewpoints)
+        shots = viewpoint_vertices(flight, plan.viewpoints)
+        if None in shots:
+            raise InputError("solution", f"UAV {u + 1}: a viewpoint is not a vertex of its "
+                             "flight")
         ground = terrain.height_at(flight[[0, -1], 0], flight[[0, -1], 1])
         first, last = path[0], path[-1]
         items = [MissionItem(MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL,

@@ -17,16 +17,7 @@ import numpy as np
 
 from tcover.flight import hidden_segments
 from tcover.problem import Problem
-from tcover.solution import Solution, UAVPlan, polyline_length
-
-
-def _viewpoint_indices(flight: np.ndarray, viewpoints: np.ndarray) -> list[int]:
-    found, start = [], 0
-    for v in viewpoints:
-        k = start + int(np.argmin(np.abs(flight[start:] - v).max(axis=1)))
-        found.append(k)
-        start = k
-    return found
+from tcover.solution import Solution, UAVPlan, polyline_length, viewpoint_vertices
 
 
 def simplify_flight(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, *,
@@ -36,7 +27,8 @@ def simplify_flight(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray
     n = len(flight)
     if n <= 2:
         return flight
-    must = sorted(set(_viewpoint_indices(flight, viewpoints)) | {0, n - 1})
+    # the caller verified the plan, so every viewpoint is a vertex
+    must = sorted(set(viewpoint_vertices(flight, viewpoints)) | {0, n - 1})
     kept = [0]
     for stop in must[1:]:
         i = kept[-1]

@@ -37,6 +37,24 @@ def polyline_length(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
+def viewpoint_vertices(flight: np.ndarray, viewpoints: np.ndarray,
+                       tolerance: float = 1e-6) -> list[int | None]:
+    """For each viewpoint in order, the index of the first flight vertex within ``tolerance``
+    metres of it, searching on from the previous viewpoint's vertex; ``None`` where the flight
+    does not pass it."""
+    found: list[int | None] = []
+    position = 0
+    for point in viewpoints:
+        dist = np.linalg.norm(flight[position:] - point, axis=1) if len(flight) else np.zeros(0)
+        hits = np.flatnonzero(dist <= tolerance)
+        if hits.size == 0:
+            found.append(None)
+            continue
+        position += int(hits[0])
+        found.append(position)
+    return found
+
+
 @dataclass(frozen=True)
 class UAVPlan:
     """One UAV's plan: ``viewpoints`` ``(k, 3)``, ``flight`` ``(n, 3)`` and the stated length."""

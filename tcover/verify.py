@@ -30,7 +30,7 @@ from tcover.flight import segment_pieces
 from tcover.instance import Instance
 from tcover.los import segments_blocked_reference_batch
 from tcover.problem import Problem, build_problem
-from tcover.solution import Solution, polyline_length
+from tcover.solution import Solution, polyline_length, viewpoint_vertices
 from tcover.visibility import (
     NORMAL_VIEW,
     PARTIAL_VIEW,
@@ -137,15 +137,10 @@ def _check_flight(report: Verification, problem: Problem, u: int, flight: np.nda
 
 def _check_order(report: Verification, u: int, viewpoints: np.ndarray, flight: np.ndarray):
     """The flight passes through the viewpoints in their order."""
-    position = 0
-    for v, point in enumerate(viewpoints):
-        dist = np.linalg.norm(flight[position:] - point, axis=1) if len(flight) else np.zeros(0)
-        hits = np.flatnonzero(dist <= TOLERANCE)
-        if hits.size == 0:
-            report.add("viewpoint", f"UAV {u + 1}: viewpoint {v + 1} {_fmt(point)} is not on its "
-                       "flight (after the previous viewpoint)", u)
-            continue
-        position += int(hits[0])
+    for v, vertex in enumerate(viewpoint_vertices(flight, viewpoints, TOLERANCE)):
+        if vertex is None:
+            report.add("viewpoint", f"UAV {u + 1}: viewpoint {v + 1} {_fmt(viewpoints[v])} is "
+                       "not on its flight (after the previous viewpoint)", u)
 
 
 def _check_start(report: Verification, problem: Problem, u: int, flight: np.ndarray):

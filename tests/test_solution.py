@@ -93,3 +93,13 @@ def test_read_names_the_file(tmp_path):
     path.write_text('{"format": "tcover-solution/1"}')
     with pytest.raises(InputError, match=r"bad\.json: instance: missing required key"):
         read_solution(path)
+
+
+def test_viewpoint_vertices_search_on_from_the_previous_viewpoint():
+    from tcover.solution import viewpoint_vertices
+
+    flight = np.array([[0, 0, 5], [1, 0, 5], [2, 0, 5], [1, 0, 5], [3, 0, 5]], float)
+    # the second [1, 0, 5] is found after [2, 0, 5], not at index 1
+    assert viewpoint_vertices(flight, flight[[1, 2, 3]]) == [1, 2, 3]
+    assert viewpoint_vertices(flight, np.array([[2, 0, 5], [0, 0, 5]])) == [2, None]
+    assert viewpoint_vertices(np.zeros((0, 3)), flight[:1]) == [None]
