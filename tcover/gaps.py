@@ -15,14 +15,12 @@ import statistics
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from tcover.bench import Task, run_task
 from tcover.errors import InputError
 from tcover.files import write_text_atomic
 from tcover.instance import read_instance
 from tcover.optima import optimum_of, read_optima
-from tcover.problem import build_problem
-from tcover.solve import solve
 from tcover.suite import suite_instances
-from tcover.verify import verify_solution
 
 FORMAT = "tcover-gaps/1"
 
@@ -30,7 +28,8 @@ FORMAT = "tcover-gaps/1"
 def run_gaps(folder: str | os.PathLike, optima: dict[str, dict], solvers: Sequence[str], *,
              time_limit: float | None = 60.0, seed: int = 0,
              progress: Callable[[str], None] | None = None) -> list[dict]:
-    """One row per (instance, solver): verified length, gap, runtime, status."""
+    """One row per (instance, solver): verified length, gap, runtime, status (the runs are
+    the bench's, :func:`tcover.bench.run_task`)."""
     rows = []
     for path in suite_instances(folder):
         record = optima.get(path.stem)
@@ -41,20 +40,21 @@ def run_gaps(folder: str | os.PathLike, optima: dict[str, dict], solvers: Sequen
             raise InputError(str(path), "changed since its optimum was certified (rerun "
                              "tcover optima)")
         optimum = optimum_of(record)
-        problem = build_problem(instance)
-        for name in solvers:
-            if progress:
-                progress(f"{path.stem} {name}")
-            solution = solve(problem, name, seed=seed, time_limit=time_limit)
-            report = verify_solution(instance, solution, problem)
-            length = report.total_length if report.valid else None
+        if progress:
+            progress(path.stem)
+        task = Task(str(path.resolve()), path.stem, instance.sensor.cones is not None,
+                    instance.uavs, tuple((name, {}, seed) for name in solvers), time_limit,
+                    optimum)
+        for run in run_task(task):
+            length = run.get("length")
             gap = None
             if length is not None and optimum is not None:
                 gap = (length - optimum) / optimum if optimum > 0 else 0.0
-            rows.append({"instance": path.stem, "solver": name, "status": solution.status,
-                         "verified": report.valid, "length": length, "optimum": optimum,
-                         "gap": gap, "lower_bound": solution.lower_bound,
-                         "runtime_s": round(solution.runtime_s, 4)})
+            rows.append({"instance": path.stem, "solver": run["solver"],
+                         "status": run["status"], "verified": run["verified"],
+                         "length": length, "optimum": optimum, "gap": gap,
+                         "lower_bound": run.get("lower_bound"),
+                         "runtime_s": run.get("runtime_s")})
     return rows
 
 
@@ -67,7 +67,9 @@ def mean_gaps(rows: list[dict]) -> dict[str, dict]:
         out[name] = {"mean_gap": statistics.mean(gaps) if gaps else None,
                      "max_gap": max(gaps) if gaps else None, "runs": len(mine),
                      "failed": sum(not r["verified"] for r in mine),
-                     "mean_runtime_s": statistics.mean(r["runtime_s"] for r in mine)}
+                     "mean_runtime_s": statistics.mean(r["runtime_s"] for r in mine
+                                                       if r["runtime_s"] is not None)
+                     if any(r["runtime_s"] is not None for r in mine) else None}
     return out
 
 
@@ -103,8 +105,9 @@ def format_report(rows: list[dict], command: str) -> str:
               "|---|---:|---:|---:|---:|"]
     for s in solvers:
         m = means[s]
-        lines.append(f"| {s} | {_pct(m['mean_gap'])} | {_pct(m['max_gap'])} | "
-                     f"{m['mean_runtime_s']:.3f} | {m['failed']} |")
+        runtime = "—" if m["mean_runtime_s"] is None else f"{m['mean_runtime_s']:.3f}"
+        lines.append(f"| {s} | {_pct(m['mean_gap'])} | {_pct(m['max_gap'])} | {runtime} | "
+                     f"{m['failed']} |")
     return "\n".join(lines) + "\n"
 
 

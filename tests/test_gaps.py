@@ -77,3 +77,25 @@ def test_the_milp_still_proves_every_optimum(problems):
         assert solution.status == "optimal", name
         assert solution.total_length == pytest.approx(optimum_of(OPTIMA[name]), rel=1e-6), name
         assert solution.lower_bound <= solution.total_length * (1 + 1e-9)
+
+
+def test_gaps_command_reproduces_the_record_and_writes_the_report(tmp_path):
+    import shutil
+
+    from tcover.cli import main
+
+    for name in ("small-01-hills", "small-02-valleys", "small-03-ridges"):
+        shutil.copy(SMALL / f"{name}.json", tmp_path)
+    report, record = tmp_path / "gaps.md", tmp_path / "gaps.json"
+    assert main(["gaps", str(tmp_path), "--optima", str(SMALL / "optima.json"), "--solvers",
+                 "pdv,decoupled-b", "-o", str(report), "--record", str(record), "--quiet"]) == 0
+    recorded = {(r["instance"], r["solver"]): r for r in RECORD["rows"]}
+    rows = json.loads(record.read_text())["rows"]
+    assert len(rows) == 6
+    for row in rows:
+        old = recorded[(row["instance"], row["solver"])]
+        assert row["verified"] and row["length"] == pytest.approx(old["length"], rel=1e-12)
+        assert row["gap"] == pytest.approx(old["gap"], abs=1e-12)
+    assert "| pdv |" in report.read_text()
+    assert main(["gaps", str(tmp_path), "--optima", str(SMALL / "optima.json"), "--solvers",
+                 "pdv", "-o", str(report), "--quiet"]) == 2  # kept without --overwrite
