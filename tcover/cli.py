@@ -368,8 +368,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     problem = build_problem(instance, uavs=uavs)
     if Path(args.output).exists() and not args.overwrite:
         raise InputError(args.output, "already exists (pass --overwrite to replace it)")
-    write_bytes_atomic(args.output, plot_map(problem, solution, view=args.view),
-                       overwrite=args.overwrite)
+    if args.output.lower().endswith(".html"):
+        from tcover.plot import plot_html
+
+        data = plot_html(problem, solution).encode("utf-8")
+    else:
+        data = plot_map(problem, solution, view=args.view)
+    write_bytes_atomic(args.output, data, overwrite=args.overwrite)
     print(f"wrote {args.output}")
     return EXIT_OK
 
@@ -534,7 +539,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "viewpoints, and coverage (seen, unseen, uncoverable) as a PNG.")
     plot.add_argument("instance", help="instance file")
     plot.add_argument("solution", nargs="?", default=None, help="solution file (optional)")
-    plot.add_argument("-o", "--output", required=True, help="PNG file")
+    plot.add_argument("-o", "--output", required=True,
+                      help="PNG file, or .html for an interactive 3D view (needs plotly)")
     plot.add_argument("--view", default="2d", choices=("2d", "3d"),
                       help="3d adds a perspective view beside the map")
     plot.add_argument("--overwrite", action="store_true")

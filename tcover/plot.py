@@ -4,7 +4,8 @@ A hillshaded terrain (matplotlib's ``LightSource``) in the instance's metre fram
 (no-fly) ground tinted red, the outposts, each UAV's flight and viewpoints in its own colour,
 and the coverage of the plan: targets seen, coverable but unseen, and uncoverable (the seen set
 is the verifier's, every view confirmed by the reference rule).  A legend, a scale bar and a
-north arrow (the frame's y axis points north).  ``view="3d"`` adds a perspective view.
+north arrow (the frame's y axis points north).  ``view="3d"`` adds a perspective view;
+:func:`plot_html` gives an interactive 3D view with plotly (the optional ``viz`` extra).
 """
 
 from __future__ import annotations
@@ -187,3 +188,48 @@ def plot_map(problem: Problem, solution: Solution | None = None, *, view: str = 
     fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def plot_html(problem: Problem, solution: Solution | None = None) -> str:
+    """An interactive 3D view (plotly, self-contained HTML): the terrain surface with the
+    exposed ground in red, the outposts, and each UAV's flight and viewpoints."""
+    try:
+        import plotly.graph_objects as go
+    except ImportError:
+        from tcover.errors import InputError
+
+        raise InputError("-o", "an .html view needs plotly (pip install 'tcover[viz]')") \
+            from None
+    t = problem.terrain
+    step = max(1, math.ceil(max(t.shape) / 250))  # at most ~250² cells in the browser
+    xs = t.x0 + np.arange(0, t.nx, step) * t.dx
+    ys = t.y0 + np.arange(0, t.ny, step) * t.dy
+    z = np.where(t.valid, t.heights, np.nan)[::step, ::step]
+    exposed = (t.valid & ~problem.exposure.flyable)[::step, ::step].astype(float)
+    fig = go.Figure()
+    fig.add_trace(go.Surface(x=xs, y=ys, z=z, surfacecolor=exposed, cmin=0, cmax=1,
+                             colorscale=[[0, "rgb(120,160,90)"], [1, "rgb(215,40,40)"]],
+                             showscale=False, name="terrain (red: exposed)", opacity=0.95))
+    eyes = problem.exposure.eyes
+    if len(eyes):
+        fig.add_trace(go.Scatter3d(x=eyes[:, 0], y=eyes[:, 1], z=eyes[:, 2], mode="markers",
+                                   marker={"symbol": "diamond", "size": 6, "color": "red"},
+                                   name="outposts"))
+    if solution is not None:
+        for u, plan in enumerate(solution.uavs):
+            if not len(plan.viewpoints):
+                continue
+            f, v = plan.flight, plan.viewpoints
+            fig.add_trace(go.Scatter3d(x=f[:, 0], y=f[:, 1], z=f[:, 2], mode="lines",
+                                       line={"width": 5}, name=f"UAV {u + 1} ({plan.length:,.0f} m)",
+                                       legendgroup=f"uav{u}"))
+            fig.add_trace(go.Scatter3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], mode="markers",
+                                       marker={"size": 3}, name=f"UAV {u + 1} viewpoints",
+                                       legendgroup=f"uav{u}"))
+    span = max(t.x1 - t.x0, t.y1 - t.y0)
+    fig.update_layout(title=problem.instance.name, scene={
+        "xaxis_title": "x (m, east)", "yaxis_title": "y (m, north)", "zaxis_title": "height (m)",
+        "aspectmode": "manual",
+        "aspectratio": {"x": (t.x1 - t.x0) / span, "y": (t.y1 - t.y0) / span, "z": 0.3}})
+    # plotly.js inline: the file opens offline, as tcover runs without network
+    return fig.to_html(include_plotlyjs=True, full_html=True)

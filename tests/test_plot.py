@@ -85,3 +85,15 @@ def test_existing_png_is_kept_and_another_instances_plan_is_refused(tmp_path, de
 @pytest.mark.parametrize("span, bar", [(1000, 200), (960, 100), (35000, 5000), (7, 1)])
 def test_scale_bar_lengths_are_round(span, bar):
     assert _nice_length(span) == bar
+
+
+def test_html_view_is_a_self_contained_plotly_page_with_every_uav(tmp_path, demo_solution):
+    pytest.importorskip("plotly")
+    out = tmp_path / "view.html"
+    assert main(["plot", str(DEMO), str(demo_solution), "-o", str(out)]) == 0
+    text = out.read_text()
+    assert text.lstrip().lower().startswith("<!doctype html>") and "Plotly.newPlot" in text
+    assert "plotly.js" in text  # inline: it opens offline
+    flying = [k for k, p in enumerate(read_solution(demo_solution).uavs) if len(p.viewpoints)]
+    assert flying and all(f"UAV {k + 1} viewpoints" in text for k in flying)
+    assert "outposts" in text
