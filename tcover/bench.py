@@ -28,8 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from tcover.errors import InputError
+from tcover.files import write_text_atomic
 from tcover.instance import ConeSpec, Instance, read_instance
-from tcover.optima import optimum_of
+from tcover.optima import optimum_of, read_optima
 from tcover.problem import Problem, build_problem
 from tcover.registry import get_solver
 from tcover.solve import solve
@@ -116,8 +117,6 @@ def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
     uses: ``cones`` asks for it everywhere, and an instance with its own cones always uses them.
     The certified optima of ``folder/optima.json`` (if present) are attached where they apply.
     """
-    from tcover.optima import read_optima
-
     optima_path = Path(folder) / "optima.json"
     optima = read_optima(optima_path) if optima_path.exists() else {}
     combos = [(s, p) for s in solvers for p in param_grid(s, grid)]
@@ -260,8 +259,6 @@ def record_command(folder: str | os.PathLike, command: str, engine: str) -> None
     config["commands"].append({"command": command, "engine": engine, "machine": machine(),
                                "started": datetime.datetime.now(datetime.UTC)
                                .isoformat(timespec="seconds")})
-    from tcover.files import write_text_atomic
-
     write_text_atomic(path, json.dumps(config, indent=1) + "\n", overwrite=True)
 
 

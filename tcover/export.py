@@ -33,7 +33,8 @@ from tcover.geo import Georeference
 from tcover.solution import Solution, viewpoint_vertices
 from tcover.terrain import Terrain
 
-FORMATS = {"plan": "plan", "waypoints": "waypoints", "geojson": "geojson", "kml": "kml"}
+#: The formats, each also its files' extension.
+FORMATS = ("plan", "waypoints", "geojson", "kml")
 
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
@@ -183,7 +184,7 @@ def export(solution: Solution, terrain: Terrain, georef: Georeference, fmt: str,
     if not missions:
         raise InputError("solution", "no UAV visits a viewpoint; there is nothing to export")
     folder = Path(folder)
-    paths = [folder / f"uav{m.uav}.{FORMATS[fmt]}" for m in missions]
+    paths = [folder / f"uav{m.uav}.{fmt}" for m in missions]
     if not overwrite:
         for path in paths:
             if path.exists():

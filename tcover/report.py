@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from tcover.bench import CONFIG, read_results
+from tcover.errors import InputError
 from tcover.files import write_bytes_atomic, write_text_atomic
 
 #: The paper's names for the methods.
@@ -393,10 +394,6 @@ def format_report(rows: Sequence[dict], commands: Sequence[dict], figures: dict[
 
 def write_report(folder: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
     """Write ``report.md`` and its figures into ``folder``; returns the paths written."""
-    import json
-
-    from tcover.errors import InputError
-
     folder = Path(folder)
     rows = read_results(folder)
     if not rows:
