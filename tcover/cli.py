@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shlex
 import signal
 import sys
@@ -476,8 +477,6 @@ def build_parser() -> argparse.ArgumentParser:
     gaps.add_argument("--overwrite", action="store_true")
     gaps.add_argument("--quiet", action="store_true")
     gaps.set_defaults(func=cmd_gaps)
-
-    import os
 
     bench = sub.add_parser("bench", help="run solvers over a suite and record verified results",
                            description="Run every (instance, solver, parameters, UAVs, seed) "
