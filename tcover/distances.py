@@ -41,6 +41,7 @@ class DistanceOracle:
         row_bytes = max(1, graph.n_nodes * 12)
         self._max_rows = max(4, cache_bytes // row_bytes)
         self._site_rows: dict[int, np.ndarray] = {}
+        self._site_index: dict[int, int] | None = None  # graph node → site, built when asked
         self.dijkstra_runs = 0
         self.seconds = 0.0  # spent in Dijkstra
 
@@ -89,13 +90,39 @@ class DistanceOracle:
         a, b = int(a), int(b)
         if a == b:
             return np.array([a], dtype=np.int64)
-        dist, pred = self.row(a)
+        dist, pred = self._rows[a] if a in self._rows else self._bounded_row(a, b)
         if not np.isfinite(dist[b]):
             raise ValueError(f"graph node {b} cannot be reached from {a} (another component)")
         nodes = [b]
         while nodes[-1] != a:
             nodes.append(int(pred[nodes[-1]]))
         return np.array(nodes[::-1], dtype=np.int64)
+
+    def _known_distance(self, a: int, b: int) -> float | None:
+        """``d(a, b)`` if a site row already holds it (the graph's edges go both ways)."""
+        if self._site_index is None:
+            self._site_index = {int(n): k for k, n in enumerate(self.sites)}
+        for source, target in ((a, b), (b, a)):
+            k = self._site_index.get(target)
+            if k is not None and source in self._site_rows:
+                return float(self._site_rows[source][k])
+        return None
+
+    def _bounded_row(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances and predecessors from ``a``, settled only as far as ``d(a, b)`` when that
+        is known (a polyline between nearby viewpoints then costs a small search, not a full
+        row); not cached, being partial.  Dijkstra settles nodes in the same order either way,
+        so the path is the full row's."""
+        bound = self._known_distance(a, b)
+        if bound is None or not np.isfinite(bound):
+            return self.row(a)
+        start = time.perf_counter()
+        dist, pred = csgraph.dijkstra(self.graph.adjacency, directed=True, indices=a,
+                                      return_predecessors=True,
+                                      limit=bound * (1 + 1e-9) + 1e-9)
+        self.seconds += time.perf_counter() - start
+        self.dijkstra_runs += 1
+        return dist, pred
 
     def polyline(self, a: int, b: int) -> np.ndarray:
         """``(k, 3)`` metre positions of the shortest hidden path from ``a`` to ``b``."""

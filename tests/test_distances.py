@@ -71,3 +71,24 @@ def test_rows_are_cached_and_reused(hills_problem):
     assert oracle.dijkstra_runs - before <= 1
     with pytest.raises(ValueError):
         first[0] = 1.0  # read-only: callers cannot corrupt the cache
+
+
+def test_a_bounded_search_gives_the_full_rows_path(demo_problem):
+    from tcover.distances import DistanceOracle
+
+    sites = demo_problem.candidates.graph_node
+    comp = demo_problem.candidates.component
+    same = sites[comp == comp[0]]
+    pairs = [(same[k], same[-1 - 2 * k]) for k in range(0, min(10, len(same) // 3))]
+    # a fresh oracle knows the site rows (so it searches only as far as d(a, b)) but holds no
+    # full row of a; the reference oracle computes the full row first
+    bounded = DistanceOracle(demo_problem.graph, sites, cache_bytes=0)
+    full = DistanceOracle(demo_problem.graph, sites)
+    for a, b in pairs:
+        bounded.site_row(b)
+        bounded._rows.clear()  # only the site rows remain
+        runs = bounded.dijkstra_runs
+        got = bounded.path(a, b)
+        assert bounded.dijkstra_runs == runs + 1 and a not in bounded._rows
+        full.row(a)
+        np.testing.assert_array_equal(got, full.path(a, b))
