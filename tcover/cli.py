@@ -47,6 +47,7 @@ def _format_info(summary: dict, path: str) -> str:
         f"instance     {s['name']} ({path})",
         f"grid         {s['grid'][0]} × {s['grid'][1]} nodes, cells {s['cell_size'][0]:g} × "
         f"{s['cell_size'][1]:g} m, origin ({s['origin'][0]:g}, {s['origin'][1]:g}) m",
+        f"frame        {s['frame']} metres" + (f" ({s['crs']})" if s["crs"] else ""),
         f"targets      {s['targets']} valid nodes ({s['nodata']} nodata)",
         f"outposts     {s['outposts']}",
         f"flyable      {s['flyable']} nodes, {s['flight_edges']} hidden flight edges "
@@ -587,13 +588,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(argv)
         args.argv = argv
-        return args.func(args)
+        status = args.func(args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below
+        return status
     except InputError as exc:
         print(f"tcover: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("tcover: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (| head): stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

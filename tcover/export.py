@@ -190,9 +190,7 @@ def export(solution: Solution, terrain: Terrain, georef: Georeference, fmt: str,
             if path.exists():
                 raise InputError(str(path), "already exists (pass --overwrite to replace it)")
     folder.mkdir(parents=True, exist_ok=True)
-    from pyproj import CRS
-
-    crs_name = CRS.from_wkt(georef.crs).name
+    crs_name = georef.crs_name
     for mission, path in zip(missions, paths, strict=True):
         text = {"plan": lambda m: format_plan(m, **plan_options),
                 "waypoints": format_waypoints,

@@ -64,6 +64,11 @@ class Georeference:
     x0: float = 0.0
     y0: float = 0.0
 
+    @property
+    def crs_name(self) -> str:
+        """The source CRS's name (for messages and files)."""
+        return _crs(self.crs, "crs").name
+
     def _to_wgs84(self):
         from pyproj import Transformer
 

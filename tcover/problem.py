@@ -100,6 +100,8 @@ class Problem:
             "uncoverable": cov.n_uncoverable,
             "uncoverable_inactive_components": cov.n_lost_to_inactive,
             "cones": self.instance.sensor.cones is not None,
+            "crs": None if t.georef is None else t.georef.crs_name,
+            "frame": "local" if t.georef is None else t.georef.kind,
             "visibility_bytes": self.visibility.nbytes,
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
         }

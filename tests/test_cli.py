@@ -35,7 +35,27 @@ def test_info_json_has_the_documented_keys(capsys):
         assert info["timings"][stage] >= 0
     assert info["uavs"] == 1
     assert info["coverable"] + info["uncoverable"] == info["targets"]
+    assert info["frame"] == "local" and info["crs"] is None  # a generated terrain
     assert "building visibility" in captured.err  # progress goes to stderr
+
+
+def test_info_names_a_real_dems_frame_and_crs(capsys):
+    pytest.importorskip("rasterio")
+    assert main(["info", str(ROOT / "instances" / "real" / "rmnp.json"), "--json",
+                 "--quiet"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["frame"] == "geographic" and info["crs"] == "WGS 84"
+    assert info["cell_size"][0] != info["cell_size"][1]  # metre cells of a degree grid
+
+
+def test_a_closed_pipe_ends_quietly():
+    # like `tcover solvers | true`: the reader is gone before tcover writes a byte
+    process = subprocess.Popen([sys.executable, "-m", "tcover.cli", "solvers"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()
+    err = process.stderr.read().decode()
+    assert process.wait() == 141
+    assert "Traceback" not in err and "BrokenPipeError" not in err
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
