@@ -309,6 +309,8 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
     for name in solvers:
         get_solver(name)
     output = Path(output)
+    if output.exists() and not output.is_dir():
+        raise InputError(str(output), "is a file; -o names the folder for results.jsonl")
     output.mkdir(parents=True, exist_ok=True)
     done = {run_key(r) for r in read_results(output, repair=True)}
     tasks = plan_tasks(folder, solvers, uavs=uavs, grid=grid, seeds=seeds, cones=cones,

@@ -320,6 +320,10 @@ def cmd_exposure(args: argparse.Namespace) -> int:
     from tcover.problem import check_memory
     from tcover.terrain import load_terrain, terrain_shape
 
+    if Path(args.output).suffix.lower() not in (".tif", ".tiff", ".npy"):
+        raise InputError(args.output, "must end in .tif, .tiff or .npy")
+    if Path(args.output).exists() and not args.overwrite:
+        raise InputError(args.output, "already exists (pass --overwrite to replace it)")
     instance = read_instance(args.instance)
     check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
     terrain = load_terrain(instance.terrain, instance.base_dir)

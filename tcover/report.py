@@ -395,6 +395,8 @@ def format_report(rows: Sequence[dict], commands: Sequence[dict], figures: dict[
 def write_report(folder: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
     """Write ``report.md`` and its figures into ``folder``; returns the paths written."""
     folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(str(folder), "is not a bench folder (tcover bench -o writes one)")
     rows = read_results(folder)
     if not rows:
         raise InputError(str(folder / "results.jsonl"), "has no results (run tcover bench first)")

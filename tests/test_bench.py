@@ -176,6 +176,13 @@ def test_bad_options_are_refused_with_one_line(mini, tmp_path, capsys, args, mes
     assert not (tmp_path / "out" / "results.jsonl").exists()
 
 
+def test_an_output_that_is_a_file_is_refused(mini, tmp_path, capsys):
+    (tmp_path / "taken").write_text("mine")
+    assert _bench(mini, tmp_path / "taken", "--solvers", "pdv") == 2
+    assert "is a file" in capsys.readouterr().err
+    assert (tmp_path / "taken").read_text() == "mine"
+
+
 def test_cones_everywhere_are_recorded_and_drop_the_full_visibility_optimum(mini, tmp_path):
     out = tmp_path / "out"
     assert _bench(mini, out, "--solvers", "pdv", "--cones") == 0

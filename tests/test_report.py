@@ -117,6 +117,9 @@ def test_report_command_writes_markdown_and_figures(tmp_path, capsys):
 def test_report_refuses_a_folder_without_results(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no results" in capsys.readouterr().err
+    (tmp_path / "file.txt").write_text("x")
+    assert main(["report", str(tmp_path / "file.txt")]) == 2
+    assert "not a bench folder" in capsys.readouterr().err
 
 
 def test_a_line_that_is_not_a_row_is_refused_with_its_number(tmp_path, capsys):
