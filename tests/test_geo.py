@@ -174,3 +174,16 @@ def test_written_raster_of_a_geographic_terrain_keeps_its_degrees(geographic, tm
     with rasterio.open(tmp_path / "out.tif") as src, rasterio.open(geographic) as original:
         assert src.crs == original.crs
         assert np.allclose(tuple(src.transform), tuple(original.transform), atol=1e-12)
+
+
+def test_a_projected_crs_in_feet_gets_metres(tmp_path):
+    path = _write(tmp_path / "ft.tif", "EPSG:2229", Affine(100, 0, 6400000, 0, -100, 1900000))
+    t = _terrain(path)
+    foot = 1200 / 3937  # the US survey foot of EPSG:2229
+    assert t.dx == pytest.approx(100 * foot) and t.dy == pytest.approx(100 * foot)
+    assert t.x0 == pytest.approx((6400000 + 50) * foot)
+    with rasterio.open(path) as src:
+        x, y = src.xy(0, 0)
+    lon, lat = Transformer.from_crs("EPSG:2229", "EPSG:4326", always_xy=True).transform(x, y)
+    got = t.georef.to_lonlat(t.x0, t.y0 + (ROWS - 1) * t.dy)
+    assert got[0] == pytest.approx(lon, abs=1e-9) and got[1] == pytest.approx(lat, abs=1e-9)
