@@ -49,7 +49,7 @@ class Task:
 
     ``runs`` holds ``(solver, params, seed)`` with ``params`` the overrides as a mapping.
     ``optimum`` is the certified optimum when it applies (same UAVs, same cone model);
-    ``family`` the terrain family of a generated terrain.
+    ``family`` the terrain family of a generated terrain; ``sha256`` the instance file's digest.
     """
 
     path: str
@@ -60,6 +60,7 @@ class Task:
     time_limit: float | None
     optimum: float | None
     family: str | None = None
+    sha256: str | None = None
 
 
 def run_key(row: Mapping[str, Any]) -> str:
@@ -110,8 +111,12 @@ def _optimum_for(record: dict | None, instance: Instance, uavs: int, cones: bool
 def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
                uavs: Sequence[int] | None = None, grid: Mapping[str, Sequence[str]] = {},
                seeds: int = 1, cones: bool = False, time_limit: float | None = None,
-               done: set[str] = frozenset()) -> list[Task]:
+               done: set[str] = frozenset(),
+               recorded: Mapping[str, str] | None = None) -> list[Task]:
     """The tasks of a bench, leaving out the runs in ``done`` (keys from :func:`run_key`).
+
+    ``recorded`` maps instance names to the digests their earlier rows were made with; an
+    instance file that changed since is refused, so old and new runs never mix.
 
     ``uavs`` ``None`` uses each instance's own UAV count.  A run's ``cones`` is the model it
     uses: ``cones`` asks for it everywhere, and an instance with its own cones always uses them.
@@ -123,6 +128,9 @@ def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
     tasks = []
     for path in suite_instances(folder):
         instance = read_instance(path)
+        if recorded and recorded.get(path.stem, instance.sha256) != instance.sha256:
+            raise InputError(str(path), "changed since its runs in results.jsonl were made; "
+                             "bench into a new folder")
         uses_cones = cones or instance.sensor.cones is not None
         for m in (uavs or [instance.uavs]):
             runs = []
@@ -136,7 +144,7 @@ def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
                 family = instance.terrain.generator.family if instance.terrain.generator \
                     else None
                 tasks.append(Task(str(path.resolve()), path.stem, uses_cones, m, tuple(runs),
-                                  time_limit, optimum, family))
+                                  time_limit, optimum, family, instance.sha256))
     return tasks
 
 
@@ -167,7 +175,7 @@ def _one_run(instance: Instance, problem: Problem, task: Task, solver: str,
     row: dict[str, Any] = {"instance": task.instance, "solver": solver, "params": dict(params),
                            "uavs": task.uavs, "seed": seed, "cones": task.cones,
                            "time_limit": task.time_limit, "optimum": task.optimum,
-                           "family": task.family}
+                           "family": task.family, "sha256": task.sha256}
     try:
         solution = solve(problem, solver, uavs=task.uavs, params=params, seed=seed,
                          time_limit=task.time_limit)
@@ -192,7 +200,7 @@ def run_task(task: Task) -> list[dict]:
     except InputError as exc:
         return [{"instance": task.instance, "solver": s, "params": dict(p), "uavs": task.uavs,
                  "seed": seed, "cones": task.cones, "status": "error", "verified": False,
-                 "error": str(exc)} for s, p, seed in task.runs]
+                 "error": str(exc), "sha256": task.sha256} for s, p, seed in task.runs]
     host = socket.gethostname()
     rows = []
     for solver, params, seed in task.runs:
@@ -312,9 +320,11 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
     if output.exists() and not output.is_dir():
         raise InputError(str(output), "is a file; -o names the folder for results.jsonl")
     output.mkdir(parents=True, exist_ok=True)
-    done = {run_key(r) for r in read_results(output, repair=True)}
+    rows = read_results(output, repair=True)
+    done = {run_key(r) for r in rows}
+    recorded = {r["instance"]: r["sha256"] for r in rows if r.get("sha256")}
     tasks = plan_tasks(folder, solvers, uavs=uavs, grid=grid, seeds=seeds, cones=cones,
-                       time_limit=time_limit, done=done)
+                       time_limit=time_limit, done=done, recorded=recorded)
     total = sum(len(t.runs) for t in tasks)
     counts = {"skipped": len(done), "runs": total, "verified": 0, "failed": 0}
     if not tasks:

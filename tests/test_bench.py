@@ -79,6 +79,20 @@ def test_rerun_skips_finished_runs_and_adds_only_new_ones(mini, tmp_path, capsys
     assert len(rows) == 6 and len({run_key(r) for r in rows}) == 6
 
 
+def test_an_instance_changed_since_its_runs_is_refused(mini, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _bench(mini, out, "--solvers", "pdv") == 0
+    assert all(r["sha256"] for r in read_results(out))
+    path = mini / "small-02-valleys.json"
+    data = json.loads(path.read_text())
+    data["flight"]["clearance"] += 1
+    path.write_text(json.dumps(data))
+    before = (out / "results.jsonl").read_text()
+    assert _bench(mini, out, "--solvers", "pdv,decoupled-b") == 2
+    assert "small-02-valleys.json: changed since its runs" in capsys.readouterr().err
+    assert (out / "results.jsonl").read_text() == before
+
+
 def test_a_line_cut_short_by_a_crash_is_dropped_and_redone(mini, tmp_path):
     out = tmp_path / "out"
     assert _bench(mini, out, "--solvers", "pdv") == 0
