@@ -24,7 +24,7 @@ from tcover.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solution import Solution, read_solution, write_solution
 from tcover.solve import solve
-from tcover.verify import Verification, verify_solution
+from tcover.verify import Verification, check_instance_digest, verify_solution
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -366,10 +366,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     instance = read_instance(args.instance)
     solution = read_solution(args.solution) if args.solution else None
-    if solution is not None and solution.instance_sha256 and instance.sha256 \
-            and solution.instance_sha256 != instance.sha256:
-        raise InputError("solution", f"was made for instance {solution.instance_name!r}, not "
-                         "this file")
+    if solution is not None:
+        check_instance_digest(instance, solution, hint="")
     uavs = len(solution.uavs) if solution is not None and solution.uavs else None
     problem = build_problem(instance, uavs=uavs)
     if Path(args.output).exists() and not args.overwrite:

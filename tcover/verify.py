@@ -195,6 +195,23 @@ def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray)
     return seen
 
 
+def check_instance_digest(instance: Instance, solution: Solution, *,
+                          hint: str = "; pass --any-instance to check it anyway") -> None:
+    """Refuse a solution whose recorded instance digest is another file's (``hint`` ends the
+    message).
+
+    Raises
+    ------
+    InputError
+        If both digests are known and differ.
+    """
+    if (solution.instance_sha256 and instance.sha256
+            and solution.instance_sha256 != instance.sha256):
+        raise InputError("solution", f"was made for instance {solution.instance_name!r} with "
+                         f"sha256 {solution.instance_sha256[:12]}…, not this file "
+                         f"({instance.sha256[:12]}…){hint}")
+
+
 def verify_solution(instance: Instance, solution: Solution, problem: Problem | None = None,
                     *, check_digest: bool = True) -> Verification:
     """Check a solution against its instance (see the module docstring).
@@ -215,11 +232,8 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     InputError
         If the solution was made for another instance.
     """
-    if (check_digest and solution.instance_sha256 and instance.sha256
-            and solution.instance_sha256 != instance.sha256):
-        raise InputError("solution", f"was made for instance {solution.instance_name!r} with "
-                         f"sha256 {solution.instance_sha256[:12]}…, not this file "
-                         f"({instance.sha256[:12]}…); pass --any-instance to check it anyway")
+    if check_digest:
+        check_instance_digest(instance, solution)
     report = Verification()
     uavs = len(solution.uavs)
     if uavs == 0:
