@@ -15,7 +15,9 @@ latitude (WGS 84, EPSG:4326) and back, in one of two ways:
   need not be square.
 
 GeoTIFFs are read with rasterio: north-up rasters only (no rotation), the first band, nodata
-from the file (or the instance), rows flipped so that row 0 is the southern one.
+from the file (or the instance), rows flipped so that row 0 is the southern one.  They are opened
+with GDAL's GTiff driver only, so a file named ``.tif`` that is something else -- a VRT, which
+can read any other file or URL -- is refused rather than followed.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from tcover.errors import InputError
 
 GEOTIFF_SUFFIXES = (".tif", ".tiff")
 WGS84 = "EPSG:4326"
+#: The only GDAL driver DEMs are opened with (see the module docstring).
+GEOTIFF_DRIVER = "GTiff"
 
 
 def _crs(text: str, where: str):
@@ -121,6 +125,7 @@ def georeference_for(crs_text: str, cell: tuple[float, float], origin: tuple[flo
     if crs.is_geographic:
         from pyproj import Geod
 
+        _check_latitudes(origin[1], cell[1], shape[0])
         geod = Geod(ellps="WGS84") if crs.ellipsoid is None else crs.get_geod()
         ny, nx = shape
         lon_c = origin[0] + cell[0] * (nx - 1) / 2
@@ -137,6 +142,14 @@ def georeference_for(crs_text: str, cell: tuple[float, float], origin: tuple[flo
     return cell[0] * unit, cell[1] * unit, origin[0] * unit, origin[1] * unit, ref
 
 
+def _check_latitudes(lat0: float, dlat: float, rows: int) -> None:
+    """Refuse a geographic grid whose rows run beyond the poles (its metres would be NaN)."""
+    north = lat0 + dlat * (rows - 1)
+    if not (-90 <= lat0 <= 90 and -90 <= north <= 90):
+        raise InputError("terrain.origin", f"the grid's rows span latitudes {lat0:g}° to "
+                         f"{north:g}°, beyond ±90°")
+
+
 @dataclass(frozen=True)
 class GeoTiff:
     """A north-up GeoTIFF's first band, rows as stored (north first unless ``south_first``)."""
@@ -149,20 +162,49 @@ class GeoTiff:
     south_first: bool
 
 
-def read_geotiff(path: str | os.PathLike) -> GeoTiff:
-    """Read the first band of a GeoTIFF with its georeference.
-
-    ``cell`` and ``origin`` are in the CRS's units; ``origin`` is the centre of the south-west
-    pixel (node (0, 0) once the rows are south first).
-    """
+def _rasterio():
+    """The rasterio module, or a one-line refusal when it is not installed."""
     try:
         import rasterio
     except ImportError:
         raise InputError("terrain.file", "GeoTIFF terrains need rasterio (pip install "
                          "rasterio)") from None
-    where = f"terrain.file ({Path(path).name})"
+    return rasterio
+
+
+def _not_geotiff(path: Path, exc: Exception) -> InputError:
+    """The refusal of a file GDAL's GTiff driver cannot open, saying what it is if known."""
+    where = f"terrain.file ({path.name})"
+    with open(path, "rb") as handle:
+        head = handle.read(64).lstrip()
+    if head.startswith(b"<VRTDataset"):
+        return InputError(where, "is a GDAL VRT, not a GeoTIFF (a VRT reads other files; "
+                          "refused)")
+    return InputError(where, f"cannot be read as GeoTIFF ({exc})")
+
+
+def geotiff_shape(path: str | os.PathLike) -> tuple[int, int]:
+    """``(rows, cols)`` of a GeoTIFF, from its header (no values are read)."""
+    rasterio = _rasterio()
+    path = Path(path)
     try:
-        with rasterio.open(path) as src:
+        with rasterio.open(path, driver=GEOTIFF_DRIVER) as src:
+            return src.height, src.width
+    except rasterio.errors.RasterioError as exc:
+        raise _not_geotiff(path, exc) from None
+
+
+def read_geotiff(path: str | os.PathLike) -> GeoTiff:
+    """Read the first band of a GeoTIFF with its georeference.
+
+    ``cell`` and ``origin`` are in the CRS's units; ``origin`` is the centre of the south-west
+    pixel (node (0, 0) once the rows are south first).  Only GDAL's GTiff driver is used.
+    """
+    rasterio = _rasterio()
+    path = Path(path)
+    where = f"terrain.file ({path.name})"
+    try:
+        with rasterio.open(path, driver=GEOTIFF_DRIVER) as src:
             t = src.transform
             if t.b != 0 or t.d != 0:
                 raise InputError(where, "is rotated or sheared; only north-up rasters are "
@@ -174,7 +216,7 @@ def read_geotiff(path: str | os.PathLike) -> GeoTiff:
             nodata = src.nodata
             crs = src.crs.to_wkt() if src.crs else None
     except rasterio.errors.RasterioError as exc:
-        raise InputError(where, f"cannot be read as GeoTIFF ({exc})") from None
+        raise _not_geotiff(path, exc) from None
     ny = heights.shape[0]
     south_first = t.e > 0
     dlat = abs(t.e)

@@ -20,12 +20,41 @@ from typing import Any
 import numpy as np
 
 from tcover.errors import InputError
-from tcover.files import write_text_atomic
-from tcover.validate import check_keys, integer, join_key, number, pair, type_name
+from tcover.files import read_regular_bytes, write_text_atomic
+from tcover.validate import check_keys, integer, join_key, load_json, number, pair, type_name
 
 FORMAT = "tcover-instance/1"
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
 TERRAIN_FILE_SUFFIXES = (".npy", ".npz", ".asc", ".tif", ".tiff")
+
+# Sane ranges of every quantity (the README's instance tables state them).  They are far wider
+# than any real use -- deeper than the Mariana Trench and higher than Everest, with room -- and
+# exist so that a typo or a hostile file (1e308, 5e-324) is refused naming its key instead of
+# overflowing, or running for hours, somewhere inside the build.
+#: At most this many UAVs (a swarm of a thousand is beyond any plan this model makes).
+MAX_UAVS = 1000
+#: Cell size range in metres (1 mm to 100 km), after any conversion from a CRS's units.
+MIN_CELL_M, MAX_CELL_M = 1e-3, 1e5
+#: Heights (valid nodes) within this many metres of 0.
+MAX_ABS_HEIGHT_M = 1e5
+#: Positions (origin, outposts, starts) within this many metres of the CRS's origin: 100,000 km,
+#: more than any projected coordinate on Earth.
+MAX_ABS_POSITION_M = 1e8
+#: Heights above the terrain -- outpost masts, clearance, max_agl, margin: 10 km.
+MAX_ABOVE_TERRAIN_M = 1e4
+#: Detection and sensor ranges: 1,000 km.
+MAX_RANGE_M = 1e6
+#: Height scale of a generated terrain (its heights stay within about 9x this).
+MAX_RELIEF_M = 1e4
+#: Generated grids: at most this many nodes a side (and within memory: tcover.problem).
+MAX_GRID_SIDE = 1_000_000
+#: Altitude levels of the flight graph; every level adds a copy of the graph.
+MAX_LEVELS = 16
+#: Candidate lattice stride in nodes; a stride wider than the grid keeps one candidate per
+#: flight-graph component.
+MAX_STRIDE = 100_000
+
+_POSITION = {"minimum": -MAX_ABS_POSITION_M, "maximum": MAX_ABS_POSITION_M, "unit": "m"}
 
 
 @dataclass(frozen=True)
@@ -39,9 +68,9 @@ class GeneratorSpec:
     seed
         Seed of the random generator; the same seed gives the same terrain.
     rows, cols
-        Grid size in nodes.
+        Grid size in nodes, 2 to :data:`MAX_GRID_SIDE` (and within memory).
     relief
-        Height scale of the terrain features, metres.
+        Height scale of the terrain features, 0 to :data:`MAX_RELIEF_M` metres.
     """
 
     family: str
@@ -56,8 +85,10 @@ class TerrainSpec:
     """Where the height field comes from and how its grid sits in the metre frame.
 
     Exactly one of ``heights`` (inline rows), ``file`` (relative to the instance file) or
-    ``generator`` is set.  ``cell_size`` is ``(dx, dy)`` in metres; ``None`` only for ``.asc``
-    files, whose header gives it.  ``origin`` is the metre position of node ``(0, 0)``.
+    ``generator`` is set.  ``cell_size`` is ``(dx, dy)`` in metres, :data:`MIN_CELL_M` to
+    :data:`MAX_CELL_M`; ``None`` only for ``.asc`` files, whose header gives it.  ``origin`` is
+    the metre position of node ``(0, 0)``, within ±:data:`MAX_ABS_POSITION_M`.  Valid heights
+    must lie within ±:data:`MAX_ABS_HEIGHT_M` (checked on load).
     ``crs`` is the coordinate reference system the grid is given in (a GeoTIFF's own, if it
     has one, comes from the file); with a geographic CRS, ``cell_size`` and ``origin`` are
     degrees and the loader turns them into metres (:mod:`tcover.geo`).
@@ -76,8 +107,9 @@ class TerrainSpec:
 
 @dataclass(frozen=True)
 class Outpost:
-    """A hostile observer: position (metres), mast height above the terrain (metres) and an
-    optional horizontal detection range (metres; ``None`` = unlimited)."""
+    """A hostile observer: position (metres, within ±:data:`MAX_ABS_POSITION_M`), mast height
+    above the terrain (0 to :data:`MAX_ABOVE_TERRAIN_M` metres) and an optional horizontal
+    detection range (metres, at most :data:`MAX_RANGE_M`; ``None`` = unlimited)."""
 
     x: float
     y: float
@@ -88,8 +120,9 @@ class Outpost:
 @dataclass(frozen=True)
 class FlightSpec:
     """Flight corridor: ``clearance`` above the terrain (floor), at most ``max_agl`` above it,
-    and ``margin`` below the lowest altitude any outpost sees (all metres); ``levels`` altitude
-    levels of the flight graph in that corridor (:mod:`tcover.flight`)."""
+    and ``margin`` below the lowest altitude any outpost sees (all metres, at most
+    :data:`MAX_ABOVE_TERRAIN_M`); ``levels`` altitude levels of the flight graph in that
+    corridor, 1 to :data:`MAX_LEVELS` (:mod:`tcover.flight`)."""
 
     clearance: float = 10.0
     max_agl: float = 120.0
@@ -114,7 +147,8 @@ class ConeSpec:
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """What a viewpoint sees: 3D ``range`` in metres (``None`` = unlimited) and optional cones."""
+    """What a viewpoint sees: 3D ``range`` in metres (at most :data:`MAX_RANGE_M`; ``None`` =
+    unlimited) and optional cones."""
 
     range: float | None = None
     cones: ConeSpec | None = None
@@ -122,7 +156,8 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class CandidateSpec:
-    """Candidate viewpoints: flyable nodes on a lattice of ``stride`` nodes, at most ``max``."""
+    """Candidate viewpoints: flyable nodes on a lattice of ``stride`` nodes (1 to
+    :data:`MAX_STRIDE`), at most ``max``."""
 
     stride: int = 1
     max: int | None = None
@@ -132,8 +167,8 @@ class CandidateSpec:
 class Instance:
     """A parsed, validated instance file.
 
-    ``base_dir`` is the folder terrain files are relative to; ``sha256`` is the digest of the
-    instance text (solutions record it).
+    ``uavs`` is 1 to :data:`MAX_UAVS`.  ``base_dir`` is the folder terrain files are relative
+    to; ``sha256`` is the digest of the instance text (solutions record it).
     """
 
     name: str
@@ -181,10 +216,37 @@ def _parse_generator(obj: Any, where: str) -> GeneratorSpec:
     return GeneratorSpec(
         family=family,
         seed=integer(obj, "seed", where, minimum=0),
-        rows=integer(obj, "rows", where, 64, minimum=2),
-        cols=integer(obj, "cols", where, 64, minimum=2),
-        relief=number(obj, "relief", where, 100.0, nonnegative=True),
+        rows=integer(obj, "rows", where, 64, minimum=2, maximum=MAX_GRID_SIDE),
+        cols=integer(obj, "cols", where, 64, minimum=2, maximum=MAX_GRID_SIDE),
+        relief=number(obj, "relief", where, 100.0, nonnegative=True, maximum=MAX_RELIEF_M,
+                      unit="m"),
     )
+
+
+def _parse_cell_size(value: Any, maybe_crs_units: bool) -> tuple[float, float]:
+    """``[dx, dy]``: metres within the sane range, or -- when a CRS may apply (given, or an
+    ``.asc`` file's ``.prj`` sidecar) -- positive numbers in its units, whose metre size the
+    loader checks once converted (:func:`tcover.terrain.load_terrain`).
+    """
+    if not maybe_crs_units:
+        return pair(value, "terrain.cell_size", positive=True, minimum=MIN_CELL_M,
+                    maximum=MAX_CELL_M, unit="m")
+    return pair(value, "terrain.cell_size", positive=True, maximum=MAX_CELL_M)
+
+
+def _parse_nodata(value: Any) -> float:
+    """The nodata marker: any finite number (markers such as -3.4e38 are common) or NaN."""
+    if value is None or (isinstance(value, str) and value.lower() == "nan"):
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError("terrain.nodata", f"must be a number or \"nan\", not {type_name(value)}")
+    try:
+        nodata = float(value)
+    except OverflowError:
+        nodata = math.inf
+    if not math.isfinite(nodata) and not math.isnan(nodata):
+        raise InputError("terrain.nodata", "must be a finite number or \"nan\"")
+    return nodata
 
 
 def _parse_terrain(obj: Any) -> TerrainSpec:
@@ -202,6 +264,8 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
         file = obj["file"]
         if not isinstance(file, str) or not file:
             raise InputError("terrain.file", "must be a non-empty path string")
+        if "\0" in file:
+            raise InputError("terrain.file", "must not contain a NUL character")
         if Path(file).suffix.lower() not in TERRAIN_FILE_SUFFIXES:
             raise InputError("terrain.file", f"unsupported terrain file type {Path(file).suffix!r} "
                              f"(expected {', '.join(TERRAIN_FILE_SUFFIXES)})")
@@ -226,21 +290,12 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
         raise InputError("terrain.crs", "must be a CRS string such as \"EPSG:32633\"")
     cell_size = None
     if "cell_size" in obj:
-        cell_size = pair(obj["cell_size"], "terrain.cell_size", positive=True)
+        cell_size = _parse_cell_size(obj["cell_size"], crs is not None or is_asc)
     elif not (is_asc or is_tif):
         raise InputError("terrain.cell_size", "missing required key (metres per cell, a number "
                          "or [dx, dy])")
-    origin = pair(obj["origin"], "terrain.origin") if "origin" in obj else None
-
-    nodata = None
-    if "nodata" in obj:
-        value = obj["nodata"]
-        if value is None or (isinstance(value, str) and value.lower() == "nan"):
-            nodata = math.nan
-        elif isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError("terrain.nodata", f"must be a number or \"nan\", not {type_name(value)}")
-        else:
-            nodata = float(value)
+    origin = pair(obj["origin"], "terrain.origin", **_POSITION) if "origin" in obj else None
+    nodata = _parse_nodata(obj["nodata"]) if "nodata" in obj else None
     first_row = obj.get("first_row", "north" if is_asc else "south")
     if first_row not in ("south", "north"):
         raise InputError("terrain.first_row", f"must be \"south\" or \"north\", not {first_row!r}")
@@ -259,10 +314,12 @@ def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
         where = f"outposts[{k}]"
         check_keys(item, where, ("x", "y", "mast", "range"), ("x", "y", "mast"))
         out.append(Outpost(
-            x=number(item, "x", where),
-            y=number(item, "y", where),
-            mast=number(item, "mast", where, nonnegative=True),
-            range=number(item, "range", where, None, positive=True, nullable=True),
+            x=number(item, "x", where, **_POSITION),
+            y=number(item, "y", where, **_POSITION),
+            mast=number(item, "mast", where, nonnegative=True, maximum=MAX_ABOVE_TERRAIN_M,
+                        unit="m"),
+            range=number(item, "range", where, None, positive=True, nullable=True,
+                         maximum=MAX_RANGE_M, unit="m"),
         ))
     return tuple(out)
 
@@ -270,13 +327,15 @@ def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
 def _parse_flight(obj: Any) -> FlightSpec:
     check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels"))
     default = FlightSpec()
+    above = {"maximum": MAX_ABOVE_TERRAIN_M, "unit": "m"}
     spec = FlightSpec(
-        clearance=number(obj, "clearance", "flight", default.clearance, nonnegative=True),
-        max_agl=number(obj, "max_agl", "flight", default.max_agl, positive=True),
+        clearance=number(obj, "clearance", "flight", default.clearance, nonnegative=True,
+                         **above),
+        max_agl=number(obj, "max_agl", "flight", default.max_agl, positive=True, **above),
         # A margin of 0 would put the ceiling exactly on the lowest visible altitude, which the
         # outpost sees (a sight line is blocked only by terrain strictly above it).
-        margin=number(obj, "margin", "flight", default.margin, positive=True),
-        levels=integer(obj, "levels", "flight", default.levels, minimum=1),
+        margin=number(obj, "margin", "flight", default.margin, positive=True, **above),
+        levels=integer(obj, "levels", "flight", default.levels, minimum=1, maximum=MAX_LEVELS),
     )
     if spec.max_agl - spec.margin < spec.clearance:
         raise InputError("flight.max_agl", f"{spec.max_agl:g} m minus the margin {spec.margin:g} m "
@@ -310,7 +369,8 @@ def _parse_sensor(obj: Any) -> SensorSpec:
     check_keys(obj, "sensor", ("range", "cones"))
     cones = obj.get("cones")
     return SensorSpec(
-        range=number(obj, "range", "sensor", None, positive=True, nullable=True),
+        range=number(obj, "range", "sensor", None, positive=True, nullable=True,
+                     maximum=MAX_RANGE_M, unit="m"),
         cones=None if cones is None else _parse_cones(cones),
     )
 
@@ -318,7 +378,7 @@ def _parse_sensor(obj: Any) -> SensorSpec:
 def _parse_candidates(obj: Any) -> CandidateSpec:
     check_keys(obj, "candidates", ("stride", "max"))
     return CandidateSpec(
-        stride=integer(obj, "stride", "candidates", 1, minimum=1),
+        stride=integer(obj, "stride", "candidates", 1, minimum=1, maximum=MAX_STRIDE),
         max=integer(obj, "max", "candidates", None, minimum=1, nullable=True),
     )
 
@@ -328,7 +388,7 @@ def _parse_starts(value: Any, uavs: int) -> tuple[tuple[float, float], ...]:
         raise InputError("starts", f"must be a list of [x, y] positions, not {type_name(value)}")
     if len(value) != uavs:
         raise InputError("starts", f"has {len(value)} positions but uavs is {uavs} (one per UAV)")
-    return tuple(pair(item, f"starts[{k}]") for k, item in enumerate(value))
+    return tuple(pair(item, f"starts[{k}]", **_POSITION) for k, item in enumerate(value))
 
 
 # --------------------------------------------------------------------------------------------
@@ -353,13 +413,11 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
     Raises
     ------
     InputError
-        When the text is not JSON or breaks the format; the message names the key and why.
+        When the text is not JSON (or nests too deeply, or repeats a key in an object) or
+        breaks the format (an unknown or missing key, a wrong type, a value outside its sane
+        range); the message names the key and why.
     """
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source or name or "instance", f"not valid JSON ({exc.msg} at line {exc.lineno}, "
-                         f"column {exc.colno})") from None
+    data = load_json(text, source or name or "instance")
     check_keys(data, "", ("format", "name", "terrain", "outposts", "uavs", "flight", "sensor",
                            "candidates", "starts"), ("format", "terrain", "uavs"))
     if data["format"] != FORMAT:
@@ -367,7 +425,7 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
     inst_name = data.get("name", name or "instance")
     if not isinstance(inst_name, str) or not inst_name:
         raise InputError("name", "must be a non-empty string")
-    uavs = integer(data, "uavs", "", minimum=1)
+    uavs = integer(data, "uavs", "", minimum=1, maximum=MAX_UAVS)
     starts = data.get("starts")
     return Instance(
         name=inst_name,
@@ -384,18 +442,21 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
 
 
 def read_text(path: str | os.PathLike) -> str:
-    """Read a UTF-8 text file, refusing missing or unreadable files with an :class:`InputError`."""
+    """Read a UTF-8 text file.
+
+    Raises
+    ------
+    InputError
+        Naming the path, for a missing or unreadable file, a folder, a FIFO or device (never
+        waited on), a symlink loop, or text that is not UTF-8.
+    """
     path = Path(path)
+    data = read_regular_bytes(path)
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(str(path), "no such file") from None
-    except IsADirectoryError:
-        raise InputError(str(path), "is a folder, not a file") from None
+        # universal newlines, as Path.read_text gives them
+        return data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
     except UnicodeDecodeError:
         raise InputError(str(path), "is not UTF-8 text") from None
-    except OSError as exc:
-        raise InputError(str(path), f"cannot be read ({exc.strerror})") from None
 
 
 def read_instance(path: str | os.PathLike) -> Instance:

@@ -13,8 +13,21 @@ import os
 from pathlib import Path
 
 from tcover.errors import InputError
+from tcover.files import check_input_file
 from tcover.instance import parse_instance
-from tcover.terrain import load_terrain
+from tcover.problem import check_memory
+from tcover.terrain import load_terrain, terrain_shape
+
+
+def _check_dem_memory(dem: Path, instance) -> None:
+    """Refuse a DEM whose instance could not be built in memory, naming the DEM (an instance
+    nobody can build is no use, and loading it alone may not fit)."""
+    try:
+        check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
+    except InputError as exc:
+        if exc.where != "terrain":
+            raise
+        raise InputError(str(dem), exc.why) from None
 
 
 def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: int,
@@ -28,10 +41,15 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
     ``outposts`` are ``[u, v, mast]`` or ``[u, v, mast, range]``: ``u, v`` longitude and
     latitude (``frame="lonlat"``) or the DEM's coordinates (``frame="crs"``); metres for mast
     and range.
+
+    Raises
+    ------
+    InputError
+        For a DEM that is not a regular file (missing, a folder, a FIFO, a symlink loop), one too
+        large to build in memory (checked from its header, before any value is read), options
+        outside the instance format's ranges, or outposts outside the DEM.
     """
-    dem, output = Path(dem), Path(output)
-    if not dem.is_file():
-        raise InputError(str(dem), "does not exist")
+    dem, output = check_input_file(dem), Path(output)
     terrain: dict = {"file": os.path.relpath(dem.resolve(), output.resolve().parent)}
     if cell_size is not None:
         terrain["cell_size"] = cell_size
@@ -44,6 +62,7 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
             "sensor": {"range": sensor_range, **({"cones": {}} if cones else {})},
             "candidates": {k: v for k, v in (candidates or {}).items() if v is not None}}
     instance = parse_instance(json.dumps(data), base_dir=output.resolve().parent)
+    _check_dem_memory(dem, instance)
     grid = load_terrain(instance.terrain, instance.base_dir)
     placed = []
     for k, (u, v, mast, *reach) in enumerate(outposts):

@@ -21,13 +21,18 @@ from tcover.distances import ROW_CACHE_BYTES, DistanceOracle
 from tcover.errors import InputError
 from tcover.exposure import Exposure, compute_exposure
 from tcover.flight import FlightGraph, build_flight_graph
-from tcover.instance import Instance
+from tcover.instance import MAX_UAVS, Instance
 from tcover.terrain import Terrain, load_terrain, terrain_shape
+from tcover.validate import show_number
 from tcover.visibility import Visibility, compute_visibility
 
-#: Bytes per grid node for the grids of every stage (heights, masks, ceilings, normals) and the
-#: flight graph's edge arrays while it is built; measured peak, rounded up.
-BYTES_PER_NODE = 900
+#: Bytes per grid node for the grids of every stage (heights, masks, ceilings, normals);
+#: measured peak (tracemalloc, every node flyable), rounded up.
+BYTES_PER_NODE = 150
+#: Bytes per grid node per altitude level: the flight graph's candidate edges (16 neighbours
+#: with their end points), hidden edges and sparse matrix while it is built, which every level
+#: repeats (measured about 830 on flat open terrain, where every node is flyable).
+BYTES_PER_NODE_LEVEL = 850
 #: Bytes per outpost per grid node (its ``z_vis`` grid).
 BYTES_PER_NODE_OUTPOST = 8
 
@@ -70,8 +75,7 @@ class Problem:
 
     def coverage_for(self, uavs: int) -> Coverage:
         """Active components and ``S_c`` for another number of UAVs."""
-        if uavs < 1:
-            raise InputError("uavs", f"must be at least 1, got {uavs}")
+        check_uavs(uavs)
         if uavs not in self._coverage_cache:
             self._coverage_cache[uavs] = plan_coverage(self.visibility, self.candidates,
                                                        self.graph, self.start_nodes, uavs)
@@ -119,8 +123,21 @@ def available_memory() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
+def check_uavs(uavs: int) -> None:
+    """Refuse a UAV count outside ``1 ..`` :data:`~tcover.instance.MAX_UAVS` before any work
+    (ten million UAVs would otherwise run for minutes)."""
+    if uavs < 1:
+        raise InputError("uavs", f"must be at least 1, got {uavs}")
+    if uavs > MAX_UAVS:
+        raise InputError("uavs", f"must be at most {MAX_UAVS}, got {show_number(uavs)}")
+
+
 def estimate_build_bytes(shape: tuple[int, int], instance: Instance) -> int:
-    """Upper estimate of the memory a build of this instance needs, in bytes."""
+    """Upper estimate of the memory a build of this instance needs, in bytes.
+
+    The grids of every stage and the flight graph, which grows with ``flight.levels`` (each
+    level repeats its nodes and edges), plus the visibility bit rows and the distance cache.
+    """
     ny, nx = shape
     nodes = ny * nx
     stride = instance.candidates.stride
@@ -129,8 +146,19 @@ def estimate_build_bytes(shape: tuple[int, int], instance: Instance) -> int:
         candidates = min(candidates, instance.candidates.max)
     rows = 2 if instance.sensor.cones is not None else 1
     visibility = candidates * math.ceil(nodes / 8) * rows
-    grids = nodes * (BYTES_PER_NODE + BYTES_PER_NODE_OUTPOST * len(instance.outposts))
-    return grids + visibility + ROW_CACHE_BYTES
+    per_node = (BYTES_PER_NODE + BYTES_PER_NODE_LEVEL * instance.flight.levels
+                + BYTES_PER_NODE_OUTPOST * len(instance.outposts))
+    return nodes * per_node + visibility + ROW_CACHE_BYTES
+
+
+def format_bytes(count: int) -> str:
+    """A memory size for messages: GiB, or a larger binary unit for absurd sizes."""
+    size, unit = count / 2**30, "GiB"
+    for larger in ("TiB", "PiB", "EiB"):
+        if size < 1024:
+            break
+        size, unit = size / 1024, larger
+    return f"{size:.1f} {unit}"
 
 
 def check_memory(shape: tuple[int, int], instance: Instance, available: int | None = None):
@@ -139,8 +167,9 @@ def check_memory(shape: tuple[int, int], instance: Instance, available: int | No
     have = available_memory() if available is None else available
     if need > 0.8 * have:
         raise InputError("terrain", f"a {shape[0]}×{shape[1]} grid needs about "
-                         f"{need / 2**30:.1f} GiB to build, more than the {have / 2**30:.1f} GiB "
-                         "available (use a coarser grid or a candidates stride/max)")
+                         f"{format_bytes(need)} to build, more than the {format_bytes(have)} "
+                         "available (use a coarser grid, a candidates stride/max or fewer "
+                         "flight.levels)")
 
 
 def _check_positions(instance: Instance, terrain: Terrain) -> None:
@@ -200,8 +229,7 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         start count that does not match ``uavs``, or a build too large for memory.
     """
     uavs = instance.uavs if uavs is None else uavs
-    if uavs < 1:
-        raise InputError("uavs", f"must be at least 1, got {uavs}")
+    check_uavs(uavs)
     if instance.starts is not None and len(instance.starts) != uavs:
         raise InputError("uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
                          "start positions")

@@ -25,7 +25,7 @@ from tcover.errors import InputError
 from tcover.files import write_text_atomic
 from tcover.instance import read_text
 from tcover.solver import STATUSES
-from tcover.validate import check_keys, integer, number, type_name
+from tcover.validate import check_keys, integer, load_json, number, type_name
 
 FORMAT = "tcover-solution/1"
 
@@ -155,13 +155,10 @@ def parse_solution(text: str, source: str = "solution") -> Solution:
     Raises
     ------
     InputError
-        When the text is not JSON or breaks the format (naming the key and why).
+        When the text is not JSON (or nests too deeply, or repeats a key in an object) or
+        breaks the format (naming the key and why).
     """
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"not valid JSON ({exc.msg} at line {exc.lineno}, column "
-                         f"{exc.colno})") from None
+    data = load_json(text, source)
     keys = ("format", "instance", "solver", "params", "seed", "status", "uavs", "total_length",
             "coverage", "runtime_s", "lower_bound", "gap", "statistics")
     check_keys(data, "", keys, keys[:-1], root="solution")

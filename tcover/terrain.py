@@ -18,8 +18,20 @@ import numpy as np
 from scipy import ndimage
 
 from tcover.errors import InputError
-from tcover.geo import Georeference, georeference_for, read_geotiff
-from tcover.instance import TerrainSpec, read_text
+from tcover.files import check_input_file
+from tcover.geo import Georeference, georeference_for, geotiff_shape, read_geotiff
+from tcover.instance import (
+    MAX_ABS_HEIGHT_M,
+    MAX_ABS_POSITION_M,
+    MAX_CELL_M,
+    MIN_CELL_M,
+    TerrainSpec,
+    read_text,
+)
+
+#: Bytes per node that loading a terrain needs at its peak (the stored array, its float64
+#: copy, the flipped copy, masks and the nodata-filled heights), rounded up.
+LOAD_BYTES_PER_NODE = 64
 
 
 @dataclass(frozen=True)
@@ -137,10 +149,30 @@ def _asc_origin(header: dict[str, float], axis: str, cell: float, where: str) ->
     raise InputError(where, f"header lacks {axis}llcorner or {axis}llcenter")
 
 
-def parse_asc(text: str, where: str = "asc") -> AscGrid:
-    """Parse an ESRI ASCII grid (``ncols``, ``nrows``, ``xll{corner,center}``,
-    ``yll{corner,center}``, ``cellsize`` or ``dx``/``dy``, optional ``NODATA_value``)."""
-    lines = text.splitlines()
+def _asc_count(key: str, text: str, where: str) -> int:
+    """``ncols``/``nrows``: a positive integer written as one (``4.5``, ``1e400`` are refused)."""
+    if not text.isascii() or not text.isdigit() or int(text) < 1:
+        raise InputError(where, f"header {key} must be a positive integer, got {text!r}")
+    return int(text)
+
+
+def _asc_value(key: str, text: str, where: str) -> float:
+    """A header number: finite, except that ``NODATA_value`` may be NaN."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(where, f"header {key} value {text!r} is not a number") from None
+    if math.isinf(value) or (math.isnan(value) and key.lower() != "nodata_value"):
+        raise InputError(where, f"header {key} value {text!r} is not a finite number")
+    return value
+
+
+def _asc_header(lines: list[str], where: str) -> tuple[dict[str, float], int]:
+    """The header of an ESRI ASCII grid and the index of its first data line.
+
+    ``ncols`` and ``nrows`` are checked as integers (:func:`_asc_count`), every other value as a
+    finite number.
+    """
     header: dict[str, float] = {}
     k = 0
     while k < len(lines):
@@ -153,14 +185,22 @@ def parse_asc(text: str, where: str = "asc") -> AscGrid:
             break
         if len(parts) != 2:
             raise InputError(where, f"header line {k + 1} must be 'key value'")
-        try:
-            header[key] = float(parts[1])
-        except ValueError:
-            raise InputError(where, f"header {parts[0]} value {parts[1]!r} is not a number") from None
+        if key in ("ncols", "nrows"):
+            header[key] = _asc_count(parts[0], parts[1], where)
+        else:
+            header[key] = _asc_value(parts[0], parts[1], where)
         k += 1
     for key in ("ncols", "nrows"):
         if key not in header:
             raise InputError(where, f"header lacks {key}")
+    return header, k
+
+
+def parse_asc(text: str, where: str = "asc") -> AscGrid:
+    """Parse an ESRI ASCII grid (``ncols``, ``nrows``, ``xll{corner,center}``,
+    ``yll{corner,center}``, ``cellsize`` or ``dx``/``dy``, optional ``NODATA_value``)."""
+    lines = text.splitlines()
+    header, k = _asc_header(lines, where)
     if "cellsize" in header:
         cell = (header["cellsize"], header["cellsize"])
     elif "dx" in header and "dy" in header:
@@ -169,7 +209,7 @@ def parse_asc(text: str, where: str = "asc") -> AscGrid:
         raise InputError(where, "header lacks cellsize (or dx and dy)")
     if min(cell) <= 0:
         raise InputError(where, "cell size must be positive")
-    nx, ny = int(header["ncols"]), int(header["nrows"])
+    nx, ny = header["ncols"], header["nrows"]
     x0 = _asc_origin(header, "x", cell[0], where)
     y0 = _asc_origin(header, "y", cell[1], where)
     try:
@@ -183,6 +223,20 @@ def parse_asc(text: str, where: str = "asc") -> AscGrid:
                    nodata=header.get("nodata_value"))
 
 
+def _asc_shape(path: Path) -> tuple[int, int]:
+    """``(nrows, ncols)`` of an ESRI ASCII grid, from its header lines only."""
+    head = []
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        for line in handle:
+            if line.split() and line.split()[0].lower() not in _ASC_KEYS:
+                break
+            head.append(line)
+            if len(head) > 4 * len(_ASC_KEYS):  # blank lines aside, a header is short
+                break
+    header, _ = _asc_header(head, f"terrain.file ({path.name})")
+    return int(header["nrows"]), int(header["ncols"])
+
+
 def read_asc(path: str | Path) -> AscGrid:
     """Read an ESRI ASCII grid file."""
     return parse_asc(read_text(path), where=str(path))
@@ -193,16 +247,22 @@ def read_asc(path: str | Path) -> AscGrid:
 
 
 def _resolve(spec: TerrainSpec, base_dir: Path | None) -> Path:
+    """The terrain file's path; refused unless it is a regular file (a folder, FIFO, device or
+    symlink loop says so, and a FIFO is never opened)."""
     path = Path(spec.file)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
-    if not path.is_file():
-        raise InputError("terrain.file", f"{str(path)!r} does not exist")
-    return path
+    return check_input_file(path, "terrain.file")
 
 
-def _npz_array_name(archive_names: list[str], spec: TerrainSpec) -> str:
-    names = [n[:-4] if n.endswith(".npy") else n for n in archive_names]
+def _npz_array_name(archive_names: list[str], spec: TerrainSpec, where: str) -> str:
+    """The name (without ``.npy``) of the heights in an ``.npz``; every member must be a
+    ``.npy`` array, as numpy writes them (anything else would be read as raw bytes)."""
+    others = [n for n in archive_names if not n.endswith(".npy")]
+    if others:
+        raise InputError(where, f"member {others[0]!r} is not a .npy array (an .npz holds only "
+                         ".npy members)")
+    names = [n[:-4] for n in archive_names]
     if spec.array is not None:
         if spec.array not in names:
             raise InputError("terrain.array", f"no array {spec.array!r} in the file (it has "
@@ -217,17 +277,28 @@ def _npz_array_name(archive_names: list[str], spec: TerrainSpec) -> str:
                      "name the heights with 'array'")
 
 
-def _geotiff_shape(path: Path) -> tuple[int, int]:
-    try:
-        import rasterio
-    except ImportError:
-        raise InputError("terrain.file", "GeoTIFF terrains need rasterio") from None
-    try:
-        with rasterio.open(path) as src:
-            return src.height, src.width
-    except rasterio.errors.RasterioError as exc:
-        raise InputError(f"terrain.file ({path.name})", f"cannot be read as GeoTIFF ({exc})") \
-            from None
+def _npy_header_shape(handle) -> tuple[int, ...]:
+    """The shape in a ``.npy`` header (the file's or an ``.npz`` member's), values unread."""
+    version = np.lib.format.read_magic(handle)
+    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                   else np.lib.format.read_array_header_2_0)
+    return read_header(handle)[0]
+
+
+def _file_shape(path: Path, suffix: str, spec: TerrainSpec) -> tuple[int, ...]:
+    """The array shape a terrain file declares, from its header alone: a file that claims
+    100000×100000 is refused by the memory check, never mapped or read."""
+    if suffix == ".npy":
+        with open(path, "rb") as handle:
+            return _npy_header_shape(handle)
+    if suffix in (".tif", ".tiff"):
+        return geotiff_shape(path)
+    if suffix == ".npz":
+        with zipfile.ZipFile(path) as archive:
+            name = _npz_array_name(archive.namelist(), spec, f"terrain.file ({path.name})")
+            with archive.open(name + ".npy") as member:
+                return _npy_header_shape(member)
+    return _asc_shape(path)
 
 
 def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int, int]:
@@ -242,29 +313,9 @@ def terrain_shape(spec: TerrainSpec, base_dir: Path | None = None) -> tuple[int,
     path = _resolve(spec, base_dir)
     suffix = path.suffix.lower()
     try:
-        if suffix == ".npy":
-            shape = np.load(path, mmap_mode="r").shape
-        elif suffix in (".tif", ".tiff"):
-            shape = _geotiff_shape(path)
-        elif suffix == ".npz":
-            with zipfile.ZipFile(path) as archive:
-                name = _npz_array_name(archive.namelist(), spec)
-                with archive.open(name + ".npy") as member:
-                    version = np.lib.format.read_magic(member)
-                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                                   else np.lib.format.read_array_header_2_0)
-                    shape = read_header(member)[0]
-        else:
-            with open(path, encoding="utf-8", errors="replace") as handle:
-                head = [handle.readline() for _ in range(8)]
-            values = {}
-            for line in head:
-                parts = line.split()
-                if len(parts) == 2 and parts[0].lower() in ("ncols", "nrows"):
-                    values[parts[0].lower()] = int(float(parts[1]))
-            if len(values) != 2:
-                raise InputError("terrain.file", f"{path.name}: header lacks ncols/nrows")
-            shape = (values["nrows"], values["ncols"])
+        shape = _file_shape(path, suffix, spec)
+    except InputError:
+        raise
     except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError("terrain.file", f"{path.name} cannot be read as {suffix} ({exc})") from None
     if len(shape) != 2:
@@ -311,10 +362,13 @@ def _raw_heights(spec: TerrainSpec, base_dir: Path | None) -> _Raw:
             nodata = tif.nodata if nodata is None else nodata
             north_first, crs = not tif.south_first, tif.crs or spec.crs
         elif suffix == ".npy":
-            heights = np.load(path, allow_pickle=False)
+            with open(path, "rb") as handle:  # the .npy format only (np.load also takes zips)
+                heights = np.lib.format.read_array(handle, allow_pickle=False)
         elif suffix == ".npz":
+            with zipfile.ZipFile(path) as archive:
+                name = _npz_array_name(archive.namelist(), spec, where)
             with np.load(path, allow_pickle=False) as archive:
-                heights = archive[_npz_array_name(list(archive.files), spec)]
+                heights = archive[name]
         else:
             grid = read_asc(path)
             prj = path.with_suffix(".prj")
@@ -328,6 +382,8 @@ def _raw_heights(spec: TerrainSpec, base_dir: Path | None) -> _Raw:
             nodata = grid.nodata if nodata is None else nodata
     except InputError:
         raise
+    except MemoryError:  # a header that lies about its size, past the memory check's margin
+        raise InputError(where, "does not fit in memory") from None
     except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError(where, f"cannot be read ({exc})") from None
     if not np.issubdtype(heights.dtype, np.number) or np.issubdtype(heights.dtype, np.complexfloating):
@@ -351,15 +407,61 @@ def fill_nodata(heights: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return filled
 
 
+def _check_load_memory(shape: tuple[int, int], where: str) -> None:
+    """Refuse a grid whose loading alone would not fit in memory, before reading its values.
+
+    Callers that build a model check the whole build first (:func:`tcover.problem.check_memory`);
+    this guards every other use of :func:`load_terrain`.
+    """
+    from tcover.problem import available_memory, format_bytes  # problem imports this module
+
+    need = shape[0] * shape[1] * LOAD_BYTES_PER_NODE
+    have = available_memory()
+    if need > 0.8 * have:
+        raise InputError(where, f"a {shape[0]}×{shape[1]} grid needs about {format_bytes(need)} "
+                         f"to load, more than the {format_bytes(have)} available")
+
+
+def _check_heights(heights: np.ndarray, valid: np.ndarray, where: str, stored_row) -> None:
+    """Refuse valid heights beyond ±:data:`~tcover.instance.MAX_ABS_HEIGHT_M`, naming the first
+    such node as the source stores it (``stored_row`` maps a row back)."""
+    beyond = valid & (np.abs(heights) > MAX_ABS_HEIGHT_M)
+    if not beyond.any():
+        return
+    i, j = (int(v) for v in np.argwhere(beyond)[0])
+    value = f"{heights[i, j]:g}"
+    if where == "terrain.heights":
+        raise InputError(f"terrain.heights[{stored_row(i)}][{j}]", f"must be within "
+                         f"±{MAX_ABS_HEIGHT_M:g} m, got {value}")
+    raise InputError(where, f"heights must be within ±{MAX_ABS_HEIGHT_M:g} m; row {stored_row(i)}, "
+                     f"column {j} (as stored) is {value}")
+
+
+def _check_frame(cell: tuple[float, float], origin: tuple[float, float], cell_where: str,
+                 origin_where: str) -> None:
+    """Refuse a metre cell size or origin outside the sane ranges (README), as they are once a
+    CRS's units, a GeoTIFF's transform or an ``.asc`` header are turned into metres."""
+    if not all(MIN_CELL_M <= c <= MAX_CELL_M for c in cell):
+        raise InputError(cell_where, f"the cell size is {cell[0]:g} × {cell[1]:g} m once in "
+                         f"metres, outside {MIN_CELL_M:g} to {MAX_CELL_M:g} m")
+    if not all(abs(c) <= MAX_ABS_POSITION_M for c in origin):
+        raise InputError(origin_where, f"the origin is ({origin[0]:g}, {origin[1]:g}) m once in "
+                         f"metres, beyond ±{MAX_ABS_POSITION_M:g} m")
+
+
 def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
     """Build the :class:`Terrain` of a terrain source.
 
     Raises
     ------
     InputError
-        For a missing or unreadable file, a grid smaller than 2×2, NaN without a declared
-        ``nodata``, infinite heights, or a grid that is all nodata.
+        For a missing or unreadable file, a grid too large to load in memory (checked before
+        its values are read), a grid smaller than 2×2, NaN without a declared ``nodata``,
+        infinite heights or heights beyond ±1e5 m, a grid that is all nodata, or a cell size or
+        origin outside the sane ranges once in metres.
     """
+    if spec.heights is None:
+        _check_load_memory(terrain_shape(spec, base_dir), "terrain")
     source = _raw_heights(spec, base_dir)
     raw, cell, origin, nodata, where = (source.heights, source.cell, source.origin,
                                         source.nodata, source.where)
@@ -383,6 +485,9 @@ def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
         raise InputError(where, "every height is nodata")
     valid = ~missing
     heights[missing] = np.nan
+    ny = heights.shape[0]
+    _check_heights(heights, valid, where,
+                   (lambda i: ny - 1 - i) if source.north_first else (lambda i: i))
     if cell is None:
         raise InputError("terrain.cell_size", "missing required key")
     origin = origin or (0.0, 0.0)
@@ -391,6 +496,8 @@ def load_terrain(spec: TerrainSpec, base_dir: Path | None = None) -> Terrain:
         dx, dy, x0, y0, georef = georeference_for(source.crs, cell, origin, heights.shape,
                                                   "terrain.crs")
         cell, origin = (dx, dy), (x0, y0)
+    _check_frame(cell, origin, "terrain.cell_size" if spec.cell_size is not None else where,
+                 "terrain.origin" if spec.origin is not None else where)
     return Terrain(heights=heights, valid=valid, los_heights=fill_nodata(heights, valid),
                    dx=float(cell[0]), dy=float(cell[1]), x0=float(origin[0]), y0=float(origin[1]),
                    georef=georef)

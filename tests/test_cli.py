@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -133,3 +138,238 @@ def test_solve_refuses_bad_options_with_exit_2(extra, message, capsys):
     assert main(["solve", str(ROOT / "instances" / "demo.json"), "--quiet", *extra]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+# --------------------------------------------------------------------------------------------
+# Hostile inputs that cannot be committed (FIFOs, symlink loops, folders, huge or sparse files):
+# tests/data/malformed/generated.json says what to make and what the one line must say.
+
+GENERATED = json.loads((MALFORMED / "generated.json").read_text(encoding="utf-8"))
+
+
+def _nested_json(path):
+    path.write_text('{"format": "tcover-instance/1", "name": ' + "[" * 100_000 + "]" * 100_000
+                    + "}")
+
+
+def _npy_header_80gb(path):
+    """A .npy of a few hundred bytes whose header claims 100000×100000 float64 values."""
+    import numpy as np
+
+    with open(path, "wb") as handle:
+        np.lib.format.write_array_header_1_0(handle, {"descr": "<f8", "fortran_order": False,
+                                                      "shape": (100_000, 100_000)})
+
+
+def _sparse_geotiff(path):
+    """A valid 100000×100000 GeoTIFF whose tiles are all absent (about 1 MB on disk)."""
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import Affine
+
+    with rasterio.open(path, "w", driver="GTiff", width=100_000, height=100_000, count=1,
+                       dtype="float32", crs="EPSG:32633", tiled=True, sparse_ok=True,
+                       transform=Affine(10, 0, 500_000, 0, -10, 6_000_000)):
+        pass
+
+
+def _vrt_as_tif(path):
+    """A GDAL VRT named .tif that reads another raster of the same folder."""
+    import numpy as np
+
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import Affine
+
+    with rasterio.open(path.with_name("other.tif"), "w", driver="GTiff", width=4, height=3,
+                       count=1, dtype="float32", crs="EPSG:32633",
+                       transform=Affine(10, 0, 500_000, 0, -10, 6_000_000)) as dst:
+        dst.write(np.ones((3, 4), np.float32), 1)
+    path.write_text('<VRTDataset rasterXSize="4" rasterYSize="3"><VRTRasterBand '
+                    'dataType="Float32" band="1"><SimpleSource><SourceFilename '
+                    'relativeToVRT="1">other.tif</SourceFilename><SourceBand>1</SourceBand>'
+                    '</SimpleSource></VRTRasterBand></VRTDataset>')
+
+
+MAKERS = {
+    "fifo": lambda path: os.mkfifo(path),
+    "symlink_loop": lambda path: path.symlink_to(path.name),
+    "folder": lambda path: path.mkdir(),
+    "nested_json": _nested_json,
+    "npy_header_80GB": _npy_header_80gb,
+    "sparse_geotiff": _sparse_geotiff,
+    "vrt_as_tif": _vrt_as_tif,
+}
+
+
+def _hostile_argv(case: dict, tmp_path) -> list[str]:
+    """Make the case's file in ``tmp_path`` and the command that reads it."""
+    made = tmp_path / ("instance.json" if case["as"] == "instance" else case["as"])
+    MAKERS[case["make"]](made)
+    cell = ["--cell-size", "10"] if made.suffix == ".npy" else []
+    if case.get("command") == "make-instance":
+        return ["make-instance", str(made), "-o", str(tmp_path / "out.json"), "--uavs", "1",
+                "--frame", "crs", "--outpost=500010,5999990,5", *cell]
+    if case["as"] == "instance":
+        return ["info", str(made), "--quiet"]
+    terrain = {"file": made.name, **({"cell_size": 10} if cell else {})}
+    instance = tmp_path / "instance.json"
+    instance.write_text(json.dumps({"format": "tcover-instance/1", "terrain": terrain, "uavs": 1}))
+    return ["info", str(instance), "--quiet"]
+
+
+@contextlib.contextmanager
+def _deadline(seconds: int):
+    """Fail instead of hanging forever (a FIFO opened for reading blocks until a writer comes)."""
+    def expire(signum, frame):
+        raise TimeoutError(f"still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED))
+def test_hostile_files_are_refused_at_once_with_one_line(name, tmp_path, capsys):
+    case = GENERATED[name]
+    argv = _hostile_argv(case, tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    start = time.perf_counter()
+    with _deadline(30):
+        assert main(argv) == 2
+    assert time.perf_counter() - start < 10
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tcover: error: "), captured.err
+    for fragment in case["expect"]:
+        assert fragment in lines[0]
+    assert captured.out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_the_command_neither_hangs_on_a_fifo_nor_overflows_the_stack(tmp_path):
+    os.mkfifo(tmp_path / "fifo.json")
+    _nested_json(tmp_path / "deep.json")
+    for name, message in (("fifo.json", "is a FIFO, not a regular file"),
+                          ("deep.json", "is nested too deeply")):
+        result = subprocess.run([sys.executable, "-m", "tcover.cli", "info",
+                                 str(tmp_path / name)], capture_output=True, text=True,
+                                check=False, timeout=60)
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert result.stderr.count("\n") == 1 and message in result.stderr
+
+
+def test_ten_million_uavs_on_the_command_line_are_refused_at_once(capsys):
+    start = time.perf_counter()
+    for uavs in ("10000000", "1" + "0" * 30):
+        assert main(["info", str(ROOT / "instances" / "demo.json"), "--quiet",
+                     "--uavs", uavs]) == 2
+    assert time.perf_counter() - start < 5
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0] == "tcover: error: uavs: must be at most 1000, got 10000000"
+    assert err[1] == "tcover: error: uavs: must be at most 1000, got 1.00e+30"
+
+
+def test_non_finite_numbers_on_the_command_line_are_refused(capsys):
+    assert main(["solve", str(ROOT / "instances" / "demo.json"), "--solver", "pdv",
+                 "--time-limit", "1e400"]) == 2
+    assert capsys.readouterr().err.strip() == ("tcover: error: tcover solve: argument "
+                                               "--time-limit: must be finite, got 1e400")
+
+
+# --------------------------------------------------------------------------------------------
+# -o: refused before anything is built, naming the path; nothing is written.
+
+DEMO = str(ROOT / "instances" / "demo.json")
+SMALL = str(ROOT / "instances" / "small")
+
+
+def _file_output_commands(tmp_path):
+    """Each command that writes one file, as argv for an output path ``OUT``."""
+    import numpy as np
+
+    dem = tmp_path / "dem.npy"
+    np.save(dem, np.zeros((4, 4)))
+    return {
+        "solve": ["solve", DEMO, "--solver", "pdv", "--quiet", "-o"],
+        "exposure": ["exposure", DEMO, "-o"],
+        "plot": ["plot", DEMO, "-o"],
+        "make-instance": ["make-instance", str(dem), "--uavs", "1", "--cell-size", "10",
+                          "--frame", "crs", "--outpost=10,10,5", "-o"],
+        "optima": ["optima", SMALL, "--quiet", "-o"],
+        "gaps": ["gaps", SMALL, "--quiet", "-o"],
+        "gaps --record": ["gaps", SMALL, "--quiet", "-o", str(tmp_path / "gaps.md"),
+                          "--record"],
+    }
+
+
+FOLDER_OUTPUT_COMMANDS = {
+    "export": ["export", DEMO, "no-solution-needed-yet.json", "--format", "kml", "-o"],
+    "suite": ["suite", str(ROOT / "instances" / "small" / "spec.json"), "-o"],
+    "bench": ["bench", SMALL, "--quiet", "-o"],
+}
+
+
+@pytest.fixture
+def no_building(monkeypatch):
+    """Fail the test if a model is built (the output must be refused before)."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a model was built before the output was checked")
+
+    monkeypatch.setattr("tcover.cli.build_problem", refuse)
+
+
+@pytest.fixture
+def unwritable(tmp_path, monkeypatch):
+    """A folder this process may not write to (mode 0500; ``os.access`` says so even as root)."""
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    real = os.access
+    monkeypatch.setattr(os, "access",
+                        lambda path, mode, **kw: Path(path) != folder and real(path, mode, **kw))
+    yield folder
+    folder.chmod(0o700)
+
+
+def _refused(argv, capsys, tmp_path, message):
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    start = time.perf_counter()
+    assert main(argv) == 2
+    assert time.perf_counter() - start < 5
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tcover: error: "), captured.err
+    assert message in lines[0]
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("command", ["solve", "exposure", "plot", "make-instance", "optima",
+                                     "gaps", "gaps --record"])
+@pytest.mark.parametrize("kind", ["folder", "missing folder", "unwritable folder"])
+def test_an_output_file_that_cannot_be_written_is_refused_first(command, kind, tmp_path, capsys,
+                                                                no_building, unwritable):
+    name = "out.npy" if command == "exposure" else "out.json"
+    out = {"folder": tmp_path / name, "missing folder": tmp_path / "missing" / name,
+           "unwritable folder": unwritable / name}[kind]
+    if kind == "folder":
+        out.mkdir()
+    message = {"folder": f"{out}: is a folder; give a file name",
+               "missing folder": f"{out}: folder '{out.parent}' does not exist",
+               "unwritable folder": f"{out}: folder '{unwritable}' is not writable"}[kind]
+    _refused(_file_output_commands(tmp_path)[command] + [str(out)], capsys, tmp_path, message)
+
+
+@pytest.mark.parametrize("command", sorted(FOLDER_OUTPUT_COMMANDS))
+@pytest.mark.parametrize("kind", ["file", "under a file", "unwritable folder"])
+def test_an_output_folder_that_cannot_be_written_is_refused_first(command, kind, tmp_path, capsys,
+                                                                  no_building, unwritable):
+    (tmp_path / "a-file").write_text("x")
+    out = {"file": tmp_path / "a-file", "under a file": tmp_path / "a-file" / "out",
+           "unwritable folder": unwritable / "out"}[kind]
+    message = {"file": f"{out}: is a file; give a folder",
+               "under a file": f"{out}: '{tmp_path / 'a-file'}' is not a folder",
+               "unwritable folder": f"{out}: folder '{unwritable}' is not writable"}[kind]
+    _refused(FOLDER_OUTPUT_COMMANDS[command] + [str(out)], capsys, tmp_path, message)

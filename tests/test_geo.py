@@ -187,3 +187,42 @@ def test_a_projected_crs_in_feet_gets_metres(tmp_path):
     lon, lat = Transformer.from_crs("EPSG:2229", "EPSG:4326", always_xy=True).transform(x, y)
     got = t.georef.to_lonlat(t.x0, t.y0 + (ROWS - 1) * t.dy)
     assert got[0] == pytest.approx(lon, abs=1e-9) and got[1] == pytest.approx(lat, abs=1e-9)
+
+
+def test_a_vrt_named_tif_is_refused_although_gdal_would_follow_it(utm, tmp_path):
+    vrt = tmp_path / "disguised.tif"
+    vrt.write_text(f'<VRTDataset rasterXSize="{COLS}" rasterYSize="{ROWS}"><GeoTransform>500000, '
+                   '30, 0, 5150000, 0, -30</GeoTransform><VRTRasterBand '
+                   'dataType="Float32" band="1"><SimpleSource><SourceFilename relativeToVRT="1">'
+                   f'{utm.name}</SourceFilename><SourceBand>1</SourceBand></SimpleSource>'
+                   '</VRTRasterBand></VRTDataset>')
+    with rasterio.open(vrt) as src:  # any driver: GDAL reads the other raster through it
+        assert src.driver == "VRT" and src.read(1)[0, 0] == 0
+    with pytest.raises(InputError, match=r"^terrain\.file \(disguised\.tif\): is a GDAL VRT, not a "
+                       r"GeoTIFF"):
+        _terrain(vrt)
+
+
+def test_a_file_that_is_no_geotiff_is_refused_by_the_gtiff_driver(tmp_path):
+    path = tmp_path / "dem.tif"
+    np.save(path.with_suffix(".npy"), np.zeros((3, 3)))
+    path.write_bytes(path.with_suffix(".npy").read_bytes())
+    with pytest.raises(InputError, match=r"^terrain\.file \(dem\.tif\): cannot be read as GeoTIFF"):
+        _terrain(path)
+
+
+def test_a_geotiff_whose_cells_are_absurd_in_metres_is_refused(tmp_path):
+    path = _write(tmp_path / "huge.tif", "EPSG:32633", Affine(1e300, 0, 0, 0, -1e300, 0))
+    with pytest.raises(InputError, match=r"^terrain\.file \(huge\.tif\): the cell size is 1e\+300 × "
+                       r"1e\+300 m once in metres, outside 0\.001 to 100000 m$"):
+        _terrain(path)
+
+
+def test_a_geographic_grid_beyond_the_poles_is_refused(tmp_path):
+    np.save(tmp_path / "deg.npy", np.zeros((4, 4)))
+    with pytest.raises(InputError, match=r"^terrain\.origin: the grid's rows span latitudes 89\.9° "
+                       r"to 92\.9°, beyond ±90°$"):
+        _terrain(tmp_path / "deg.npy", cell_size=1, origin=[0, 89.9], crs="EPSG:4326")
+    with pytest.raises(InputError, match=r"^terrain\.cell_size: the cell size is 0 × 0 m once in "
+                       r"metres"):
+        _terrain(tmp_path / "deg.npy", cell_size=5e-324, crs="EPSG:4326")

@@ -114,3 +114,121 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+
+
+# --------------------------------------------------------------------------------------------
+# Sane ranges: the values at each end are accepted, one step beyond is refused naming the key.
+
+def _with(path: str, value, **others) -> dict:
+    """``instance_dict()`` with the value at a dotted key path (``flight.levels``, ``outposts.0.x``)
+    set, and ``others`` (``flight={...}``) merged into their sections first."""
+    data = instance_dict(sensor={}, candidates={})
+    for section, keys in others.items():
+        data[section] = {**data[section], **keys}
+    *parents, last = path.split(".")
+    node = data
+    for key in parents:
+        node = node[int(key)] if key.isdigit() else node[key]
+    node[int(last) if last.isdigit() else last] = value
+    return data
+
+
+@pytest.mark.parametrize("path, lowest, highest, beyond, message, others", [
+    ("uavs", 1, 1000, 1001, "uavs: must be at most 1000, got 1001", {}),
+    ("flight.levels", 1, 16, 17, "flight.levels: must be at most 16, got 17", {}),
+    ("candidates.stride", 1, 100_000, 10**20,
+     "candidates.stride: must be at most 100000, got 1.00e+20", {}),
+    ("terrain.cell_size", 1e-3, 1e5, 5e-324,
+     "terrain.cell_size[0]: must be at least 0.001 m, got 4.94066e-324", {}),
+    ("terrain.cell_size", 1e-3, 1e5, 1e308,
+     "terrain.cell_size[0]: must be at most 100000 m, got 1e+308", {}),
+    ("terrain.origin", [-1e8, -1e8], [1e8, 1e8], [0, -1e308],
+     "terrain.origin[1]: must be at least -1e+08 m, got -1e+308", {}),
+    ("terrain.generator.relief", 0, 1e4, 1e308,
+     "terrain.generator.relief: must be at most 10000 m, got 1e+308", {}),
+    ("terrain.generator.rows", 2, 1_000_000, 10**7,
+     "terrain.generator.rows: must be at most 1000000, got 10000000", {}),
+    ("outposts.0.mast", 0, 1e4, 1e308, "outposts[0].mast: must be at most 10000 m, got 1e+308", {}),
+    ("outposts.0.range", 1e-9, 1e6, 1e308, "outposts[0].range: must be at most 1e+06 m", {}),
+    ("outposts.0.x", -1e8, 1e8, 1e308, "outposts[0].x: must be at most 1e+08 m", {}),
+    ("starts", [[-1e8, 0], [0, 1e8]], [[1e8, 0], [0, -1e8]], [[0, 0], [1e308, 0]],
+     "starts[1][0]: must be at most 1e+08 m", {}),
+    ("flight.clearance", 0, 9990, 1e308, "flight.clearance: must be at most 10000 m",
+     {"flight": {"max_agl": 1e4}}),
+    ("flight.max_agl", 7, 1e4, 1e308, "flight.max_agl: must be at most 10000 m", {}),
+    ("flight.margin", 1e-9, 75, 1e308, "flight.margin: must be at most 10000 m", {}),
+    ("sensor.range", 1e-9, 1e6, 1e308, "sensor.range: must be at most 1e+06 m", {}),
+])
+def test_every_quantity_has_a_stated_sane_range(path, lowest, highest, beyond, message, others):
+    for value in (lowest, highest):
+        parse_instance(json.dumps(_with(path, value, **others)))  # accepted
+    with pytest.raises(InputError) as info:
+        parse_instance(json.dumps(_with(path, beyond, **others)))
+    assert str(info.value).startswith(message)
+
+
+# JSON that Python reads as inf, NaN or an integer beyond any double.
+_RAW = ('{"format": "tcover-instance/1", "uavs": %(uavs)s, "terrain": {"heights": [[0, 1], '
+        '[1, 2]], "cell_size": %(cell)s, "nodata": %(nodata)s}, "outposts": [{"x": 0, "y": 0, '
+        '"mast": %(mast)s}]}')
+_OK = {"uavs": "1", "cell": "1", "nodata": "-9999", "mast": "5"}
+
+
+@pytest.mark.parametrize("key, text, message", [
+    ("uavs", "1e400", "uavs: must be an integer, not a number"),
+    ("cell", "1e400", "terrain.cell_size[0]: must be at most 100000 m, got inf"),
+    ("cell", "[1, NaN]", "terrain.cell_size[1]: must be a number, not NaN"),
+    ("mast", "1" + "0" * 400, "outposts[0].mast: must be at most 10000 m, got inf"),
+    ("nodata", "-1" + "0" * 400, "terrain.nodata: must be a finite number or \"nan\""),
+    ("nodata", "Infinity", "terrain.nodata: must be a finite number or \"nan\""),
+])
+def test_numbers_beyond_a_double_are_refused_not_overflowed(key, text, message):
+    parse_instance(_RAW % _OK)
+    with pytest.raises(InputError) as info:
+        parse_instance(_RAW % {**_OK, key: text})
+    assert str(info.value) == message
+
+
+def test_a_repeated_key_is_refused_with_its_path():
+    text = json.dumps(instance_dict(), indent=1)
+    with pytest.raises(InputError, match=r"^uavs: duplicate key"):
+        parse_instance(text.replace('"uavs": 2', '"uavs": 2, "uavs": 3'))
+    with pytest.raises(InputError, match=r"^outposts\[0\]\.mast: duplicate key"):
+        parse_instance(text.replace('"mast": 5', '"mast": 5, "mast": 500'))
+    with pytest.raises(InputError, match=r"^terrain\.generator\.seed: duplicate key"):
+        parse_instance(text.replace('"seed": 1', '"seed": 1, "seed": 2'))
+
+
+def test_nesting_deeper_than_the_stack_is_refused_with_one_line():
+    # 100,000 levels exhaust json's own stack; 65 would exhaust later recursive steps' sooner
+    # or later, and no instance needs more than 4
+    valid = json.dumps(instance_dict())
+    for text in ("[" * 100_000 + "]" * 100_000, '{"a": ' * 100_000 + "1" + "}" * 100_000,
+                 valid[:-1] + ', "name": ' + "[" * 65 + "]" * 65 + "}"):
+        with pytest.raises(InputError) as info:
+            parse_instance(text, source="deep.json")
+        assert str(info.value) == ("deep.json: is nested too deeply (more than 64 levels of "
+                                   "arrays and objects)")
+
+
+def test_an_instance_that_is_not_a_regular_file_is_refused_without_waiting(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.json")
+    (tmp_path / "loop.json").symlink_to("loop.json")
+    (tmp_path / "dangling.json").symlink_to("nowhere.json")
+    (tmp_path / "folder.json").mkdir()
+    for name, why in (("fifo.json", "is a FIFO, not a regular file"),
+                      ("loop.json", "is a symlink loop"),
+                      ("dangling.json", "is a symlink to a missing file"),
+                      ("folder.json", "is a folder, not a file"),
+                      ("absent.json", "no such file")):
+        with pytest.raises(InputError) as info:
+            read_instance(tmp_path / name)
+        assert str(info.value) == f"{tmp_path / name}: {why}"
+
+
+def test_reading_keeps_the_digest_of_the_text_with_universal_newlines(tmp_path):
+    text = json.dumps(instance_dict(), indent=1)
+    (tmp_path / "crlf.json").write_bytes(text.replace("\n", "\r\n").encode())
+    assert read_instance(tmp_path / "crlf.json").sha256 == parse_instance(text).sha256

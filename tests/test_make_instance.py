@@ -111,3 +111,58 @@ def test_exposure_raster_is_georeferenced_and_matches_the_model(utm, tmp_path):
     npy = tmp_path / "agl.npy"
     assert main(["exposure", str(inst), "-o", str(npy), "--layer", "hidden-agl"]) == 0
     assert np.allclose(np.load(npy), expected - terrain.heights, equal_nan=True)
+
+
+def _sparse(path, rows, cols):
+    """A valid GeoTIFF of ``rows × cols`` cells with no tile written (tiny on disk)."""
+    with rasterio.open(path, "w", driver="GTiff", width=cols, height=rows, count=1,
+                       dtype="float32", crs="EPSG:32633", tiled=True, sparse_ok=True,
+                       transform=Affine(10, 0, 500000, 0, -10, 6000000)):
+        pass
+    return path
+
+
+def test_a_dem_too_large_for_memory_is_refused_from_its_header(tmp_path, capsys, monkeypatch):
+    from tcover.errors import InputError
+    from tcover.make_instance import make_instance
+
+    dem = _sparse(tmp_path / "sparse.tif", 100_000, 100_000)
+    read = []
+    monkeypatch.setattr("tcover.terrain.read_geotiff", lambda path: read.append(path))
+    with pytest.raises(InputError, match=r"sparse\.tif: a 100000×100000 grid needs about"):
+        make_instance(dem, tmp_path / "out.json", uavs=1, outposts=[], frame="crs")
+    assert read == []  # never read, let alone allocated
+
+
+def test_the_output_is_checked_before_the_dem_is_opened(tmp_path, capsys):
+    import os
+
+    os.mkfifo(tmp_path / "dem.npy")  # opening it would block
+    (tmp_path / "out.json").mkdir()
+    assert main(["make-instance", str(tmp_path / "dem.npy"), "-o", str(tmp_path / "out.json"),
+                 "--uavs", "1", "--cell-size", "10"]) == 2
+    assert capsys.readouterr().err.strip() == (f"tcover: error: {tmp_path / 'out.json'}: is a "
+                                               "folder; give a file name")
+    assert main(["make-instance", str(tmp_path / "dem.npy"), "-o", str(tmp_path / "x.json"),
+                 "--uavs", "1", "--cell-size", "10"]) == 2
+    assert capsys.readouterr().err.strip() == (f"tcover: error: {tmp_path / 'dem.npy'}: is a FIFO, "
+                                               "not a regular file")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--uavs", "10000000"], "uavs: must be at most 1000, got 10000000"),
+    (["--uavs", "1", "--max-agl", "1e308"], "flight.max_agl: must be at most 10000 m, got 1e+308"),
+    (["--uavs", "1", "--clearance", "inf"], "argument --clearance: must be finite, got inf"),
+    (["--uavs", "1", "--cell-size", "5e-324"],
+     "terrain.cell_size[0]: must be at least 0.001 m, got 4.94066e-324"),
+    (["--uavs", "1", "--stride", "1" + "0" * 20],
+     "candidates.stride: must be at most 100000, got 1.00e+20"),
+])
+def test_options_outside_the_instance_ranges_are_refused(args, message, tmp_path, capsys):
+    np.save(tmp_path / "h.npy", np.zeros((5, 5)))
+    out = tmp_path / "h.json"
+    extra = [] if "--cell-size" in args else ["--cell-size", "10"]
+    assert main(["make-instance", str(tmp_path / "h.npy"), "-o", str(out), "--frame", "crs",
+                 *extra, *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not out.exists()

@@ -65,6 +65,13 @@ def test_an_infeasible_solution_states_no_length(solution):
     assert parse_solution(text).total_length == math.inf
 
 
+def _nested(depth: int) -> list:
+    value: list = []
+    for _ in range(depth - 1):
+        value = [value]
+    return value
+
+
 def _broken(solution, edit):
     data = json.loads(format_solution(solution))
     edit(data)
@@ -81,11 +88,43 @@ def _broken(solution, edit):
     (lambda d: d["coverage"].pop("seen"), "coverage.seen: missing required key"),
     (lambda d: d.update(extra=1), "extra: unknown key"),
     (lambda d: d["uavs"][0].update(flight=[]), "uavs[0].flight: is empty but the UAV has"),
+    (lambda d: d.update(statistics={"deep": _nested(100)}),
+     "solution: is nested too deeply (more than 64 levels of arrays and objects)"),
 ])
 def test_malformed_solutions_name_the_key(solution, edit, message):
     with pytest.raises(InputError) as info:
         parse_solution(_broken(solution, edit))
     assert message in str(info.value)
+
+
+@pytest.mark.parametrize("edit, message", [
+    # json.loads would raise RecursionError (a traceback) on these
+    (lambda t: "[" * 100_000 + "]" * 100_000, "solution: is nested too deeply"),
+    (lambda t: t.replace('"statistics": {', '"statistics": {"x": ' + "[" * 100_000
+                         + "]" * 100_000 + ",", 1), "solution: is nested too deeply"),
+    # json.loads would keep the last value silently
+    (lambda t: t.replace('"seed": 3,', '"seed": 3, "seed": 4,', 1),
+     "seed: duplicate key (a key may appear only once in an object)"),
+    (lambda t: t.replace('"seen": ', '"seen": 0, "seen": ', 1), "coverage.seen: duplicate key"),
+    (lambda t: t.replace('"length": ', '"length": 0, "length": ', 1),
+     "uavs[0].length: duplicate key"),
+])
+def test_malformed_solution_text_is_refused_with_one_message(solution, edit, message):
+    text = edit(format_solution(solution))
+    with pytest.raises(InputError) as info:
+        parse_solution(text)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_fifo_or_a_folder_is_refused_as_a_solution_without_waiting(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.json")
+    (tmp_path / "folder.json").mkdir()
+    with pytest.raises(InputError, match=r"fifo\.json: is a FIFO, not a regular file"):
+        read_solution(tmp_path / "fifo.json")
+    with pytest.raises(InputError, match=r"folder\.json: is a folder, not a file"):
+        read_solution(tmp_path / "folder.json")
 
 
 def test_read_names_the_file(tmp_path):

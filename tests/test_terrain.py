@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -145,3 +146,103 @@ def test_bilinear_heights_are_exact_on_nodes_and_linear_on_grid_lines():
     assert terrain.height_at(2.0, 3.0) == pytest.approx(17.5)
     assert terrain.nearest_node(2.9, 4.0) == (1, 1)
     assert terrain.contains(3.0, 5.0) and not terrain.contains(3.1, 5.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Hostile terrain files: refused naming the file and why, before anything large is allocated.
+
+@pytest.mark.parametrize("value", ["4.5", "1e400", "inf", "nan", "0", "-3", "+4", "4_0", "٣"])
+def test_asc_counts_must_be_positive_integers_written_as_such(value, tmp_path):
+    text = ASC_CENTER.replace("NCOLS 3", f"NCOLS {value}")
+    with pytest.raises(InputError, match=re.escape(f"header NCOLS must be a positive integer, got "
+                                                   f"'{value}'")):
+        parse_asc(text)
+    (tmp_path / "dem.asc").write_text(text)
+    with pytest.raises(InputError, match="header NCOLS must be a positive integer"):
+        terrain_shape(_spec(tmp_path, {"file": "dem.asc"}), tmp_path)
+
+
+def test_asc_header_numbers_must_be_finite_but_nodata_may_be_nan(tmp_path):
+    with pytest.raises(InputError, match=r"header DX value '1e400' is not a finite number"):
+        parse_asc(ASC_CENTER.replace("DX 10", "DX 1e400"))
+    grid = parse_asc(ASC_CENTER.replace("DY 20", "DY 20\nNODATA_value nan"))
+    assert np.isnan(grid.nodata)
+    (tmp_path / "dem.asc").write_text(ASC_CENTER.replace("DX 10", "DX 5e-324"))
+    with pytest.raises(InputError, match=r"terrain\.file \(dem\.asc\): the cell size is "
+                       r"4\.94066e-324 × 20 m once in metres, outside 0\.001 to 100000 m"):
+        load_terrain(_spec(tmp_path, {"file": "dem.asc"}), tmp_path)
+
+
+def test_an_npz_member_that_is_not_an_npy_array_is_refused(tmp_path):
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "dem.npz", "w") as archive:
+        archive.writestr("heights.npy", b"")
+        archive.writestr("notes.txt", "1 2 3 4")
+    spec = _spec(tmp_path, {"file": "dem.npz", "array": "heights", "cell_size": 1})
+    message = r"terrain\.file \(dem\.npz\): member 'notes\.txt' is not a \.npy array"
+    with pytest.raises(InputError, match=message):
+        terrain_shape(spec, tmp_path)
+    with pytest.raises(InputError, match=message):
+        load_terrain(spec, tmp_path)
+
+
+def test_an_npy_header_is_read_without_mapping_or_reading_the_values(tmp_path, monkeypatch):
+    with open(tmp_path / "big.npy", "wb") as handle:  # claims 80 GB, holds none of it
+        np.lib.format.write_array_header_1_0(handle, {"descr": "<f8", "fortran_order": False,
+                                                      "shape": (100_000, 100_000)})
+    spec = _spec(tmp_path, {"file": "big.npy", "cell_size": 1})
+    assert terrain_shape(spec, tmp_path) == (100_000, 100_000)
+    # load_terrain alone (no build) still refuses it before reading a value
+    monkeypatch.setattr("tcover.problem.available_memory", lambda: 8 * 2**30)
+    with pytest.raises(InputError, match=r"^terrain: a 100000×100000 grid needs about 596\.0 GiB "
+                       r"to load, more than the 8\.0 GiB available$"):
+        load_terrain(spec, tmp_path)
+
+
+def test_a_generated_grid_too_large_to_load_is_refused_before_it_is_generated(monkeypatch):
+    monkeypatch.setattr("tcover.problem.available_memory", lambda: 2**30)
+    spec = parse_instance(json.dumps({"format": "tcover-instance/1", "uavs": 1, "terrain": {
+        "generator": {"family": "hills", "seed": 1, "rows": 10_000, "cols": 10_000},
+        "cell_size": 1}})).terrain
+    with pytest.raises(InputError, match=r"^terrain: a 10000×10000 grid needs about"):
+        load_terrain(spec)
+
+
+def test_a_zip_named_npy_is_not_read_as_an_archive(tmp_path):
+    np.savez(tmp_path / "dem.npz", heights=np.zeros((3, 3)))
+    (tmp_path / "dem.npz").rename(tmp_path / "dem.npy")
+    with pytest.raises(InputError, match=r"terrain\.file"):
+        load_terrain(_spec(tmp_path, {"file": "dem.npy", "cell_size": 1}), tmp_path)
+
+
+def test_heights_in_a_file_beyond_the_sane_range_are_refused_but_nodata_markers_are_not(tmp_path):
+    heights = np.zeros((3, 4))
+    heights[2, 1] = 1e308
+    np.save(tmp_path / "dem.npy", heights)
+    with pytest.raises(InputError, match=r"terrain\.file \(dem\.npy\): heights must be within "
+                       r"±100000 m; row 2, column 1 \(as stored\) is 1e\+308"):
+        load_terrain(_spec(tmp_path, {"file": "dem.npy", "cell_size": 1}), tmp_path)
+    with pytest.raises(InputError, match=r"row 2, column 1 \(as stored\)"):  # flipped on load
+        load_terrain(_spec(tmp_path, {"file": "dem.npy", "cell_size": 1, "first_row": "north"}),
+                     tmp_path)
+    heights[2, 1] = -3.4028234663852886e38  # float32's lowest, a common nodata marker
+    np.save(tmp_path / "dem.npy", heights)
+    terrain = load_terrain(_spec(tmp_path, {"file": "dem.npy", "cell_size": 1,
+                                            "nodata": -3.4028234663852886e38}), tmp_path)
+    assert terrain.valid.sum() == 11
+
+
+@pytest.mark.parametrize("make, why", [
+    (lambda path: path.mkdir(), "is a folder, not a file"),
+    (lambda path: path.symlink_to(path.name), "is a symlink loop"),
+    (lambda path: path.symlink_to("elsewhere.npy"), "is a symlink to a missing file"),
+    (lambda path: __import__("os").mkfifo(path), "is a FIFO, not a regular file"),
+])
+def test_a_terrain_file_that_is_not_a_regular_file_says_what_it_is(make, why, tmp_path):
+    make(tmp_path / "dem.npy")
+    spec = _spec(tmp_path, {"file": "dem.npy", "cell_size": 1})
+    for read in (terrain_shape, load_terrain):
+        with pytest.raises(InputError) as info:
+            read(spec, tmp_path)
+        assert str(info.value) == f"terrain.file: '{tmp_path / 'dem.npy'}': {why}"
