@@ -12,6 +12,15 @@ Nothing is shared with ``milp`` but the built problem: no reductions, its own pa
 decoding.  Costs are integers in micrometres, so the optimum of the rounded costs is within
 ``n`` micrometres of the true one; the reported lower bound subtracts that.  One search worker
 and the seed make the run deterministic unless the time limit stops it.
+
+The time limit bounds the whole run (:mod:`tcover.deadline`): ``pdv``'s plan (the hint, and the
+answer when nothing better comes in time) is made first under it, then the distance rows and
+the model, whose loops check it, then the search with what remains (``max_seconds`` caps the
+search alone).  The search runs in a worker thread with ``catch_sigint_signal`` off — OR-Tools
+would otherwise take over SIGINT and leave it at the kernel default afterwards — and this
+thread stops it with ``stop_search`` when the deadline expires or Ctrl-C interrupts it.  Cut
+before the search has a solution, the result is ``pdv``'s plan (status ``time_limit``, no
+bound).
 """
 
 from __future__ import annotations
@@ -19,7 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.pdv import PDVSolver
-from tcover.solver import Capabilities, Param, SolverResult, importable
+from tcover import deadline
+from tcover.deadline import DeadlineExpired, wait_for
+from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable
 from tcover.visibility import azimuth_gap, azimuths
 
 SCALE = 10**6  # micrometres
@@ -52,8 +63,11 @@ class CPSATSolver:
         return importable("ortools.sat.python.cp_model")
 
     def solve(self, problem, uavs, params, seed, time_limit):
-        from ortools.sat.python import cp_model
+        clock = deadline.current().within(time_limit)
+        with deadline.active(clock):
+            return self._solve(problem, uavs, params, seed, clock)
 
+    def _solve(self, problem, uavs, params, seed, clock):
         cands, vis = problem.candidates, problem.visibility
         coverage = problem.coverage_for(uavs)
         targets = np.flatnonzero(coverage.coverable)
@@ -64,7 +78,29 @@ class CPSATSolver:
         views = np.flatnonzero((normal | partial).any(axis=1))  # viewpoint k is candidate views[k]
         n = len(views)
         if not len(targets):
-            return SolverResult([[] for _ in range(uavs)], "optimal", 0.0, {"viewpoints": 0})
+            return SolverResult([[] for _ in range(uavs)], "optimal", 0.0,
+                                {"viewpoints": 0, "optimal_on": BOUND_SCOPE})
+        clock.note("cpsat: pdv's plan (the hint)")
+        hint = PDVSolver().solve(problem, uavs, {"alpha": 0.7, "beta": 0.22}, seed, None)
+        stats = {"viewpoints": n}
+        try:
+            clock.check()
+            clock.note(f"cpsat: distance rows and model, {n} viewpoints")
+            model, succ, visit, pairs = self._model(problem, uavs, views, normal, partial,
+                                                     targets, clock)
+        except DeadlineExpired:
+            stats["stopped_in"] = "model"
+            return SolverResult(hint.routes, "time_limit", None, stats)
+        return self._search(model, succ, visit, pairs, problem, uavs, params, seed, clock, views,
+                            hint)
+
+    @staticmethod
+    def _model(problem, uavs, views, normal, partial, targets, clock):
+        """The CP-SAT model (distance rows and loops check ``clock``)."""
+        from ortools.sat.python import cp_model
+
+        cands, vis = problem.candidates, problem.visibility
+        n = len(views)
         d = problem.distances.site_rows(cands.graph_node[views])[:, views]
         cost = np.round(np.where(np.isfinite(d), d, 0) * SCALE).astype(np.int64)
         comp = cands.component[views]
@@ -82,6 +118,8 @@ class CPSATSolver:
             return lit
 
         for k in range(n):
+            if k % 16 == 0:
+                clock.check()
             arcs.append((k + 1, k + 1, ~visit[k]))
             for j in range(n):
                 if j != k and comp[j] == comp[k]:
@@ -104,6 +142,8 @@ class CPSATSolver:
         index = {int(c): k for k, c in enumerate(views)}
         pair_lit: dict[tuple[int, int], object] = {}
         for t, p in enumerate(targets):
+            if t % 1024 == 0:
+                clock.check()
             lits = [visit[index[int(c)]] for c in np.flatnonzero(normal[:, t])]
             for a, b in _pairs(problem, p, np.flatnonzero(partial[:, t]), opposite):
                 key = (index[a], index[b])
@@ -115,23 +155,39 @@ class CPSATSolver:
                 lits.append(pair_lit[key])
             model.add_bool_or(lits)
         model.minimize(sum(objective))
-        self._hint(model, problem, uavs, seed, visit, succ, index, starts, n)
+        return model, succ, visit, (len(pair_lit), len(arcs))
+
+    def _search(self, model, succ, visit, sizes, problem, uavs, params, seed, clock, views,
+                hint):
+        from ortools.sat.python import cp_model
+
+        n, starts = len(views), problem.start_nodes
+        index = {int(c): k for k, c in enumerate(views)}
+        self._hint(model, hint, visit, succ, index, starts, n)
         solver = cp_model.CpSolver()
-        limit = float(params["max_seconds"])
-        if time_limit is not None:
-            limit = min(limit, time_limit)
+        limit = min(float(params["max_seconds"]), clock.remaining())
         solver.parameters.max_time_in_seconds = max(limit, 0.001)
         solver.parameters.num_workers = int(params["workers"])
         solver.parameters.random_seed = int(seed) % 2**31
-        status = solver.solve(model)
-        stats = {"viewpoints": n, "pairs": len(pair_lit), "arcs": len(arcs),
-                 "cp_status": solver.status_name(status), "wall_seconds": solver.wall_time}
+        solver.parameters.catch_sigint_signal = False
+        clock.note("cpsat: CP-SAT search")
+        stopped = []
+
+        def stop():
+            stopped.append(True)
+            solver.stop_search()
+
+        status = wait_for(lambda: solver.solve(model), stop, clock)
+        stats = {"viewpoints": n, "pairs": sizes[0], "arcs": sizes[1],
+                 "cp_status": solver.status_name(status), "wall_seconds": solver.wall_time,
+                 "optimal_on": BOUND_SCOPE}
+        if stopped:
+            stats["stopped_in"] = "search"
         if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             if status == cp_model.INFEASIBLE:
                 return SolverResult([[] for _ in range(uavs)], "infeasible", None, stats)
-            fallback = PDVSolver().solve(problem, uavs, {"alpha": 0.7, "beta": 0.22}, seed, None)
             stats["fallback"] = "pdv"
-            return SolverResult(fallback.routes, "time_limit", 0.0, stats)
+            return SolverResult(hint.routes, "time_limit", None, stats)
         routes = self._decode(solver, succ, views, n, uavs, starts)
         bound = max(solver.best_objective_bound / SCALE - n * 0.5 / SCALE, 0.0)
         return SolverResult(routes, "optimal" if status == cp_model.OPTIMAL else "time_limit",
@@ -153,9 +209,8 @@ class CPSATSolver:
         return routes + [[] for _ in range(uavs - len(routes))]
 
     @staticmethod
-    def _hint(model, problem, uavs, seed, visit, succ, index, starts, n):
+    def _hint(model, result, visit, succ, index, starts, n):
         """pdv's plan as a solution hint (it speeds up the first incumbent)."""
-        result = PDVSolver().solve(problem, uavs, {"alpha": 0.7, "beta": 0.22}, seed, None)
         routes = [[index[k] for k in r if k in index] for r in result.routes]
         used = set()
         for v, route in enumerate(routes):

@@ -16,15 +16,27 @@ Guided local search never stops by itself.  It stops after ``solutions`` solutio
 the run deterministic, or when the time limit (or ``max_seconds``) strikes first — then the
 status is ``time_limit`` and the result depends on the machine's speed.  The seed permutes the
 order in which guards enter the model, so different seeds explore differently.
+
+The time limit bounds the whole run (:mod:`tcover.deadline`): the greedy cover and the guards'
+distance rows check it, routing gets what remains as its time limit, and an interrupt stops
+routing from its solution callback (``CancelSearch``; routing keeps the GIL, so it runs in this
+thread).  When the deadline strikes before the distance rows of all guards are known, the plan
+is the guards whose rows are known — the first ones the greedy chose, which see the most —
+chained nearest-neighbour first per component, status ``time_limit``: a smaller plan, never one
+whose geometry would need the rows the deadline did not allow.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 
 import numpy as np
 
 from solvers.guards import greedy_guards
+from tcover import deadline
+from tcover.deadline import DeadlineExpired
 from tcover.solver import Capabilities, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
@@ -34,7 +46,8 @@ SCALE = 1000
 def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
                  start_distances: np.ndarray | None = None,
                  start_components: np.ndarray | None = None, solutions: int = 200,
-                 seconds: float = 10.0, seed: int = 0) -> tuple[list[list[int]] | None, dict]:
+                 seconds: float = 10.0, seed: int = 0,
+                 stop_when=None) -> tuple[list[list[int]] | None, dict]:
     """Open paths over ``n`` guards for ``uavs`` vehicles minimising the summed length.
 
     Parameters
@@ -52,6 +65,10 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         Stop guided local search after this many solutions or seconds, whichever first.
     seed
         Permutes the guards' order in the model.
+    stop_when
+        A function polled at every solution; when it returns true the search stops
+        (``CancelSearch``) with the best solution so far (``routing_stopped_by: "deadline"``).
+        SIGINT stops it the same way, and is raised again once the search has returned.
 
     Returns
     -------
@@ -102,11 +119,36 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
     params.solution_limit = int(solutions)
     params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    cancelled, hits = [], []
+
+    def at_solution():
+        if not cancelled and (hits or (stop_when is not None and stop_when())):
+            cancelled.append(True)
+            routing.CancelSearch()
+
+    routing.AddAtSolutionCallback(at_solution)
     start = time.perf_counter()
-    solution = routing.SolveWithParameters(params)
+    # Routing keeps the GIL: Python runs only in its callbacks, where an exception from a
+    # signal handler (KeyboardInterrupt, the CLI's SIGTERM exception) would be lost.  So while
+    # it runs, SIGINT and SIGTERM handled in Python only make a note, the callback cancels the
+    # search, and the signals are raised again afterwards for the handlers they were meant for.
+    saved = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(signum)
+            if callable(handler):  # not SIG_DFL or SIG_IGN (a bench worker ignores SIGINT)
+                saved[signum] = signal.signal(signum, lambda num, frame: hits.append(num))
+    try:
+        solution = routing.SolveWithParameters(params)
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+    for signum in dict.fromkeys(hits):
+        signal.raise_signal(signum)
     elapsed = time.perf_counter() - start
     if solution is None:  # the time limit struck before a first solution
-        return None, {"routing_seconds": elapsed, "routing_stopped_by": "time"}
+        return None, {"routing_seconds": elapsed,
+                      "routing_stopped_by": "deadline" if cancelled else "time"}
     routes = []
     for v in range(uavs):
         index, route = routing.Start(v), []
@@ -118,7 +160,8 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         routes.append(route)
     stats = {"routing_objective_m": solution.ObjectiveValue() / SCALE,
              "routing_seconds": elapsed,
-             "routing_stopped_by": "time" if elapsed >= seconds * 0.98 else "solutions"}
+             "routing_stopped_by": "deadline" if cancelled else
+             "time" if elapsed >= seconds * 0.98 else "solutions"}
     return routes, stats
 
 
@@ -156,6 +199,11 @@ class DecoupledASolver:
         return importable("ortools.constraint_solver.pywrapcp")
 
     def solve(self, problem, uavs, params, seed, time_limit):
+        clock = deadline.current().within(time_limit)
+        with deadline.active(clock):
+            return self._solve(problem, uavs, params, seed, clock)
+
+    def _solve(self, problem, uavs, params, seed, clock):
         start = time.perf_counter()
         coverage = problem.coverage_for(uavs)
         cands = problem.candidates
@@ -163,31 +211,58 @@ class DecoupledASolver:
         guards, unseen = greedy_guards(problem, coverage.coverable, allowed)
         guard_seconds = time.perf_counter() - start
         stats = {"guards": len(guards), "guard_seconds": guard_seconds, "unseen_left": unseen}
+        cut = unseen > 0 and clock.expired()  # the greedy stopped early
         if not guards:
-            return SolverResult([[] for _ in range(uavs)], "feasible" if not unseen else
-                                "infeasible", statistics=stats)
+            status = "time_limit" if cut else "feasible" if not unseen else "infeasible"
+            return SolverResult([[] for _ in range(uavs)], status, statistics=stats)
         nodes = cands.graph_node[guards]
-        d = problem.distances.site_rows(nodes)[:, guards]
+        starts = problem.start_nodes
+        clock.note(f"decoupled-a: distance rows of {len(guards)} guards")
+        try:
+            if cut:
+                raise DeadlineExpired
+            d = problem.distances.site_rows(nodes)[:, guards]
+            extra = {}
+            if starts is not None:
+                extra = {"start_distances": problem.distances.site_rows(starts)[:, guards],
+                         "start_components": np.array([problem.graph.component_of(s)
+                                                       for s in starts])}
+        except DeadlineExpired:
+            return self._known_rows_plan(problem, uavs, guards, stats)
         budget = float(params["max_seconds"])
-        limited = False
-        if time_limit is not None:
-            remaining = time_limit - (time.perf_counter() - start)
-            limited = remaining < budget
-            budget = min(budget, max(remaining, 0.0))
-        extra = {}
-        if problem.start_nodes is not None:
-            extra = {"start_distances": problem.distances.site_rows(problem.start_nodes)[:, guards],
-                     "start_components": np.array([problem.graph.component_of(s)
-                                                   for s in problem.start_nodes])}
+        remaining = clock.remaining()
+        limited = remaining < budget
+        budget = min(budget, remaining)
+        clock.note("decoupled-a: routing")
         routes, route_stats = route_guards(d, cands.component[guards], uavs,
                                            solutions=params["solutions"], seconds=budget,
-                                           seed=seed, **extra)
+                                           seed=seed, stop_when=clock.expired, **extra)
         stats.update(route_stats)
         status = "feasible" if not unseen else "infeasible"
-        if limited and route_stats["routing_stopped_by"] == "time":
+        if (limited and route_stats["routing_stopped_by"] == "time") \
+                or route_stats["routing_stopped_by"] == "deadline":
             status = "time_limit"
         if routes is None:
             routes = chain_routes(d, cands.component[guards], uavs, extra.get("start_components"))
             stats["routing_fallback"] = "nearest-neighbour chains"
         return SolverResult([[guards[g] for g in route] for route in routes], status,
+                            statistics=stats)
+
+    @staticmethod
+    def _known_rows_plan(problem, uavs, guards, stats) -> SolverResult:
+        """The plan when the deadline struck before every guard's row: the guards with known
+        rows, chained per component (see the module docstring)."""
+        cands, oracle = problem.candidates, problem.distances
+        known = [g for g in guards if oracle.has_site_row(cands.graph_node[g])]
+        stats.update(routing_fallback="deadline before the guards' distances",
+                     guards_routed=len(known))
+        if not known:
+            return SolverResult([[] for _ in range(uavs)], "time_limit", statistics=stats)
+        d = oracle.site_rows(cands.graph_node[known])[:, known]  # cached: computes nothing
+        start_components = None
+        if problem.start_nodes is not None:
+            start_components = np.array([problem.graph.component_of(s)
+                                         for s in problem.start_nodes])
+        routes = chain_routes(d, cands.component[known], uavs, start_components)
+        return SolverResult([[known[g] for g in route] for route in routes], "time_limit",
                             statistics=stats)

@@ -19,18 +19,23 @@
 
 The redundancy the paper blames for B's poor results — targets seen by the guards of several
 clusters — is counted in the statistics (``redundant_targets``).
+
+The time limit bounds the whole run (:mod:`tcover.deadline`): the greedy covers and the
+distance rows check it.  When it strikes, every cluster not yet toured keeps the guards whose
+distance rows are known (the first chosen, which see the most), chained nearest-neighbour first,
+status ``time_limit`` — never guards whose geometry would need rows the deadline did not allow.
 """
 
 from __future__ import annotations
-
-import time
 
 import networkx as nx
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
-from solvers.guards import greedy_guards
+from solvers.guards import greedy_guards, nearest_chain
+from tcover import deadline
 from tcover.coverage import coverable_by
+from tcover.deadline import DeadlineExpired
 from tcover.solver import Capabilities, SolverResult
 
 
@@ -132,7 +137,21 @@ class DecoupledBSolver:
         return (d + d.T) / 2  # Dijkstra rows agree only to the last bits
 
     def solve(self, problem, uavs, params, seed, time_limit):
-        start = time.perf_counter()
+        clock = deadline.current().within(time_limit)
+        with deadline.active(clock):
+            return self._solve(problem, uavs, seed, clock)
+
+    @staticmethod
+    def _known_chain(problem, chosen: list[int]) -> list[int]:
+        """The guards of ``chosen`` whose distance rows are known, chained nearest first."""
+        cands, oracle = problem.candidates, problem.distances
+        known = [g for g in chosen if oracle.has_site_row(cands.graph_node[g])]
+        if not known:
+            return []
+        d = oracle.site_rows(cands.graph_node[known])[:, known]  # cached: computes nothing
+        return [known[i] for i in nearest_chain((d + d.T) / 2)]
+
+    def _solve(self, problem, uavs, seed, clock):
         rng = np.random.default_rng(seed)
         vis, cands = problem.visibility, problem.candidates
         coverable = problem.coverage_for(uavs).coverable
@@ -154,16 +173,21 @@ class DecoupledBSolver:
         seen_by = [coverable_by(vis, cands, np.array(g, dtype=int)) & coverable for g in guards]
         multiplicity = np.sum(seen_by, axis=0) if seen_by else np.zeros(vis.n_targets)
         routes, timed_out = [], False
+        clock.note(f"decoupled-b: tours of {len(guards)} clusters")
         for u, chosen in enumerate(guards):
-            if time_limit is not None and time.perf_counter() - start > time_limit:
-                timed_out = True
-                routes.append(list(chosen))  # best so far: the guards in the order chosen
-                continue
-            fixed = None if problem.start_nodes is None else int(problem.start_nodes[u])
-            metric = self._metric(problem, chosen, fixed)
-            order = open_tour(list(range(len(metric))), metric,
-                              fixed=None if fixed is None else len(chosen))
-            routes.append([chosen[i] for i in order if i < len(chosen)])
+            timed_out = timed_out or clock.expired()
+            if not timed_out:
+                fixed = None if problem.start_nodes is None else int(problem.start_nodes[u])
+                try:
+                    metric = self._metric(problem, chosen, fixed)
+                except DeadlineExpired:
+                    timed_out = True
+                else:
+                    order = open_tour(list(range(len(metric))), metric,
+                                      fixed=None if fixed is None else len(chosen))
+                    routes.append([chosen[i] for i in order if i < len(chosen)])
+                    continue
+            routes.append(self._known_chain(problem, chosen))  # best so far
         status = "time_limit" if timed_out else ("feasible" if not unseen else "infeasible")
         return SolverResult(routes, status, statistics={
             "clusters": [len(m) for m in clusters],

@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from tcover import deadline
 from tcover.coverage import SeenTracker
 from tcover.visibility import views_opposite
 
@@ -43,7 +44,9 @@ def greedy_guards(problem, targets: np.ndarray, allowed: np.ndarray | None = Non
     -------
     guards, unseen
         The guards in the order chosen (ties: lower candidate index), and how many targets are
-        left unseen because no allowed candidate sees them any more.
+        left unseen because no allowed candidate sees them any more — or because the current
+        deadline (:mod:`tcover.deadline`) expired, which it checks before every pick: callers
+        tell the two apart by asking the deadline.
     """
     cands = problem.candidates
     allowed = np.ones(cands.count, dtype=bool) if allowed is None else allowed.copy()
@@ -52,7 +55,8 @@ def greedy_guards(problem, targets: np.ndarray, allowed: np.ndarray | None = Non
         tracker = SeenTracker(problem.visibility, cands, targets,
                               cones.partial_weight if cones is not None else 1.0)
     guards: list[int] = []
-    while tracker.remaining:
+    clock = deadline.current()
+    while tracker.remaining and not clock.expired():
         gain = np.where(allowed, tracker.gain, 0.0)
         if not (gain > 0).any():
             gain = np.zeros(cands.count)
@@ -65,6 +69,19 @@ def greedy_guards(problem, targets: np.ndarray, allowed: np.ndarray | None = Non
         allowed[k] = False
         guards.append(k)
     return guards, tracker.remaining
+
+
+def nearest_chain(d: np.ndarray) -> list[int]:
+    """An open path over the ``n`` points of the metric ``d``: from point 0, always to the
+    nearest point left (ties: the lower index)."""
+    n = len(d)
+    if n == 0:
+        return []
+    left = list(range(1, n))
+    route = [0]
+    while left:
+        route.append(left.pop(int(np.argmin(d[route[-1], left]))))
+    return route
 
 
 def greedy_bound(problem, targets: np.ndarray) -> float:

@@ -44,8 +44,10 @@ from scipy.sparse.csgraph import connected_components, maximum_flow
 
 from solvers.guards import quiet_highs
 from solvers.pdv import PDVSolver
+from tcover import deadline
+from tcover.deadline import DeadlineExpired, wait_for
 from tcover.errors import InputError
-from tcover.solver import Capabilities, Param, SolverResult, importable
+from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable
 from tcover.visibility import azimuth_gap, azimuths
 
 CAP_SCALE = 10**6
@@ -62,7 +64,7 @@ class CoverData:
 
     cand: np.ndarray
     comp: np.ndarray
-    d: np.ndarray  # (n, n) flight distances, symmetric
+    d: np.ndarray | None  # (n, n) flight distances, symmetric (None until add_distances)
     normal: list[np.ndarray]  # per target: viewpoint indices seeing it normally
     pairs: list[list[tuple[int, int]]]  # per target: admissible partial pairs
     viewers: list[np.ndarray]  # per target: every viewpoint seeing it (for covering cuts)
@@ -87,8 +89,19 @@ def _admissible_pairs(problem, p: int, partial: np.ndarray, opposite: float) -> 
     return [(int(partial[i]), int(partial[j])) for i, j in zip(a, b, strict=True)]
 
 
-def cover_data(problem, uavs: int) -> CoverData:
-    """Viewpoints, targets and distances of the model, with the safe reductions applied."""
+def cover_data(problem, uavs: int, distances: bool = True) -> CoverData:
+    """Viewpoints, targets and distances of the model, with the safe reductions applied.
+
+    With ``distances`` false ``d`` is left ``None`` (:func:`add_distances` fills it in).  The
+    loops over targets check the current deadline (:class:`~tcover.deadline.DeadlineExpired`).
+    """
+    data = reduce_views(problem, *cover_views(problem, uavs))
+    return add_distances(problem, data) if distances else data
+
+
+def cover_views(problem, uavs: int):
+    """The coverable targets, the normal and partial views of them from the active
+    components' candidates, and which candidates see any (the viewpoints of the model)."""
     vis, cands = problem.visibility, problem.candidates
     coverage = problem.coverage_for(uavs)
     targets = np.flatnonzero(coverage.coverable)
@@ -97,11 +110,20 @@ def cover_data(problem, uavs: int) -> CoverData:
     partial = (vis.dense(partial=True)[:, targets] & active[:, None]) if vis.cones is not None \
         else np.zeros_like(normal)
     keep = normal.any(axis=1) | partial.any(axis=1)
+    return targets, normal, partial, keep
+
+
+def reduce_views(problem, targets, normal, partial, keep) -> CoverData:
+    """:func:`cover_data` without the distances, from :func:`cover_views`."""
+    clock = deadline.current()
+    vis, cands = problem.visibility, problem.candidates
     index = np.full(cands.count, -1)
     index[keep] = np.arange(keep.sum())
     opposite = vis.cones.opposite_deg if vis.cones is not None else 0.0
     rows_n, rows_p, rows_v = [], [], []
     for t, p in enumerate(targets):
+        if t % 1024 == 0:
+            clock.check()
         rows_n.append(index[np.flatnonzero(normal[:, t])])
         pairs = [(index[a], index[b]) for a, b in
                  _admissible_pairs(problem, p, np.flatnonzero(partial[:, t]), opposite)]
@@ -114,7 +136,9 @@ def cover_data(problem, uavs: int) -> CoverData:
         masks[t, idx] = True
     alive = np.ones(len(targets), dtype=bool)
     order = np.argsort(masks.sum(axis=1), kind="stable")
-    for t in order:
+    for step, t in enumerate(order):
+        if step % 256 == 0:
+            clock.check()
         if not alive[t] or rows_p[t] or not masks[t].any():
             continue
         contains = (masks[:, masks[t]].all(axis=1)) & alive
@@ -122,15 +146,22 @@ def cover_data(problem, uavs: int) -> CoverData:
         alive &= ~contains
     fixed = sorted({int(rows_n[t][0]) for t in np.flatnonzero(alive)
                     if len(rows_n[t]) == 1 and not rows_p[t]})
-    nodes = cands.graph_node[keep]
-    d = problem.distances.site_rows(nodes)[:, np.flatnonzero(keep)] if n else np.zeros((0, 0))
-    return CoverData(cand=np.flatnonzero(keep), comp=cands.component[keep], d=(d + d.T) / 2,
+    return CoverData(cand=np.flatnonzero(keep), comp=cands.component[keep], d=None,
                      normal=[rows_n[t] for t in np.flatnonzero(alive)],
                      pairs=[rows_p[t] for t in np.flatnonzero(alive)],
                      viewers=[rows_v[t] for t in np.flatnonzero(alive)],
                      fixed=np.array(fixed, dtype=np.int64),
                      dropped_viewpoints=int(cands.count - n),
                      dropped_targets=int(len(targets) - alive.sum()))
+
+
+def add_distances(problem, data: CoverData) -> CoverData:
+    """Fill in ``data.d``: the viewpoints' flight distances, symmetrised (Dijkstra rows agree
+    only to the last bits); the oracle checks the current deadline between its rows."""
+    nodes = problem.candidates.graph_node[data.cand]
+    d = problem.distances.site_rows(nodes)[:, data.cand] if data.n else np.zeros((0, 0))
+    data.d = (d + d.T) / 2
+    return data
 
 
 # --------------------------------------------------------------------------------------------
@@ -386,7 +417,8 @@ def _link_bounds(model: Model, values: np.ndarray) -> int:
 
 def separate(model: Model, data: CoverData, values: np.ndarray) -> int:
     """Add the violated subtour, covering and edge-bound cuts at an LP point; returns how
-    many."""
+    many.  Stops early (with the cuts found so far) when the current deadline expires."""
+    clock = deadline.current()
     n, seen = model.n, set()
     added = _link_bounds(model, values)
     yv = values[model.y]
@@ -404,6 +436,8 @@ def separate(model: Model, data: CoverData, values: np.ndarray) -> int:
         big = CAP_SCALE * 4
         base = cap.tolil()
     for k in np.argsort(-yv, kind="stable"):
+        if clock.expired():
+            return added
         if yv[k] < TOL or int(k) in seen:
             continue
         if model.directed:  # flow from the starts into k
@@ -419,6 +453,8 @@ def separate(model: Model, data: CoverData, values: np.ndarray) -> int:
             seen.update(np.flatnonzero(inside).tolist())
             added += 1
     for viewers in data.viewers:
+        if clock.expired():
+            return added
         graph = base.copy()
         if model.directed:
             for i in viewers:
@@ -620,42 +656,108 @@ class MILPSolver:
 
 
 class _MILPRun:
+    """One solve.  The time limit bounds all of it (:mod:`tcover.deadline`): the reductions,
+    ``pdv`` (the fallback plan, run first), the distance matrix, the other heuristics, the root
+    cut loop and the MILP; each HiGHS call runs in a worker thread (:func:`wait_for`) with its
+    ``time_limit`` set to what remains and an interrupt callback that stops it when the
+    deadline expires.  Cut before a covering plan exists, the run returns ``pdv``'s plan so far
+    (status ``time_limit``, no bound); never ``infeasible`` for want of time."""
+
     def __init__(self, problem, uavs, params, seed, time_limit):
         self.problem, self.uavs, self.params, self.seed = problem, uavs, params, seed
         self.start = time.perf_counter()
-        self.deadline = None if time_limit is None else self.start + time_limit
-        self.stats: dict = {}
+        self.clock = deadline.current().within(time_limit)
+        self.stats: dict = {"optimal_on": BOUND_SCOPE}
+        self._stop_highs = False
+        self._lp_seconds = 0.0  # the longest LP solve of the root cut loop
 
     def _left(self) -> float:
-        return np.inf if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
+        return self.clock.remaining()
 
     def run(self) -> SolverResult:
-        import highspy
+        with deadline.active(self.clock):
+            return self._run()
 
-        problem, uavs = self.problem, self.uavs
-        data = cover_data(problem, uavs)
-        if data.n > self.params["max_viewpoints"]:
-            raise InputError("--solver", f"milp: {data.n} viewpoints is more than max_viewpoints="
-                             f"{self.params['max_viewpoints']} (use a coarser candidates stride "
-                             "or raise the parameter)")
+    def _stopped(self, fallback: list[list[int]] | None, where: str) -> SolverResult:
+        """The result when the deadline struck before a covering plan of the model's own: the
+        fallback routes (candidate indices) or nothing."""
+        self.stats.update(stopped_in=where, seconds=time.perf_counter() - self.start)
+        routes = fallback if fallback is not None else [[] for _ in range(self.uavs)]
+        return SolverResult([list(r) for r in routes], "time_limit", None, self.stats)
+
+    def _count(self, data: CoverData) -> CoverData:
         self.stats.update(viewpoints=data.n, targets=len(data.normal),
                           dropped_viewpoints=data.dropped_viewpoints,
                           dropped_targets=data.dropped_targets, fixed_viewpoints=len(data.fixed))
-        if not data.normal:
+        return data
+
+    def _highs_run(self, h) -> None:
+        """``h.run()`` in a worker thread; stopped through the interrupt callbacks once the
+        deadline expires."""
+        if not getattr(h, "_tcover_interrupts", False):
+            def interrupt(event):
+                if self._stop_highs:
+                    event.interrupt()
+
+            for callbacks in (h.cbSimplexInterrupt, h.cbIpmInterrupt, h.cbMipInterrupt):
+                callbacks.subscribe(interrupt)
+            h._tcover_interrupts = True
+        self._stop_highs = False
+
+        def stop():
+            self._stop_highs = True
+
+        wait_for(h.run, stop, self.clock)
+        if self._stop_highs:
+            self.stats["stopped_in"] = "highs"
+
+    def _run(self) -> SolverResult:
+        import highspy
+
+        problem, uavs = self.problem, self.uavs
+        views = cover_views(problem, uavs)
+        n = int(views[3].sum())
+        if n > self.params["max_viewpoints"]:  # refused before any work
+            raise InputError("--solver", f"milp: {n} viewpoints is more than max_viewpoints="
+                             f"{self.params['max_viewpoints']} (use a coarser candidates stride "
+                             "or raise the parameter)")
+        if not len(views[0]):
+            self._count(reduce_views(problem, *views))
             return SolverResult([[] for _ in range(uavs)], "optimal", 0.0, self.stats)
+        # pdv first: its plan (whole or cut short) is the answer if nothing better comes in time.
+        pdv = PDVSolver().solve(problem, uavs, {"alpha": 0.7, "beta": 0.22}, self.seed, None)
+        if self.clock.expired():
+            return self._stopped(pdv.routes, "pdv")
+        try:
+            data = self._count(reduce_views(problem, *views))
+        except DeadlineExpired:
+            return self._stopped(pdv.routes, "reductions")
         start_rows = start_comps = None
-        if problem.start_nodes is not None:
-            start_rows = problem.distances.site_rows(problem.start_nodes)[:, data.cand]
-            start_comps = np.array([problem.graph.component_of(s) for s in problem.start_nodes])
-        model = build_model(data, uavs, start_rows, start_comps)
-        h = model.h
-        self.stats.update(columns=h.getNumCol(), rows=h.getNumRow())
+        self.clock.note(f"milp: distance rows of {data.n} viewpoints")
+        try:
+            add_distances(problem, data)
+            if problem.start_nodes is not None:
+                start_rows = problem.distances.site_rows(problem.start_nodes)[:, data.cand]
+                start_comps = np.array([problem.graph.component_of(s)
+                                        for s in problem.start_nodes])
+        except DeadlineExpired:
+            return self._stopped(pdv.routes, "distances")
         incumbent, best_len, source = None, np.inf, None
-        for name, routes in self._heuristic_routes(data):
+        for name, routes in self._heuristic_routes(data, pdv):
             length = self._routes_length(routes, data, start_rows)
             if length < best_len - 1e-9:
                 incumbent, best_len, source = routes, length, name
+        if incumbent is None:  # only when the deadline cut pdv: the others need more time
+            return self._stopped(pdv.routes, "heuristics")
+        if self.clock.expired():  # the best heuristic plan, without a bound
+            self.stats["first_incumbent"] = {"solver": source, "length": best_len}
+            return self._stopped([[int(data.cand[k]) for k in r] for r in incumbent],
+                                 "heuristics")
+        model = build_model(data, uavs, start_rows, start_comps)
+        h = model.h
+        self.stats.update(columns=h.getNumCol(), rows=h.getNumRow())
         self.stats["first_incumbent"] = {"solver": source, "length": best_len}
+        self.clock.note("milp: root cut loop (HiGHS LP)")
         lower = self._root_cut_loop(model, data, best_len)
         self.stats["root_bound"] = lower
         # No MIP presolve: on dense cut rows it takes long and does not check the time limit
@@ -664,13 +766,19 @@ class _MILPRun:
         h.setOptionValue("mip_rel_gap", float(self.params["mip_rel_gap"]))
         h.setOptionValue("mip_abs_gap", 1e-6)
         h.setOptionValue("random_seed", int(self.seed) % 2**31)
-        solves, proven = 0, False
-        while True:
+        solves, proven, infeasible = 0, False, False
+        # The MILP starts by solving the root LP again: with less time left than that took, it
+        # could only overrun the limit, and the root bound stands.
+        if not self.clock.expired() and self._left() < self._lp_seconds:
+            self.stats.update(mip_skipped="less time left than one LP solve",
+                              stopped_in="root cut loop")
+        elif not self.clock.expired():
+            self.clock.note("milp: HiGHS MILP")
+        while not self.clock.expired() and "mip_skipped" not in self.stats:
             left = self._left()
             h.setOptionValue("time_limit", float(min(left, 1e7)))
-            if incumbent is not None:
-                h.setSolution(_solution(values_of(model, incumbent, h.getNumCol())))
-            h.run()
+            h.setSolution(_solution(values_of(model, incumbent, h.getNumCol())))
+            self._highs_run(h)
             solves += 1
             status = h.getModelStatus()
             info = h.getInfo()
@@ -678,6 +786,7 @@ class _MILPRun:
                 lower = max(lower, float(info.mip_dual_bound))
             feasible = info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible
             if not feasible:
+                infeasible = status == highspy.HighsModelStatus.kInfeasible
                 break
             values = np.array(h.getSolution().col_value)
             lost = cycles_without_ends(model, values)
@@ -692,19 +801,17 @@ class _MILPRun:
                 inside = np.zeros(model.n, bool)
                 inside[group] = True
                 _add_cut(model, inside, int(group[0]))
-            if self._left() <= 0:
-                break
         self.stats.update(mip_solves=solves, cuts=dict(model.cuts),
                           seconds=time.perf_counter() - self.start)
-        if incumbent is None:  # no plan at all: nothing to report but the bound
-            return SolverResult([[] for _ in range(uavs)], "infeasible", lower, self.stats)
+        if infeasible and not proven:
+            self.stats["highs_status"] = "infeasible"
         routes = [[int(data.cand[k]) for k in r] for r in incumbent]
         # The bound is HiGHS's (or the root LP's): optimal means within mip_rel_gap of it.
-        return SolverResult(routes, "optimal" if proven else "time_limit", min(lower, best_len),
-                            self.stats)
+        bound = min(lower, best_len) if (lower > 0 or proven) else None
+        return SolverResult(routes, "optimal" if proven else "time_limit", bound, self.stats)
 
-    def _heuristic_routes(self, data: CoverData):
-        """The covering plans of ``pdv`` (always, with no time limit: it is fast and is the
+    def _heuristic_routes(self, data: CoverData, pdv: SolverResult):
+        """The covering plans of ``pdv`` (run before, with the run's deadline: it is the
         fallback), then ``decoupled-b`` and a short ``decoupled-a`` while time is left, in
         model indices: candidates for the first incumbent (an upper bound for reduced-cost
         fixing).  Plans that do not see all of ``S_c`` are skipped."""
@@ -712,14 +819,15 @@ class _MILPRun:
         from solvers.decoupled_b import DecoupledBSolver
 
         index = {int(c): k for k, c in enumerate(data.cand)}
-        runs = [("pdv", PDVSolver(), {"alpha": 0.7, "beta": 0.22}),
-                ("decoupled-b", DecoupledBSolver(), {}),
+        runs = [("decoupled-b", DecoupledBSolver(), {}),
                 ("decoupled-a", DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0})]
+        results = [("pdv", pdv)]
         for name, solver, params in runs:
-            limit = None if name == "pdv" or self.deadline is None else self._left()
-            if limit is not None and limit <= 0:
+            if self.clock.expired():
                 break
-            result = solver.solve(self.problem, self.uavs, params, self.seed, limit)
+            results.append((name, solver.solve(self.problem, self.uavs, params, self.seed,
+                                               self.clock.seconds())))
+        for name, result in results:
             if result.status == "feasible" and all(k in index for r in result.routes for k in r):
                 yield name, [[index[k] for k in r] for r in result.routes]
 
@@ -748,10 +856,12 @@ class _MILPRun:
         fixable = np.concatenate([model.link_cols, model.y])
         model.fixed_links = np.zeros(len(model.link_cols), bool)
         for _ in range(int(self.params["cut_rounds"])):
-            if self._left() <= 0:
+            if self.clock.expired():
                 break
             h.setOptionValue("time_limit", float(min(self._left(), 1e7)))
-            h.run()
+            started = time.perf_counter()
+            self._highs_run(h)
+            self._lp_seconds = max(self._lp_seconds, time.perf_counter() - started)
             if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
                 break
             bound = float(h.getInfo().objective_function_value)

@@ -25,6 +25,11 @@ Decisions the paper leaves open (DESIGN.md is silent on them too):
   UAV's start and nothing is inserted before it.
 * If every remaining gain is zero while targets are unseen (possible only with
   ``partial_weight = 0``), a viewpoint's gain is the number of targets it would complete.
+* Time limit and interrupts: the run's deadline is the current solve's
+  (:mod:`tcover.deadline`), narrowed to ``time_limit``; it is checked before every pick and
+  by the distance oracle before every row.  When it expires the paths built so far are the
+  result (status ``time_limit`` if they do not see all of ``S_c``); a pick is made only once
+  its distance row is there, so a cut never leaves a half-made insertion.
 
 Bookkeeping is incremental: after each insertion the gains drop by the views of the targets just
 seen (bit operations on the rows of the changed bytes only), and the insertion costs of the
@@ -39,7 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tcover import deadline
 from tcover.coverage import SeenTracker
+from tcover.deadline import DeadlineExpired
 from tcover.solver import Capabilities, Param, SolverResult
 
 #: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
@@ -131,7 +138,7 @@ class _PDVRun:
         self.uavs = uavs
         self.alpha = float(params["alpha"])
         self.beta = float(params["beta"])
-        self.deadline = None if time_limit is None else time.perf_counter() + time_limit
+        self.deadline = deadline.current().within(time_limit)
         cones = problem.instance.sensor.cones
         coverage = problem.coverage_for(uavs)
         self.active = coverage.active_components
@@ -144,7 +151,7 @@ class _PDVRun:
         self.spread_points: list[int] = []
 
     def _late(self) -> bool:
-        self.timed_out = self.deadline is not None and time.perf_counter() > self.deadline
+        self.timed_out = self.deadline.expired()
         return self.timed_out
 
     def _row(self, graph_node: int) -> np.ndarray:
@@ -206,36 +213,50 @@ class _PDVRun:
         cands = self.problem.candidates
         starts: list[int] = []
         paths: dict[int, Route] = {}
-        for c in self.active:
-            if len(starts) == self.uavs or self._late():
-                break
-            gain = np.where(self.chosen | (cands.component != c), 0.0, self.seen.gain)
-            if not (gain > 0).any():
-                continue
-            k = int(np.argmax(gain))
-            self.trace.append(["spread", k, len(starts), float(gain[k]), None])
-            paths[c] = Route.start(k, self._row(cands.graph_node[k]), fixed_head=False)
-            self.chosen[k] = True
-            self.seen.see(k)
-            starts.append(k)
-        comps = list(paths)
-        while len(starts) < self.uavs and comps and not self._late():
-            picked = self._choose([paths[c] for c in comps], self._spread_out, free_first=False)
-            if picked is None:
-                break
-            k, i = picked
-            self._visit(k, len(starts), paths[comps[i]], "spread")
-            starts.append(k)
+        try:
+            for c in self.active:
+                if len(starts) == self.uavs or self._late():
+                    break
+                gain = np.where(self.chosen | (cands.component != c), 0.0, self.seen.gain)
+                if not (gain > 0).any():
+                    continue
+                k = int(np.argmax(gain))
+                row = self._row(cands.graph_node[k])  # first: a cut here changes nothing
+                self.trace.append(["spread", k, len(starts), float(gain[k]), None])
+                paths[c] = Route.start(k, row, fixed_head=False)
+                self.chosen[k] = True
+                self.seen.see(k)
+                starts.append(k)
+            comps = list(paths)
+            while len(starts) < self.uavs and comps and not self._late():
+                picked = self._choose([paths[c] for c in comps], self._spread_out,
+                                      free_first=False)
+                if picked is None:
+                    break
+                k, i = picked
+                self._visit(k, len(starts), paths[comps[i]], "spread")
+                starts.append(k)
+        except DeadlineExpired:
+            self.timed_out = True
         self.spread_points = list(starts)
+        # Every start's row is cached by now: this computes nothing.
         routes: list[Route | None] = [Route.start(k, self._row(cands.graph_node[k]), False)
                                       for k in starts]
         return routes + [None] * (self.uavs - len(routes))
 
     def _fixed_starts(self) -> list[Route | None]:
-        return [Route.start(-1, self._row(node), fixed_head=True)
-                for node in self.problem.start_nodes]
+        try:
+            return [Route.start(-1, self._row(node), fixed_head=True)
+                    for node in self.problem.start_nodes]
+        except DeadlineExpired:  # not even the starts' rows: nothing is planned
+            self.timed_out = True
+            return [None] * self.uavs
 
     def run(self) -> SolverResult:
+        with deadline.active(self.deadline):  # the oracle checks this run's own limit
+            return self._run()
+
+    def _run(self) -> SolverResult:
         start = time.perf_counter()
         seconds_before = self.problem.distances.seconds
         if self.problem.start_nodes is not None:
@@ -243,12 +264,15 @@ class _PDVRun:
         else:
             routes = self._spread()
         spread_s = time.perf_counter() - start
-        while self.seen.remaining and not self._late():
-            picked = self._choose(routes, self._pdv, free_first=self.alpha < 1)
-            if picked is None:
-                break
-            k, r = picked
-            self._visit(k, r, routes[r], "allocate")
+        try:
+            while self.seen.remaining and not self._late():
+                picked = self._choose(routes, self._pdv, free_first=self.alpha < 1)
+                if picked is None:
+                    break
+                k, r = picked
+                self._visit(k, r, routes[r], "allocate")
+        except DeadlineExpired:
+            self.timed_out = True
         status = "time_limit" if self.timed_out and self.seen.remaining else "feasible"
         if self.seen.remaining and not self.timed_out:
             status = "infeasible"  # nothing left that sees what is unseen

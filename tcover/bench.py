@@ -7,22 +7,40 @@ bound and certified optimum where known.  A run whose solution does not verify i
 
 Runs that share an instance, cone model and UAV count form one *task*, so a worker builds each
 model once.  Tasks go to local processes (``workers``) or to a Dask distributed cluster
-(``scheduler``); the caller appends rows as tasks finish, each line flushed and synced, so an
+(``scheduler``); the caller appends rows as runs finish, each line flushed and synced, so an
 interrupted bench loses nothing already written, and rerunning it skips the finished runs (a
 line cut short by the interruption is dropped).  Dask workers must see the suite folder at the
 same path (a shared file system) and have tcover installed.
+
+Erred runs.  A run that could not be made is a row with ``status: "error"`` and an ``error``
+saying why: an exception, a refusal, or its worker process dying under it (SIGKILL — what the
+out-of-memory killer sends — or a crash; :func:`run_local` notices the dead process, records
+its run, starts a new worker and goes on with the task's other runs).  The next bench of the
+same command runs erred runs again: the new row is appended after the old one and supersedes
+it.  The rows that count are :func:`current_rows`, the last row of each run; ``tcover report``
+reads only those, so a superseded erred row is neither counted nor listed as failed.
+
+Digests.  Each row records ``sha256``, the digest of the instance file's text (as solutions
+do), and ``data_sha256`` (:func:`data_digest`), which also covers the terrain file the instance
+names; a bench refuses an instance whose digests differ from those its rows were made with.
+Rows written before ``data_sha256`` existed have ``sha256`` only; for them a changed terrain
+file cannot be noticed (those reports are to be regenerated).
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import datetime
+import hashlib
 import itertools
 import json
 import os
 import platform
+import signal
 import socket
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +59,33 @@ RESULTS = "results.jsonl"
 CONFIG = "bench.json"
 #: Fields that identify a run; a row with the same values is the same run.
 KEY_FIELDS = ("instance", "solver", "params", "uavs", "seed", "cones")
+#: Test hook: when this environment variable names a file, the first run that manages to create
+#: it writes its worker's pid and run there and then sleeps (so a test can kill that worker).
+HOLD_ENV = "TCOVER_TEST_HOLD_RUN"
+#: Sidecar files a terrain loader may read beside the data file (the CRS of an ``.asc``,
+#: world files and GDAL's ``.aux.xml`` metadata of a GeoTIFF); digested when present.
+SIDECARS = (".prj", ".tfw", ".tifw", ".tiffw", ".wld")
+
+
+def data_digest(instance: Instance) -> str:
+    """``sha256`` over the instance file's text digest and the bytes of the terrain file it
+    names (``.npy``, ``.npz``, ``.asc``, GeoTIFF) and of that file's sidecars: one digest per
+    version of everything the model is built from.  For ``heights`` and ``generator`` terrains
+    the instance text determines the terrain, and only its digest goes in."""
+    digest = hashlib.sha256(b"tcover-data/1\n" + (instance.sha256 or "").encode() + b"\n")
+    name = instance.terrain.file
+    if name is not None:
+        path = Path(name)
+        if not path.is_absolute() and instance.base_dir is not None:
+            path = instance.base_dir / path
+        sidecars = {path.with_suffix(s) for s in SIDECARS} - {path}
+        sidecars.add(path.with_name(path.name + ".aux.xml"))
+        for part in [path] + sorted(sidecars):
+            if part == path or part.is_file():
+                with open(part, "rb") as handle:
+                    digest.update(f"{part.name}\n".encode())
+                    digest.update(hashlib.file_digest(handle, "sha256").digest())
+    return digest.hexdigest()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +94,8 @@ class Task:
 
     ``runs`` holds ``(solver, params, seed)`` with ``params`` the overrides as a mapping.
     ``optimum`` is the certified optimum when it applies (same UAVs, same cone model);
-    ``family`` the terrain family of a generated terrain; ``sha256`` the instance file's digest.
+    ``family`` the terrain family of a generated terrain; ``sha256`` the instance file's digest
+    (the worker records :func:`data_digest` of what it loaded in each row).
     """
 
     path: str
@@ -66,6 +112,14 @@ class Task:
 def run_key(row: Mapping[str, Any]) -> str:
     """The identity of a run as a string (params key-sorted)."""
     return json.dumps([row[k] for k in KEY_FIELDS], sort_keys=True)
+
+
+def current_rows(rows: Iterable[dict]) -> list[dict]:
+    """The last row of each run, in the order of those last rows: a run retried after it erred
+    has two rows, and the later one supersedes the earlier."""
+    rows = list(rows)
+    last = {run_key(r): i for i, r in enumerate(rows)}
+    return [r for i, r in enumerate(rows) if last[run_key(r)] == i]
 
 
 def param_grid(solver: str, grid: Mapping[str, Sequence[str]]) -> list[dict[str, Any]]:
@@ -115,8 +169,9 @@ def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
                recorded: Mapping[str, str] | None = None) -> list[Task]:
     """The tasks of a bench, leaving out the runs in ``done`` (keys from :func:`run_key`).
 
-    ``recorded`` maps instance names to the digests their earlier rows were made with; an
-    instance file that changed since is refused, so old and new runs never mix.
+    ``recorded`` maps instance names to the digests their earlier rows were made with (sets of
+    ``(sha256, data_sha256)``, ``data_sha256`` ``None`` in old rows); an instance file or
+    terrain file that changed since is refused, so old and new runs never mix.
 
     ``uavs`` ``None`` uses each instance's own UAV count.  A run's ``cones`` is the model it
     uses: ``cones`` asks for it everywhere, and an instance with its own cones always uses them.
@@ -128,9 +183,14 @@ def plan_tasks(folder: str | os.PathLike, solvers: Sequence[str], *,
     tasks = []
     for path in suite_instances(folder):
         instance = read_instance(path)
-        if recorded and recorded.get(path.stem, instance.sha256) != instance.sha256:
-            raise InputError(str(path), "changed since its runs in results.jsonl were made; "
-                             "bench into a new folder")
+        if recorded and path.stem in recorded:
+            data = data_digest(instance)
+            for text, whole in recorded[path.stem]:
+                if text != instance.sha256 or (whole is not None and whole != data):
+                    what = "" if text != instance.sha256 else \
+                        f"its terrain file {instance.terrain.file!r} "
+                    raise InputError(str(path), f"{what}changed since its runs in "
+                                     "results.jsonl were made; bench into a new folder")
         uses_cones = cones or instance.sensor.cones is not None
         for m in (uavs or [instance.uavs]):
             runs = []
@@ -160,26 +220,29 @@ def with_cones(instance: Instance) -> Instance:
 _last_model = threading.local()
 
 
-def _model(path: str, cones: bool) -> tuple[Instance, Problem]:
+def _model(path: str, cones: bool) -> tuple[Instance, Problem, str]:
+    """The instance, its built model and :func:`data_digest` (the last ones if unchanged)."""
     instance = read_instance(path)
-    key = (path, instance.sha256, cones)
+    digest = data_digest(instance)
+    key = (path, digest, cones)
     if getattr(_last_model, "key", None) != key:
         if cones:
             instance = with_cones(instance)
-        _last_model.key, _last_model.value = key, (instance, build_problem(instance))
+        _last_model.key, _last_model.value = key, (instance, build_problem(instance), digest)
     return _last_model.value
 
 
 def _one_run(instance: Instance, problem: Problem, task: Task, solver: str,
-             params: Mapping[str, Any], seed: int) -> dict:
+             params: Mapping[str, Any], seed: int, digest: str | None = None) -> dict:
     row: dict[str, Any] = {"instance": task.instance, "solver": solver, "params": dict(params),
                            "uavs": task.uavs, "seed": seed, "cones": task.cones,
                            "time_limit": task.time_limit, "optimum": task.optimum,
-                           "family": task.family, "sha256": task.sha256}
+                           "family": task.family, "sha256": task.sha256,
+                           "data_sha256": digest}
     try:
         solution = solve(problem, solver, uavs=task.uavs, params=params, seed=seed,
                          time_limit=task.time_limit)
-        report = verify_solution(instance, solution, problem)
+        report = verify_solution(instance, solution, problem, uavs=task.uavs)
     except Exception as exc:  # noqa: BLE001 - one broken run must not stop a bench of hundreds
         why = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}"
         return row | {"status": "error", "verified": False, "error": why}
@@ -193,22 +256,51 @@ def _one_run(instance: Instance, problem: Problem, task: Task, solver: str,
     return row
 
 
-def run_task(task: Task) -> list[dict]:
-    """Build the task's model (or reuse the last one) and do its runs; one row per run."""
+def _error_row(task: Task, solver: str, params: Mapping[str, Any], seed: int, why: str) -> dict:
+    return {"instance": task.instance, "solver": solver, "params": dict(params),
+            "uavs": task.uavs, "seed": seed, "cones": task.cones, "status": "error",
+            "verified": False, "error": why, "time_limit": task.time_limit,
+            "sha256": task.sha256, "host": socket.gethostname(),
+            "finished": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
+
+
+def _hold(task: Task, solver: str, seed: int) -> None:
+    """The test hook of :data:`HOLD_ENV` (nothing happens unless it is set)."""
+    path = os.environ.get(HOLD_ENV)
+    if not path:
+        return
+    try:  # the lock file stays: only the first run to make it holds
+        os.close(os.open(path + ".lock", os.O_WRONLY | os.O_CREAT | os.O_EXCL))
+    except FileExistsError:
+        return
+    with open(path + ".part", "w") as handle:
+        json.dump({"pid": os.getpid(), "instance": task.instance, "solver": solver,
+                   "uavs": task.uavs, "seed": seed}, handle)
+    os.replace(path + ".part", path)
+    time.sleep(600)
+
+
+def iter_task(task: Task) -> Iterator[dict]:
+    """Build the task's model (or reuse the last one) and do its runs, one row per run as it
+    finishes."""
     try:
-        instance, problem = _model(task.path, task.cones)
+        instance, problem, digest = _model(task.path, task.cones)
     except InputError as exc:
-        return [{"instance": task.instance, "solver": s, "params": dict(p), "uavs": task.uavs,
-                 "seed": seed, "cones": task.cones, "status": "error", "verified": False,
-                 "error": str(exc), "sha256": task.sha256} for s, p, seed in task.runs]
+        for s, p, seed in task.runs:
+            yield _error_row(task, s, p, seed, str(exc))
+        return
     host = socket.gethostname()
-    rows = []
     for solver, params, seed in task.runs:
-        row = _one_run(instance, problem, task, solver, params, seed)
+        _hold(task, solver, seed)
+        row = _one_run(instance, problem, task, solver, params, seed, digest)
         row["host"] = host
         row["finished"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-        rows.append(row)
-    return rows
+        yield row
+
+
+def run_task(task: Task) -> list[dict]:
+    """The rows of all of a task's runs (:func:`iter_task`)."""
+    return list(iter_task(task))
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,6 +324,7 @@ def read_results(folder: str | os.PathLike, *, repair: bool = False) -> list[dic
             handle.truncate(len(complete))
     rows = []
     for number, line in enumerate(complete.decode("utf-8").splitlines(), 1):
+        # every row is kept, superseded ones too (:func:`current_rows` picks the last of a run)
         if not line.strip():
             continue
         try:
@@ -274,18 +367,123 @@ def record_command(folder: str | os.PathLike, command: str, engine: str) -> None
 # Engines
 
 
+def _worker_main(conn) -> None:
+    """A local worker process: tasks in, one ``("row", row)`` per run and ``("done",)`` per
+    task out.  It ignores SIGINT: Ctrl-C reaches the whole process group, and the parent, which
+    handles it, stops its workers."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        for row in iter_task(task):
+            conn.send(("row", row))
+        conn.send(("done",))
+
+
+def _death(exitcode: int | None) -> str:
+    """Why a worker process ended, in words."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        why = f"killed by {name}"
+        if -exitcode == signal.SIGKILL:
+            why += " (the out-of-memory killer sends it)"
+        return why
+    return f"exit status {exitcode}"
+
+
+class _Worker:
+    """One local worker process and the task it is running."""
+
+    def __init__(self, context):
+        self.conn, child = context.Pipe()
+        self.process = context.Process(target=_worker_main, args=(child,), daemon=True,
+                                       name="tcover-bench-worker")
+        self.process.start()
+        child.close()
+        self.task: Task | None = None
+        self.reported = 0  # rows of the task received so far
+
+    def give(self, task: Task) -> None:
+        self.task, self.reported = task, 0
+        self.conn.send(task)
+
+    def stop(self) -> None:
+        if self.process.is_alive():
+            self.process.terminate()
+        self.process.join(5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(5)
+        self.conn.close()
+
+
 def run_local(tasks: Sequence[Task], workers: int) -> Iterator[list[dict]]:
-    """Rows of each task as it finishes, on ``workers`` local processes (1: in this one)."""
+    """Rows of each run as it finishes, on ``workers`` local processes (1: in this one).
+
+    A worker process that dies (SIGKILL from the out-of-memory killer, a crash in a native
+    library) is noticed by its process sentinel: the run it was doing becomes an erred row
+    saying how the worker died, the task's runs after it go back to the queue, and a new worker
+    takes its place.  Leaving the generator (also on an interrupt) stops the workers.
+    """
     if workers <= 1 or len(tasks) <= 1:
         for task in tasks:
-            yield run_task(task)
+            for row in iter_task(task):
+                yield [row]
         return
     import multiprocessing
+    from multiprocessing.connection import wait
 
     # spawn, not fork: OR-Tools and numba keep threads that a forked child must not inherit.
-    # Leaving the block (also on an interrupt) terminates the workers.
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
-        yield from pool.imap_unordered(run_task, tasks)
+    context = multiprocessing.get_context("spawn")
+    queue = collections.deque(tasks)
+    pool = [_Worker(context) for _ in range(min(workers, len(tasks)))]
+    try:
+        while True:
+            for worker in pool:
+                if worker.task is None and queue:
+                    worker.give(queue.popleft())
+            busy = [w for w in pool if w.task is not None]
+            if not busy:
+                return
+            ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+            for worker in busy:
+                dead = worker.process.sentinel in ready
+                rows = []
+                try:
+                    while worker.conn.poll():  # read what it sent, also before it died
+                        message = worker.conn.recv()
+                        if message[0] == "row":
+                            rows.append(message[1])
+                            worker.reported += 1
+                        else:
+                            worker.task = None
+                except Exception:  # noqa: BLE001 - EOF, or a message cut short by its death
+                    dead = True
+                if rows:
+                    yield rows
+                if dead or not worker.process.is_alive():
+                    worker.process.join(5)  # reaped, so that its exit code is known
+                    task = worker.task
+                    if task is not None and worker.reported < len(task.runs):
+                        solver, params, seed = task.runs[worker.reported]
+                        yield [_error_row(task, solver, params, seed,
+                                          "the worker process running it died ("
+                                          f"{_death(worker.process.exitcode)})")]
+                        rest = task.runs[worker.reported + 1:]
+                        if rest:
+                            queue.appendleft(dataclasses.replace(task, runs=rest))
+                    worker.stop()
+                    pool[pool.index(worker)] = _Worker(context)
+    finally:
+        for worker in pool:
+            worker.stop()
 
 
 def run_dask(tasks: Sequence[Task], scheduler: str) -> Iterator[list[dict]]:
@@ -300,9 +498,16 @@ def run_dask(tasks: Sequence[Task], scheduler: str) -> Iterator[list[dict]]:
     except (OSError, TimeoutError) as exc:
         raise InputError("--scheduler", f"cannot reach {scheduler}: {exc}") from None
     with client:
-        futures = [client.submit(run_task, task, pure=False) for task in tasks]
+        futures = {client.submit(run_task, task, pure=False): task for task in tasks}
         for future in as_completed(futures):
-            yield future.result()
+            try:
+                rows = future.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the task's workers died
+                task = futures[future]
+                rows = [_error_row(task, solver, params, seed, "on the cluster: "
+                                   f"{type(exc).__name__}: {exc}")
+                        for solver, params, seed in task.runs]
+            yield rows
 
 
 def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequence[str], *,
@@ -312,7 +517,8 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
           progress: Callable[[int, int], None] | None = None) -> dict:
     """Run every run of a bench not yet in ``output/results.jsonl``; returns counts.
 
-    ``progress(done, total)`` is called after every finished task.
+    Runs whose current row (:func:`current_rows`) erred are run again.  ``progress(done,
+    total)`` is called after every finished run.
     """
     for name in solvers:
         get_solver(name)
@@ -321,8 +527,11 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
         raise InputError(str(output), "is a file; -o names the folder for results.jsonl")
     output.mkdir(parents=True, exist_ok=True)
     rows = read_results(output, repair=True)
-    done = {run_key(r) for r in rows}
-    recorded = {r["instance"]: r["sha256"] for r in rows if r.get("sha256")}
+    done = {run_key(r) for r in current_rows(rows) if r.get("status") != "error"}
+    recorded: dict[str, set] = {}
+    for r in rows:
+        if r.get("sha256"):
+            recorded.setdefault(r["instance"], set()).add((r["sha256"], r.get("data_sha256")))
     tasks = plan_tasks(folder, solvers, uavs=uavs, grid=grid, seeds=seeds, cones=cones,
                        time_limit=time_limit, done=done, recorded=recorded)
     total = sum(len(t.runs) for t in tasks)
@@ -334,11 +543,14 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
     finished = 0
     if progress:
         progress(0, total)
-    for rows in engine:
-        append_rows(output, rows)
-        finished += len(rows)
-        counts["verified"] += sum(r["verified"] for r in rows)
-        counts["failed"] += sum(not r["verified"] for r in rows)
-        if progress:
-            progress(finished, total)
+    try:
+        for rows in engine:
+            append_rows(output, rows)
+            finished += len(rows)
+            counts["verified"] += sum(r["verified"] for r in rows)
+            counts["failed"] += sum(not r["verified"] for r in rows)
+            if progress:
+                progress(finished, total)
+    finally:
+        engine.close()  # stops the workers now, also on an interrupt
     return counts

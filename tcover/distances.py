@@ -5,6 +5,13 @@ distance to every node and the predecessor tree for polylines.  Full rows are ke
 least-recently-used cache; the distances from a source to the *sites* (the candidate
 viewpoints, usually) are small and kept for good.  Nobody builds an all-pairs matrix over the
 whole surface.  Unreachable pairs (other components) are ``inf``.
+
+Deadlines (:mod:`tcover.deadline`): before computing rows the oracle checks the current solve's
+deadline and raises :class:`~tcover.deadline.DeadlineExpired` when it has expired; rows already
+computed stay cached.  Batches of rows are sized to take about :data:`BATCH_SECONDS` (from the
+rows timed so far), so a deadline or Ctrl-C waits at most about that long.  A row is the same
+whether it was computed alone or in a batch.  Bounded searches for polylines are not checked:
+they make the geometry of a plan already chosen.
 """
 
 from __future__ import annotations
@@ -15,10 +22,13 @@ from collections import OrderedDict
 import numpy as np
 from scipy.sparse import csgraph
 
+from tcover import deadline
 from tcover.flight import FlightGraph
 
 #: Default memory budget of the full-row cache, bytes.
 ROW_CACHE_BYTES = 256 * 2**20
+#: Seconds one batch of :meth:`DistanceOracle.site_rows` should take (at most 64 rows).
+BATCH_SECONDS = 0.25
 
 
 class DistanceOracle:
@@ -64,6 +74,7 @@ class DistanceOracle:
         """Distances (metres) from graph node ``source`` to every node, and predecessors."""
         source = int(source)
         if source not in self._rows:
+            deadline.current().check()
             self._run([source])
         else:
             self._rows.move_to_end(source)
@@ -130,21 +141,37 @@ class DistanceOracle:
 
     # -- site rows ----------------------------------------------------------------------------
 
+    def _batch_size(self) -> int:
+        """Rows per batch: about :data:`BATCH_SECONDS` at the speed measured so far."""
+        if self.dijkstra_runs == 0 or self.seconds <= 0:
+            return 1
+        return int(min(64, max(1, BATCH_SECONDS * self.dijkstra_runs / self.seconds)))
+
+    def has_site_row(self, source: int) -> bool:
+        """Whether the distances from ``source`` to the sites are already known."""
+        return int(source) in self._site_rows
+
     def site_row(self, source: int) -> np.ndarray:
         """Distances in metres from graph node ``source`` to every site (read-only view)."""
         source = int(source)
         if source not in self._site_rows:
+            deadline.current().check()
             self._run([source])
         row = self._site_rows[source]
         row.flags.writeable = False
         return row
 
     def site_rows(self, sources) -> np.ndarray:
-        """``(len(sources), n_sites)`` distances, computing missing rows in one batch."""
+        """``(len(sources), n_sites)`` distances, computing missing rows in batches (the
+        current deadline is checked before each)."""
         sources = [int(s) for s in sources]
         missing = list(dict.fromkeys(s for s in sources if s not in self._site_rows))
-        for start in range(0, len(missing), 64):
-            self._run(missing[start:start + 64])
+        start = 0
+        while start < len(missing):
+            deadline.current().check()
+            size = self._batch_size()
+            self._run(missing[start:start + size])
+            start += size
         if not sources:
             return np.zeros((0, self.sites.size))
         return np.stack([self._site_rows[s] for s in sources])

@@ -16,6 +16,10 @@ averaged over the same terrains; the cases left out are counted in the report.
   ``100 (L(0.7) - L_best) / L_best``.
 - Runtime: per method and UAV count, mean, median and maximum solver seconds.
 - Gaps: where rows carry a certified optimum, ``(L - L*) / L*`` per method.
+
+A run retried after it erred has two rows; only the last row of each run counts
+(:func:`tcover.bench.current_rows`): a superseded erred row is neither averaged nor listed as
+failed.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
-from tcover.bench import CONFIG, read_results
+from tcover.bench import CONFIG, current_rows, read_results
 from tcover.errors import InputError
 from tcover.files import write_bytes_atomic, write_text_atomic
 
@@ -397,7 +401,7 @@ def write_report(folder: str | os.PathLike, *, overwrite: bool = False) -> list[
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(str(folder), "is not a bench folder (tcover bench -o writes one)")
-    rows = read_results(folder)
+    rows = current_rows(read_results(folder))  # a retried run: its last row supersedes
     if not rows:
         raise InputError(str(folder / "results.jsonl"), "has no results (run tcover bench first)")
     if (folder / "report.md").exists() and not overwrite:

@@ -5,18 +5,28 @@ paths between consecutive stops, from :mod:`tcover.distances`), lengths (recompu
 polylines) and coverage (what the visited viewpoints see of ``S_c``).  Orders that break the
 model — an unknown candidate, a route across components, a wrong number of UAVs — are a bug
 in the solver and raise :class:`SolverError`.
+
+Limits and interrupts (:mod:`tcover.deadline`): :func:`solve` makes one deadline for the whole
+solve — ``time_limit`` seconds from the call, no later than the caller's ``deadline`` (the CLI's
+Ctrl-C token), sharing its interrupt flag — and makes it current while the solver runs, so the
+distance rows, the heuristics, the exact solvers' starts and the libraries' searches all stop
+by it.  The geometry of the returned plan comes after: its polylines follow distance rows the
+solver already has, so it costs little.  A solve that was interrupted returns the best plan so
+far with status ``time_limit`` and ``statistics.interrupted: true``.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
+from tcover import deadline as deadlines
 from tcover.coverage import coverable_by
+from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
 from tcover.problem import Problem
 from tcover.registry import get_solver
@@ -119,7 +129,8 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
 
 def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
           params: Mapping[str, Any] | Iterable[str] = (), seed: int = 0,
-          time_limit: float | None = None) -> Solution:
+          time_limit: float | None = None, deadline: Deadline | None = None,
+          progress: Callable[[str], Any] | None = None) -> Solution:
     """Plan with the named (or given) solver and return the checked solution.
 
     Parameters
@@ -135,7 +146,15 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
     seed
         Seed passed to the solver; the same seed gives the same solution.
     time_limit
-        Seconds the solver may use (``None``: no limit).
+        Seconds the whole solve may use (``None``: no limit): the solver stops by then and
+        returns its best plan so far (status ``time_limit``).
+    deadline
+        An outer deadline (:class:`~tcover.deadline.Deadline`): the solve stops by it too, and
+        when it is interrupted (:meth:`~tcover.deadline.Deadline.interrupt`, from a Ctrl-C
+        handler or another thread) the solver stops promptly; the solution is then marked
+        ``statistics.interrupted: true`` with status ``time_limit``.
+    progress
+        Called with a short text (``"cpsat: search"``) as the solver enters each long stage.
 
     Raises
     ------
@@ -155,8 +174,18 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
     check_support(solver, problem)
     values = resolve_params(solver, params)
     start = time.perf_counter()
-    result = solver.solve(problem, uavs, values, seed, time_limit)
+    clock = Deadline(time_limit, parent=deadline, progress=progress)
+    with deadlines.active(clock):
+        try:
+            result = solver.solve(problem, uavs, values, seed, clock.seconds())
+        except DeadlineExpired:  # a solver that let it through: it has no plan to give
+            result = SolverResult([[] for _ in range(uavs)], "time_limit",
+                                  statistics={"stopped": "the deadline, inside the solver"})
     runtime = time.perf_counter() - start
     _check_routes(problem, result, uavs, solver.name)
+    if clock.interrupted:
+        result.statistics = dict(result.statistics, interrupted=True)
+        if result.status != "infeasible":
+            result.status = "time_limit"
     return make_solution(problem, result, solver=solver.name, params=values, seed=seed,
                          runtime_s=runtime)

@@ -22,6 +22,12 @@ from tcover.errors import InputError
 #: target (its length is reported as ``inf``).
 STATUSES = ("feasible", "optimal", "time_limit", "infeasible")
 
+#: What an exact solver's optimum and lower bound range over, recorded in its statistics as
+#: ``optimal_on``: plans whose flights follow tcover's hidden flight graph (its 16-neighbour
+#: segments at its altitude levels, each proven hidden at every point), not every hidden flight
+#: a UAV could fly.
+BOUND_SCOPE = "tcover's flight graph"
+
 
 @dataclass(frozen=True)
 class Capabilities:
@@ -115,7 +121,14 @@ class Solver(Protocol):
 
     def solve(self, problem, uavs: int, params: Mapping[str, Any], seed: int,
               time_limit: float | None) -> SolverResult:
-        """Plan routes for ``uavs`` UAVs on ``problem`` within ``time_limit`` seconds."""
+        """Plan routes for ``uavs`` UAVs on ``problem`` within ``time_limit`` seconds.
+
+        The limit is for the whole call.  The same limit, and the user's interrupt (Ctrl-C),
+        are also :func:`tcover.deadline.current` while the call runs: a solver polls it in its
+        loops and returns its best plan so far (status ``time_limit``) once it has expired.
+        The distance oracle raises :class:`~tcover.deadline.DeadlineExpired` when asked for new
+        rows after that; a solver that lets it through is taken to have no plan at all.
+        """
 
 
 def resolve_params(solver: Solver, given: Mapping[str, Any] | Iterable[str] = ()) -> dict:

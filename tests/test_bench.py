@@ -6,6 +6,7 @@ The benches run on ``mini``: three instances of ``instances/small`` (with their 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -13,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -156,7 +158,7 @@ def test_terminated_bench_stops_its_worker_processes(mini, tmp_path):
     workers = _children(process.pid)
     assert workers
     process.terminate()
-    assert process.wait(timeout=30) == 130
+    assert process.wait(timeout=30) == 143  # 128 + SIGTERM, after cleaning up
     deadline = time.monotonic() + 10
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -290,3 +292,104 @@ def test_an_unreachable_scheduler_is_refused(mini, tmp_path, capsys):
     assert _bench(mini, tmp_path / "out", "--solvers", "pdv", "--scheduler",
                   "tcp://127.0.0.1:9") == 2
     assert "--scheduler: cannot reach" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs Linux /proc")
+def test_a_worker_killed_by_sigkill_is_an_erred_run_and_the_next_bench_retries_it(mini, tmp_path):
+    """The out-of-memory killer sends SIGKILL: the bench must notice the dead worker, record
+    its run as erred, finish the others, and the next bench must run it again."""
+    out, hold = tmp_path / "out", tmp_path / "held.json"
+    args = ["--solvers", "pdv,decoupled-b"]
+    env = dict(os.environ, **{bench_module.HOLD_ENV: str(hold)})
+    process = subprocess.Popen([sys.executable, "-m", "tcover.cli", "bench", str(mini), "-o",
+                                str(out), "--quiet", "--workers", "2", *args], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not hold.exists():  # a worker holds its first run and says who it is
+        assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
+        time.sleep(0.02)
+    held = json.loads(hold.read_text())
+    assert held["pid"] in _children(process.pid)
+    os.kill(held["pid"], signal.SIGKILL)
+    try:
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.terminate()  # the bench stops its workers on the way out
+            process.wait(30)
+    assert process.returncode == 1, stderr  # one run erred
+    assert "6 runs: 5 verified, 1 failed" in stdout
+    rows = read_results(out)
+    assert len(rows) == 6 and len({run_key(r) for r in rows}) == 6
+    erred = [r for r in rows if r["status"] == "error"]
+    assert len(erred) == 1
+    assert (erred[0]["instance"], erred[0]["solver"]) == (held["instance"], held["solver"])
+    assert "worker process running it died (killed by SIGKILL" in erred[0]["error"]
+    assert all(r["verified"] for r in rows if r is not erred[0])
+    # The next bench of the same command runs the erred run again; its row supersedes.
+    assert _bench(mini, out, *args) == 0
+    rows = read_results(out)
+    assert len(rows) == 7 and rows[-1]["verified"] and run_key(rows[-1]) == run_key(erred[0])
+    current = bench_module.current_rows(rows)
+    assert len(current) == 6 and all(r["verified"] for r in current)
+    assert _bench(mini, out, *args) == 0 and len(read_results(out)) == 7  # nothing left to do
+    assert main(["report", str(out)]) == 0
+    assert "Failed runs" not in (out / "report.md").read_text()
+
+
+def test_a_worker_that_dies_between_runs_loses_no_other_run(monkeypatch):
+    """The runs of a task after the one its worker died in go to another worker."""
+    task = bench_module.Task("x.json", "x", False, 1, (("pdv", {}, 0), ("pdv", {}, 1),
+                                                       ("pdv", {}, 2)), None, None)
+    row = bench_module._error_row(task, "pdv", {}, 1, "the worker process running it died "
+                                  f"({bench_module._death(-signal.SIGKILL)})")
+    assert row["status"] == "error" and not row["verified"]
+    assert "killed by SIGKILL (the out-of-memory killer sends it)" in row["error"]
+    assert bench_module._death(1) == "exit status 1"
+
+
+def test_current_rows_keep_the_last_row_of_each_run():
+    a = {"instance": "i", "solver": "pdv", "params": {}, "uavs": 1, "seed": 0, "cones": False}
+    b = dict(a, seed=1)
+    rows = [dict(a, status="error"), dict(b, status="feasible"), dict(a, status="feasible")]
+    assert bench_module.current_rows(rows) == rows[1:]
+
+
+def _npy_suite(tmp_path, heights):
+    suite = tmp_path / "npy"
+    suite.mkdir(exist_ok=True)
+    np.save(suite / "terrain.npy", heights)
+    data = {"format": "tcover-instance/1", "name": "plateau", "uavs": 1,
+            "terrain": {"file": "terrain.npy", "cell_size": 10},
+            "outposts": [{"x": 30, "y": 40, "mast": 5}],
+            "flight": {"clearance": 5, "max_agl": 80, "margin": 1}}
+    (suite / "plateau.json").write_text(json.dumps(data))
+    return suite
+
+
+def test_the_digest_covers_the_terrain_file_an_instance_names(tmp_path, capsys):
+    """Two versions of a terrain file under one instance text gave two |S_c| under one digest;
+    ``data_sha256`` tells them apart, and the bench refuses to mix them."""
+    y, x = np.mgrid[0:16, 0:20]
+    first = 40 * np.sin(x / 3.0) * np.cos(y / 4.0) + 50
+    suite = _npy_suite(tmp_path, first)
+    instance = read_instance(suite / "plateau.json")
+    before = bench_module.data_digest(instance)
+    out = tmp_path / "out"
+    assert _bench(suite, out, "--solvers", "pdv") == 0
+    row, = read_results(out)
+    assert row["data_sha256"] == before and row["sha256"] == instance.sha256
+    _npy_suite(tmp_path, first[::-1].copy())  # same instance text, other heights
+    changed = read_instance(suite / "plateau.json")
+    assert changed.sha256 == instance.sha256 and bench_module.data_digest(changed) != before
+    capsys.readouterr()
+    assert _bench(suite, out, "--solvers", "pdv,decoupled-b") == 2
+    assert "its terrain file 'terrain.npy' changed since its runs" in capsys.readouterr().err
+    assert len(read_results(out)) == 1
+    # Rows from before data_sha256 existed only have the text digest: still readable, and
+    # benched on (the terrain file cannot be checked for them).
+    old = {k: v for k, v in row.items() if k != "data_sha256"}
+    (out / "results.jsonl").write_text(json.dumps(old) + "\n")
+    assert _bench(suite, out, "--solvers", "pdv,decoupled-b") == 0
+    assert len(read_results(out)) == 2

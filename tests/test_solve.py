@@ -10,6 +10,8 @@ import pytest
 
 import instances
 from conftest import build
+from tcover import deadline
+from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
 from tcover.solution import format_solution
 from tcover.solve import SolverError, solve, uav_plan
@@ -80,3 +82,45 @@ def test_unsupported_inputs_are_refused_before_solving():
         solve(build(instances.cones()), FixedRoutes([[], []]))
     with pytest.raises(InputError, match="fixed does not support start positions"):
         solve(build(instances.with_starts()), FixedRoutes([[], []]))
+
+
+class Recorder(FixedRoutes):
+    """Records the deadline it runs under; optionally interrupts it (a Ctrl-C mid-solve) or
+    lets :class:`DeadlineExpired` out."""
+
+    def __init__(self, routes, *, interrupt=False, expire=False):
+        super().__init__(routes)
+        self.interrupt, self.expire, self.seen = interrupt, expire, None
+
+    def solve(self, problem, uavs, params, seed, time_limit):
+        self.seen = (deadline.current(), time_limit)
+        if self.interrupt:
+            deadline.current().interrupt()
+        if self.expire:
+            raise DeadlineExpired("time limit reached")
+        return super().solve(problem, uavs, params, seed, time_limit)
+
+
+def test_the_solver_runs_under_the_solves_deadline(hills):
+    solver = Recorder([[0, 1], []])
+    solution = solve(hills, solver, time_limit=30)
+    clock, limit = solver.seen
+    assert clock.limited and 29 < clock.remaining() <= 30 and 29 < limit <= 30
+    assert solution.status == "feasible" and "interrupted" not in solution.statistics
+    solve(hills, solver)
+    assert not solver.seen[0].limited and solver.seen[1] is None
+    assert not deadline.current().limited  # only while solving
+
+
+def test_an_interrupted_solve_is_marked_time_limit_and_interrupted(hills):
+    token = Deadline()
+    solution = solve(hills, Recorder([[0, 1], []], interrupt=True), deadline=token)
+    assert token.interrupted  # the solve's deadline shares the caller's flag
+    assert solution.status == "time_limit" and solution.statistics["interrupted"] is True
+    assert json.loads(format_solution(solution))["statistics"]["interrupted"] is True
+
+
+def test_a_deadline_a_solver_lets_through_gives_an_empty_time_limit_plan(hills):
+    solution = solve(hills, Recorder([[0, 1], []], expire=True), time_limit=5)
+    assert solution.status == "time_limit" and solution.viewpoint_count == 0
+    assert solution.total_length == 0 and solution.coverage.seen == 0

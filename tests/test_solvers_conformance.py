@@ -8,12 +8,16 @@ seed, honours a time limit, and reports uncoverable targets and unsupported inpu
 from __future__ import annotations
 
 import json
+import threading
 import time
 
+import numpy as np
 import pytest
 
 import instances
 from conftest import build
+from tcover import distances
+from tcover.deadline import Deadline
 from tcover.errors import InputError
 from tcover.instance import parse_instance
 from tcover.registry import get_solver, solver_names
@@ -100,6 +104,69 @@ def test_time_limit_is_honoured_and_marked(solver):
         report = verify_solution(problem.instance, solution, problem)
         assert {v.kind for v in report.violations} <= {"coverage"}
         assert report.seen == solution.coverage.seen <= solution.coverage.coverable
+
+
+@pytest.fixture(scope="module")
+def demo_stride_2():
+    data = instances.demo()
+    data["candidates"] = {"stride": 2}
+    return build(data, uavs=2)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_an_interrupt_stops_the_solver_with_a_marked_hidden_plan(solver, demo_stride_2):
+    """Ctrl-C (here: the token interrupted from another thread, or before the solve) stops
+    every solver within a second or two, with the best plan so far, marked."""
+    problem = demo_stride_2
+    for delay in (None, 0.3):
+        token = Deadline()
+        if delay is None:
+            token.interrupt()
+        else:
+            threading.Timer(delay, token.interrupt).start()
+        start = time.perf_counter()
+        solution = solve(problem, solver, seed=0, deadline=token)
+        elapsed = time.perf_counter() - start
+        assert elapsed < (delay or 0) + 2.0
+        if solution.statistics.get("interrupted"):
+            assert solution.status == "time_limit"
+        else:  # it finished before the interrupt came
+            assert delay is not None and elapsed < delay + 0.1
+        report = verify_solution(problem.instance, solution, problem)
+        assert {v.kind for v in report.violations} <= {"coverage"}
+        assert report.seen == solution.coverage.seen <= solution.coverage.coverable
+    assert solve(problem, "pdv", seed=0, deadline=Deadline()).status == "feasible"
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_limit_inside_the_distance_rows_still_gives_a_hidden_plan(solver, monkeypatch):
+    """On a real DEM a short limit strikes while the distance rows are computed (a row costs
+    about 0.1 s on jacksboro): here every row is slowed down to that, and the whole solve,
+    geometry included, must still end near the limit with a plan that is hidden and honest."""
+    data = instances.demo()
+    data["candidates"] = {"stride": 2}
+    problem = build(data, uavs=2)
+    real = distances.csgraph.dijkstra
+
+    class SlowRows:
+        @staticmethod
+        def dijkstra(*args, indices, limit=None, **kwargs):
+            if limit is None:  # full rows; the bounded searches of the geometry stay fast
+                time.sleep(0.08 * np.size(indices))
+            return real(*args, indices=indices, limit=np.inf if limit is None else limit,
+                        **kwargs)
+
+    monkeypatch.setattr(distances, "csgraph", SlowRows)
+    start = time.perf_counter()
+    solution = solve(problem, solver, seed=0, time_limit=0.6)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 0.6 + 1.0
+    assert solution.status == "time_limit"
+    report = verify_solution(problem.instance, solution, problem)
+    assert {v.kind for v in report.violations} <= {"coverage"}
+    assert report.seen == solution.coverage.seen < solution.coverage.coverable
+    if solution.lower_bound is not None:
+        assert solution.lower_bound <= solution.total_length + 1e-6
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
