@@ -13,11 +13,13 @@ import os
 import shlex
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from tcover.deadline import Deadline, sigint_interrupts
 from tcover.errors import InputError
 from tcover.instance import read_instance
 from tcover.problem import build_problem
@@ -112,21 +114,37 @@ def _format_solution(solution: Solution, build_s: float) -> str:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    from tcover.files import check_output_file
+
+    if args.output:  # refused now, not after the whole solve
+        check_output_file(args.output, args.overwrite)
     instance = read_instance(args.instance)
     solver = get_solver(args.solver)
-    if args.output and not args.overwrite:
-        if Path(args.output).exists():
-            raise InputError(args.output, "already exists (pass --overwrite to replace it)")
     progress = None if args.quiet else _stderr_progress
     problem = build_problem(instance, uavs=args.uavs, progress=progress)
     if not args.quiet:
         print(f"tcover: solving with {solver.name}...", file=sys.stderr, flush=True)
-    solution = solve(problem, solver, uavs=args.uavs, params=args.param, seed=args.seed,
-                     time_limit=args.time_limit)
+    # Ctrl-C while solving interrupts this token: the solver stops within a second or two with
+    # its best plan so far; nothing is written unless --save-interrupted; exit status 130.
+    stop = Deadline()
+    with sigint_interrupts(stop):
+        solution = solve(problem, solver, uavs=args.uavs, params=args.param, seed=args.seed,
+                         time_limit=args.time_limit, deadline=stop,
+                         progress=None if args.quiet else
+                         (lambda stage: print(f"tcover: {stage}...", file=sys.stderr,
+                                              flush=True)))
+    if stop.interrupted and not args.save_interrupted:
+        print("tcover: interrupted; nothing written (--save-interrupted writes the best plan "
+              "so far)", file=sys.stderr)
+        return 130
     print(_format_solution(solution, sum(problem.timings.values())))
     if args.output:
         write_solution(solution, args.output, overwrite=args.overwrite)
         print(f"wrote        {args.output}")
+    if stop.interrupted:
+        print("tcover: interrupted; the plan written is the best so far (status time_limit, "
+              "statistics.interrupted)", file=sys.stderr)
+        return 130
     return EXIT_OK
 
 
@@ -135,7 +153,8 @@ def _format_verification(report: Verification, solution: Solution) -> str:
         return (f"valid: {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
                 f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
                 f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
-                f"{report.samples} flight samples hidden and in the corridor")
+                f"hidden along every segment ({report.segments} segments, every point checked, "
+                "the margin held) and in the corridor")
     lines = [f"invalid: {len(report.violations)} violation"
              f"{'s' if len(report.violations) != 1 else ''}"]
     lines += [f"- {v.message}" for v in report.violations]
@@ -145,23 +164,28 @@ def _format_verification(report: Verification, solution: Solution) -> str:
 def cmd_verify(args: argparse.Namespace) -> int:
     instance = read_instance(args.instance)
     solution = read_solution(args.solution)
-    report = verify_solution(instance, solution, check_digest=not args.any_instance)
+    report = verify_solution(instance, solution, uavs=args.uavs,
+                             check_digest=not args.any_instance)
     print(_format_verification(report, solution))
     return EXIT_OK if report.valid else EXIT_INVALID
 
 
 def cmd_suite(args: argparse.Namespace) -> int:
+    from tcover.files import check_output_folder
     from tcover.suite import write_suite
 
+    check_output_folder(args.output)
     paths = write_suite(args.spec, args.output, overwrite=args.overwrite)
     print(f"wrote {len(paths)} instances to {args.output}")
     return EXIT_OK
 
 
 def cmd_optima(args: argparse.Namespace) -> int:
+    from tcover.files import check_output_file
     from tcover.optima import write_optima
 
     output = args.output or str(Path(args.suite) / "optima.json")
+    check_output_file(output, args.overwrite)
     data = write_optima(args.suite, output, time_limit=args.time_limit,
                         cross_check=not args.no_cpsat, overwrite=args.overwrite,
                         progress=None if args.quiet else
@@ -175,8 +199,12 @@ def cmd_optima(args: argparse.Namespace) -> int:
 
 
 def cmd_gaps(args: argparse.Namespace) -> int:
+    from tcover.files import check_output_file
     from tcover.gaps import mean_gaps, write_gaps
 
+    for output in (args.output, args.record):  # refused now, not after every run
+        if output is not None:
+            check_output_file(output, args.overwrite)
     optima = args.optima or str(Path(args.suite) / "optima.json")
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     for name in solvers:
@@ -202,13 +230,20 @@ def _int_list(text: str, what: str) -> list[int]:
     return sorted(set(values))
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM as an exception, so that everything on the way out cleans up (the atomic
+    writer's temporary file, a bench's worker processes); exit status 143."""
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from tcover.bench import bench, parse_param_grid
+    from tcover.files import check_output_folder
 
+    check_output_folder(args.output)
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     for name in solvers:
         get_solver(name)
@@ -226,8 +261,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     command = "tcover " + shlex.join(args.argv)
-    signal.signal(signal.SIGTERM, _interrupt)  # a killed bench stops its workers too
-    try:
+    try:  # SIGTERM raises Terminated (main): a killed bench stops its workers too
         counts = bench(args.suite, args.output, solvers, uavs=uavs, grid=grid, seeds=args.seeds,
                        cones=args.cones, time_limit=args.time_limit, workers=args.workers,
                        scheduler=args.scheduler, command=command,
@@ -275,10 +309,12 @@ def _georef_for(terrain, origin: str | None):
 
 def cmd_export(args: argparse.Namespace) -> int:
     from tcover.export import export
+    from tcover.files import check_output_folder
 
+    check_output_folder(args.output)
     instance = read_instance(args.instance)
     solution = read_solution(args.solution)
-    problem = build_problem(instance, uavs=len(solution.uavs) or None)
+    problem = build_problem(instance, uavs=args.uavs)
     georef = _georef_for(problem.terrain, args.origin)
     if not args.no_verify:
         report = verify_solution(instance, solution, problem)
@@ -322,8 +358,9 @@ def cmd_exposure(args: argparse.Namespace) -> int:
 
     if Path(args.output).suffix.lower() not in (".tif", ".tiff", ".npy"):
         raise InputError(args.output, "must end in .tif, .tiff or .npy")
-    if Path(args.output).exists() and not args.overwrite:
-        raise InputError(args.output, "already exists (pass --overwrite to replace it)")
+    from tcover.files import check_output_file
+
+    check_output_file(args.output, args.overwrite)
     instance = read_instance(args.instance)
     check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
     terrain = load_terrain(instance.terrain, instance.base_dir)
@@ -343,8 +380,10 @@ def cmd_exposure(args: argparse.Namespace) -> int:
 
 
 def cmd_make_instance(args: argparse.Namespace) -> int:
+    from tcover.files import check_output_file
     from tcover.make_instance import make_instance
 
+    check_output_file(args.output, args.overwrite)  # before the DEM is read
     text = make_instance(args.dem, args.output, uavs=args.uavs,
                          outposts=[_floats(o, "--outpost", (3, 4)) for o in args.outpost],
                          frame=args.frame, name=args.name, cell_size=args.cell_size,
@@ -361,17 +400,16 @@ def cmd_make_instance(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from tcover.files import write_bytes_atomic
+    from tcover.files import check_output_file, write_bytes_atomic
     from tcover.plot import plot_map
 
+    check_output_file(args.output, args.overwrite)  # before the model is built
     instance = read_instance(args.instance)
     solution = read_solution(args.solution) if args.solution else None
     if solution is not None:
         check_instance_digest(instance, solution, hint="")
     uavs = len(solution.uavs) if solution is not None and solution.uavs else None
     problem = build_problem(instance, uavs=uavs)
-    if Path(args.output).exists() and not args.overwrite:
-        raise InputError(args.output, "already exists (pass --overwrite to replace it)")
     if args.output.lower().endswith(".html"):
         from tcover.plot import plot_html
 
@@ -384,13 +422,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _number_at_least(kind: type, minimum: float, what: str):
-    """An argparse type: a ``kind`` number that is at least ``minimum``."""
+    """An argparse type: a finite ``kind`` number that is at least ``minimum`` (``inf``, or
+    ``1e400``, which reads as it, would overflow whatever it is given to)."""
 
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if isinstance(value, float) and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be finite, got {text}")
         if not value >= minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {text}")
         return value
@@ -435,6 +476,10 @@ def build_parser() -> argparse.ArgumentParser:
                            metavar="SECONDS", help="stop and return the best plan so far")
     solve_cmd.add_argument("-o", "--output", default=None, help="write the solution file here")
     solve_cmd.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    solve_cmd.add_argument("--save-interrupted", action="store_true",
+                           help="after Ctrl-C, still print and write (-o) the best plan so far "
+                           "(marked: status time_limit, statistics.interrupted); exit status "
+                           "130 all the same")
     solve_cmd.add_argument("--quiet", action="store_true", help="no progress on stderr")
     solve_cmd.set_defaults(func=cmd_solve)
 
@@ -443,6 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "rule: exit 0 if valid, 1 with the violations, 2 for bad input.")
     verify.add_argument("instance", help="instance file")
     verify.add_argument("solution", help="solution file (tcover-solution/1 JSON)")
+    verify.add_argument("--uavs", type=_positive_int, default=None,
+                        help="UAVs the plan must cover the coverable set with and may use at most "
+                        "(default: the instance's)")
     verify.add_argument("--any-instance", action="store_true",
                         help="check even if the solution records another instance's digest")
     verify.set_defaults(func=cmd_verify)
@@ -517,6 +565,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--firmware", default="px4", choices=("px4", "ardupilot", "generic"))
     exp.add_argument("--cruise-speed", type=_non_negative_float, default=15.0, help="m/s")
     exp.add_argument("--hover-speed", type=_non_negative_float, default=5.0, help="m/s")
+    exp.add_argument("--uavs", type=_positive_int, default=None,
+                     help="UAV count the plan is verified for (default: the instance's)")
     exp.add_argument("--no-verify", action="store_true", help="export even if it does not verify")
     exp.add_argument("--simplify", action="store_true",
                      help="replace runs of flight vertices by hidden straight chords (fewer "
@@ -584,8 +634,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _on_sigterm():
+    """Make SIGTERM raise :class:`Terminated` (main thread only); returns what to restore."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    return signal.SIG_DFL if previous is None else previous
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``tcover`` command; returns the exit status."""
+    """Run the ``tcover`` command; returns the exit status (130 after Ctrl-C, 143 after
+    SIGTERM: both clean up on the way out)."""
+    previous_sigterm = _on_sigterm()
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(argv)
@@ -596,12 +656,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"tcover: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Terminated:
+        print("tcover: terminated", file=sys.stderr)
+        return 143  # 128 + SIGTERM
     except KeyboardInterrupt:
         print("tcover: interrupted", file=sys.stderr)
-        return 130
+        return 130  # 128 + SIGINT
     except BrokenPipeError:  # the reader went away (| head): stop quietly, as Unix tools do
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
 
 
 if __name__ == "__main__":

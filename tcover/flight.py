@@ -5,15 +5,16 @@ Every flyable node ``n`` has a flight corridor ``[floor, ceiling]``.  The graph 
 ``floor + (1 - k/L) * (ceiling - floor)`` — level 0 at the ceiling, where viewpoints are, the
 lower ones in between, never on the floor itself.  Within a level each node is joined to its
 16 neighbours ``(±1,0), (0,±1), (±1,±1), (±1,±2), (±2,±1)`` by a straight 3D segment, kept only
-if every interior sample, at most a quarter of the smaller cell side apart, is
+if *every point* of it (decided exactly, :mod:`tcover.hidden`) is
 
-* at least ``clearance`` above the terrain (bilinear heights),
-* at most ``max_agl`` above it, and
-* hidden from every outpost in range even ``margin`` higher up,
+* at least ``clearance`` and at most ``max_agl`` above the bilinear terrain, and
+* hidden from every outpost in range even ``margin`` higher up (less a micrometre:
+  :data:`tcover.hidden.RAISE_SLACK`; the nodes themselves sit exactly ``margin`` below the
+  lowest visible altitude),
 
 the conditions the nodes meet.  The levels of one node are joined by vertical segments, always
 hidden: at a fixed position a sight line is blocked exactly below one altitude, so everything
-under the ceiling is hidden.  Any path of the graph is therefore hidden by construction.
+under the ceiling is hidden.  Any path of the graph is therefore hidden at every point.
 
 Why levels: the ceiling is jagged between nodes (it follows sight lines grazing the terrain), so
 on rugged terrain most straight segments *at* the ceiling dip into view, while the same segment
@@ -23,24 +24,19 @@ keeps the guarantee.  ``levels = 1`` gives the plain ceiling graph.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
 from scipy import sparse
 from scipy.sparse import csgraph
 
 from tcover.exposure import Exposure
+from tcover.hidden import hidden_segments
 from tcover.instance import FlightSpec
-from tcover.los import LOS_EPS, segment_blocked
 from tcover.terrain import Terrain
 
 #: The forward half of the 16-neighbourhood, as (row, column) offsets.
 FORWARD_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (1, 2), (1, -2), (2, 1), (2, -1))
-
-#: Samples along a flight segment are at most this fraction of the smaller cell side apart.
-SAMPLE_SPACING = 0.25
 
 
 @dataclass(frozen=True)
@@ -101,67 +97,6 @@ class FlightGraph:
         return np.bincount(self.component, minlength=self.n_components)
 
 
-@njit(cache=True)
-def segment_pieces(ax, ay, bx, by, dx, dy):
-    """Number of equal pieces a flight segment is cut into for sampling (at least 1): its
-    horizontal length over :data:`SAMPLE_SPACING` times the smaller cell side, rounded up."""
-    length = math.hypot(bx - ax, by - ay)
-    return max(1, int(math.ceil(length / (SAMPLE_SPACING * min(dx, dy)) - 1e-9)))
-
-
-@njit(cache=True, inline="always")
-def _bilinear(hl, x0, y0, dx, dy, x, y):
-    ny, nx = hl.shape
-    fx = min(max((x - x0) / dx, 0.0), nx - 1.0)
-    fy = min(max((y - y0) / dy, 0.0), ny - 1.0)
-    j = min(int(math.floor(fx)), nx - 2)
-    i = min(int(math.floor(fy)), ny - 2)
-    u = fx - j
-    v = fy - i
-    south = hl[i, j] + u * (hl[i, j + 1] - hl[i, j])
-    north = hl[i + 1, j] + u * (hl[i + 1, j + 1] - hl[i + 1, j])
-    return south + v * (north - south)
-
-
-@njit(cache=True, parallel=True)
-def _edges_hidden(hl, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, margin, eps):
-    """For each segment ``a[k] → b[k]``, whether its interior samples stay in the corridor.
-
-    A sample ``q`` is hidden with the margin iff the sight line from each outpost in range to
-    ``q`` raised by ``margin`` is blocked (``q_z + margin < required height``), which the
-    blocking test settles at the first blocker.  Samples are tried from the middle out, where
-    a segment between two hidden nodes is most exposed.
-    """
-    n_edges = a.shape[0]
-    ok = np.ones(n_edges, dtype=np.bool_)
-    for k in prange(n_edges):
-        pieces = segment_pieces(a[k, 0], a[k, 1], b[k, 0], b[k, 1], dx, dy)
-        for r in range(2 * pieces):
-            # r = 0, 1, 2, ... visits pieces//2, then alternately one further up and down.
-            offset = (r + 1) // 2
-            s = pieces // 2 + offset if r % 2 == 1 else pieces // 2 - offset
-            if s <= 0 or s >= pieces:
-                continue
-            f = s / pieces
-            qx = a[k, 0] + f * (b[k, 0] - a[k, 0])
-            qy = a[k, 1] + f * (b[k, 1] - a[k, 1])
-            qz = a[k, 2] + f * (b[k, 2] - a[k, 2])
-            ground = _bilinear(hl, x0, y0, dx, dy, qx, qy)
-            if qz < ground + clearance or qz > ground + max_agl:
-                ok[k] = False
-                break
-            for o in range(eyes.shape[0]):
-                if math.hypot(qx - eyes[o, 0], qy - eyes[o, 1]) > reach[o]:
-                    continue
-                if not segment_blocked(hl, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
-                                       qx, qy, qz + margin, eps):
-                    ok[k] = False
-                    break
-            if not ok[k]:
-                break
-    return ok
-
-
 def level_altitudes(floor: np.ndarray, ceiling: np.ndarray, levels: int) -> np.ndarray:
     """``(levels, n)`` flight altitudes: level ``k`` at ``floor + (1 - k/levels) * (c - f)``."""
     frac = 1.0 - np.arange(levels) / levels
@@ -200,9 +135,7 @@ def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec)
     offsets = np.arange(levels)[:, None] * n
     tail = (pair_tail[None, :] + offsets).ravel()
     head = (pair_head[None, :] + offsets).ravel()
-    ok = _edges_hidden(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
-                       xyz[tail], xyz[head], exposure.eyes, exposure.ranges, flight.clearance,
-                       flight.max_agl, flight.margin, LOS_EPS)
+    ok = hidden_segments(terrain, exposure, flight, xyz[tail], xyz[head])
     tested = int(ok.size)
     tail, head = tail[ok], head[ok]
     # Vertical moves between consecutive levels of a node: hidden and above the floor.
@@ -223,15 +156,3 @@ def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec)
                        adjacency=adjacency, component=component,
                        n_components=int(component.max() + 1) if n else 0, edges_tested=tested)
 
-
-def hidden_segments(terrain: Terrain, exposure: Exposure, flight: FlightSpec, a: np.ndarray,
-                    b: np.ndarray) -> np.ndarray:
-    """``(k,)`` bool: whether each straight segment ``a[k] → b[k]`` (``(k, 3)`` metres, both
-    ends in the corridor) passes the test every flight-graph edge passes (module docstring)."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    b = np.ascontiguousarray(b, dtype=np.float64)
-    if len(a) == 0:
-        return np.zeros(0, dtype=bool)
-    return _edges_hidden(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
-                         a, b, exposure.eyes, exposure.ranges, flight.clearance,
-                         flight.max_agl, flight.margin, LOS_EPS)

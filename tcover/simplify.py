@@ -3,9 +3,10 @@
 A flight follows the hidden graph vertex by vertex, which on a real DEM can mean thousands of
 waypoints, more than many autopilots store.  Greedily from each kept vertex, the farthest later
 vertex (within ``window`` vertices, never past a viewpoint) whose straight chord passes the
-flight graph's own edge test (:func:`tcover.flight.hidden_segments`) replaces the vertices in
-between.  Viewpoints stay vertices, in order, so coverage is unchanged and a chord is never
-longer than the path it replaces.  The result is a new plan; the caller verifies it with the
+flight graph's own exact edge test (:func:`tcover.hidden.hidden_segments`: every point in the
+corridor and hidden with the margin) replaces the vertices in between.  Viewpoints stay
+vertices, in order, so coverage is unchanged and a chord is never longer than the path it
+replaces.  The result is a new plan; the caller verifies it with the
 reference rules before it is used.
 """
 
@@ -15,7 +16,7 @@ import dataclasses
 
 import numpy as np
 
-from tcover.flight import hidden_segments
+from tcover.hidden import hidden_segments
 from tcover.problem import Problem
 from tcover.solution import Solution, UAVPlan, polyline_length, viewpoint_vertices
 

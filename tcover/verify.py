@@ -1,16 +1,22 @@
 """Independent verification of a solution against its instance (DESIGN.md §8).
 
 Nothing in the solution is trusted but its flight polylines and viewpoints.  From the instance
-this recomputes, with the *reference* line-of-sight rule (never the fast kernels):
+this recomputes, with the *plain reference* implementations (never the fast kernels):
 
-* every flight segment, sampled at most a quarter of the smaller cell apart (the flight graph's
-  own sample points, end points included), is inside the terrain, at least ``clearance`` above
-  it, at most ``max_agl`` above it, and blocked from every outpost in range;
+* every vertex is finite and inside the terrain — checked first, before any other work;
+* every flight segment, at *every* point (decided exactly, :mod:`tcover.hidden`), is at least
+  ``clearance`` and at most ``max_agl`` above the bilinear terrain, and hidden from every
+  outpost in range even ``margin`` higher up (less :data:`MARGIN_SLACK`); a point within the
+  margin but still hidden is reported as a margin violation, a point in view as seen;
 * each UAV's flight passes through its viewpoints in order and, with start positions, begins at
   its start;
 * each UAV's length and the total, from the polylines;
 * what the viewpoints see (range, cones and sight lines by the reference rule, the 120° rule for
-  partial pairs by :func:`~tcover.visibility.views_opposite`), and so the coverage of ``S_c``.
+  partial pairs by :func:`~tcover.visibility.views_opposite`), and so the coverage of ``S_c``
+  for the instance's UAV count (or the count the caller gives), never the solution's own;
+* the claims: no more UAVs than that count, a lower bound no larger than the length, a gap that
+  is the one the bound gives, ``optimal`` only with a bound equal to the length from a solver
+  that proves bounds, ``infeasible`` only for a plan that does not see everything.
 
 The coverable set ``S_c`` itself is a fact of the model built from the instance (it is the
 denominator and the set that must be seen).  The fast rows only *propose* which viewpoint may
@@ -26,10 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcover.errors import InputError
-from tcover.flight import segment_pieces
+from tcover.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
 from tcover.instance import Instance
-from tcover.los import segments_blocked_reference_batch
 from tcover.problem import Problem, build_problem
+from tcover.registry import get_solver
 from tcover.solution import Solution, polyline_length, viewpoint_vertices
 from tcover.visibility import (
     NORMAL_VIEW,
@@ -42,6 +48,10 @@ from tcover.visibility import (
 
 #: Metres of slack for comparing positions and corridor bounds.
 TOLERANCE = 1e-6
+#: Metres less than the margin by which flights are raised for the margin test: twice the
+#: build's (:data:`tcover.hidden.RAISE_SLACK`), so rounding differences between the two
+#: implementations never turn a flight-graph edge into a violation.
+MARGIN_SLACK = 2e-6
 
 
 @dataclass(frozen=True)
@@ -59,8 +69,8 @@ class Violation:
 class Verification:
     """What the verifier found.
 
-    ``flown_lengths`` and the coverage counts are recomputed; ``samples`` is the number of flight
-    samples checked against every outpost.
+    ``flown_lengths`` and the coverage counts are recomputed; ``segments`` is the number of
+    flight segments checked at every point against the corridor and every outpost.
     """
 
     violations: list[Violation] = field(default_factory=list)
@@ -69,7 +79,7 @@ class Verification:
     coverable: int = 0
     targets: int = 0
     uncoverable: int = 0
-    samples: int = 0
+    segments: int = 0
 
     @property
     def valid(self) -> bool:
@@ -87,52 +97,53 @@ def _fmt(point) -> str:
     return "(" + ", ".join(f"{c:.1f}" for c in point) + ")"
 
 
-def _samples(flight: np.ndarray, dx: float, dy: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample points of a polyline (end points included) and the segment of each."""
-    if len(flight) == 1:
-        return flight.copy(), np.zeros(1, dtype=np.int64)
-    points, segment = [], []
-    for s in range(len(flight) - 1):
-        a, b = flight[s], flight[s + 1]
-        pieces = segment_pieces(a[0], a[1], b[0], b[1], dx, dy)
-        f = np.arange(pieces + 1)[:, None] / pieces
-        points.append(a + f * (b - a))
-        segment.append(np.full(pieces + 1, s))
-    return np.concatenate(points), np.concatenate(segment)
+def _outside_vertices(report: Verification, terrain, solution: Solution) -> None:
+    """One violation per UAV whose flight or viewpoints have a vertex that is not finite or
+    lies outside the terrain (checked before anything costly)."""
+    t = terrain
+    for u, plan in enumerate(solution.uavs):
+        for what, points in (("flight", plan.flight), ("viewpoints", plan.viewpoints)):
+            if len(points) == 0:
+                continue
+            inside = (np.isfinite(points).all(axis=1)
+                      & (points[:, 0] >= t.x0 - TOLERANCE) & (points[:, 0] <= t.x1 + TOLERANCE)
+                      & (points[:, 1] >= t.y0 - TOLERANCE) & (points[:, 1] <= t.y1 + TOLERANCE))
+            if not inside.all():
+                k = int(np.flatnonzero(~inside)[0])
+                report.add("outside", f"UAV {u + 1}: {what} vertex {k + 1} {_fmt(points[k])} is "
+                           f"outside the terrain (x {t.x0:g}..{t.x1:g} m, y {t.y0:g}..{t.y1:g} m)"
+                           f"{f' and {int((~inside).sum()) - 1} more' if (~inside).sum() > 1 else ''}",
+                           u)
 
 
 def _check_flight(report: Verification, problem: Problem, u: int, flight: np.ndarray) -> None:
-    """Corridor and outpost checks of one UAV's flight, one violation per segment and kind."""
-    t, flight_spec = problem.terrain, problem.instance.flight
-    q, seg = _samples(flight, t.dx, t.dy)
-    report.samples += len(q)
-    found: dict[tuple[int, str], str] = {}
-    inside = ((q[:, 0] >= t.x0 - TOLERANCE) & (q[:, 0] <= t.x1 + TOLERANCE)
-              & (q[:, 1] >= t.y0 - TOLERANCE) & (q[:, 1] <= t.y1 + TOLERANCE))
-    for k in np.flatnonzero(~inside):
-        found.setdefault((int(seg[k]), "outside"), f"leaves the terrain at {_fmt(q[k])}")
-    ground = t.height_at(q[:, 0], q[:, 1])
-    low = inside & (q[:, 2] < ground + flight_spec.clearance - TOLERANCE)
-    high = inside & (q[:, 2] > ground + flight_spec.max_agl + TOLERANCE)
-    for k in np.flatnonzero(low):
-        found.setdefault((int(seg[k]), "floor"), f"is {q[k, 2] - ground[k]:.2f} m above the "
-                         f"terrain at {_fmt(q[k])}, below the clearance {flight_spec.clearance:g} m")
-    for k in np.flatnonzero(high):
-        found.setdefault((int(seg[k]), "ceiling"), f"is {q[k, 2] - ground[k]:.2f} m above the "
-                         f"terrain at {_fmt(q[k])}, above max_agl {flight_spec.max_agl:g} m")
-    for o, (eye, reach) in enumerate(zip(problem.exposure.eyes, problem.exposure.ranges,
-                                         strict=True)):
-        near = inside & (np.hypot(q[:, 0] - eye[0], q[:, 1] - eye[1]) <= reach)
-        idx = np.flatnonzero(near)
-        blocked = segments_blocked_reference_batch(t.los_heights, t.x0, t.y0, t.dx, t.dy,
-                                                   np.repeat(eye[None, :], len(idx), 0), q[idx])
-        for k in idx[~blocked]:
-            found.setdefault((int(seg[k]), f"seen-{o}"), f"is seen by outpost {o + 1} at "
-                             f"{_fmt(q[k])}")
-    for (s, kind), text in sorted(found.items()):
-        a, b = flight[s], flight[min(s + 1, len(flight) - 1)]
-        report.add("seen" if kind.startswith("seen") else kind,
-                   f"UAV {u + 1}, segment {s + 1} {_fmt(a)} → {_fmt(b)} {text}", u, s)
+    """Corridor and outpost checks of one UAV's flight at every point of every segment (a
+    single vertex is a segment of length 0), one violation per segment and kind."""
+    t, spec, ex = problem.terrain, problem.instance.flight, problem.exposure
+    grid = (t.los_heights, t.x0, t.y0, t.dx, t.dy)
+    lift = np.array([0.0, 0.0, raise_for(spec.margin, MARGIN_SLACK)])
+    ends = zip(flight[:-1], flight[1:], strict=True) if len(flight) > 1 else [(flight[0],) * 2]
+    for s, (a, b) in enumerate(ends):
+        report.segments += 1
+        where = f"UAV {u + 1}, segment {s + 1} {_fmt(a)} → {_fmt(b)}"
+        bad = corridor_violation_reference(*grid, a, b, spec.clearance, spec.max_agl, TOLERANCE)
+        if bad is not None:
+            kind, at, agl = bad
+            limit = (f"below the clearance {spec.clearance:g} m" if kind == "floor"
+                     else f"above max_agl {spec.max_agl:g} m")
+            report.add(kind, f"{where} is {agl:.2f} m above the terrain at "
+                       f"{_fmt(a + at * (b - a))}, {limit}", u, s)
+        for o, (eye, reach) in enumerate(zip(ex.eyes, ex.ranges, strict=True)):
+            at = exposed_parameter_reference(*grid, a + lift, b + lift, eye, reach)
+            if at is None:
+                continue
+            seen = exposed_parameter_reference(*grid, a, b, eye, reach)
+            if seen is not None:
+                report.add("seen", f"{where} is seen by outpost {o + 1} at "
+                           f"{_fmt(a + seen * (b - a))}", u, s)
+            else:
+                report.add("margin", f"{where} comes within the margin {spec.margin:g} m of "
+                           f"outpost {o + 1}'s view at {_fmt(a + at * (b - a))}", u, s)
 
 
 def _check_order(report: Verification, u: int, viewpoints: np.ndarray, flight: np.ndarray):
@@ -213,7 +224,7 @@ def check_instance_digest(instance: Instance, solution: Solution, *,
 
 
 def verify_solution(instance: Instance, solution: Solution, problem: Problem | None = None,
-                    *, check_digest: bool = True) -> Verification:
+                    *, uavs: int | None = None, check_digest: bool = True) -> Verification:
     """Check a solution against its instance (see the module docstring).
 
     Parameters
@@ -224,6 +235,9 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
         The solution to check.
     problem
         The instance's built model, if already at hand (it is built otherwise).
+    uavs
+        The number of UAVs the plan must cover ``S_c`` with and may use at most: by default the
+        problem's (when given) or the instance's.
     check_digest
         Refuse a solution whose recorded instance digest differs from this instance's.
 
@@ -235,16 +249,23 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     if check_digest:
         check_instance_digest(instance, solution)
     report = Verification()
-    uavs = len(solution.uavs)
-    if uavs == 0:
+    if uavs is None:
+        uavs = problem.uavs if problem is not None else instance.uavs
+    if not solution.uavs:
         report.add("uavs", "the solution has no UAVs")
         return report
     if instance.starts is not None and uavs != len(instance.starts):
-        report.add("uavs", f"the solution has {uavs} UAVs but the instance gives "
-                   f"{len(instance.starts)} start positions")
-        uavs = len(instance.starts)
+        raise InputError("--uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
+                         "start positions")
+    if len(solution.uavs) > uavs:
+        report.add("uavs", f"the solution has {len(solution.uavs)} UAVs but the instance allows "
+                   f"{uavs}" + ("" if problem is not None else " (verify --uavs checks another "
+                                "count)"))
     if problem is None:
         problem = build_problem(instance, uavs=uavs)
+    _outside_vertices(report, problem.terrain, solution)
+    if report.violations:  # nothing else is meaningful, and sampling far vertices is unbounded
+        return report
     for u, plan in enumerate(solution.uavs):
         flight = plan.flight
         if len(flight):
@@ -261,7 +282,13 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
             > TOLERANCE * max(1.0, report.total_length):
         report.add("length", f"total length stated as {solution.total_length:.6f} m, flown "
                    f"{report.total_length:.6f} m")
+    _check_coverage(report, problem, solution, uavs)
+    _check_claims(report, solution)
+    return report
 
+
+def _check_coverage(report: Verification, problem: Problem, solution: Solution, uavs: int):
+    """What the viewpoints see of ``S_c`` for ``uavs`` UAVs, and the coverage the file states."""
     coverage = problem.coverage_for(uavs)
     viewpoints = np.concatenate([p.viewpoints for p in solution.uavs]) \
         if solution.viewpoint_count else np.zeros((0, 3))
@@ -281,4 +308,41 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
                    f"{stated.coverable} seen of {stated.targets} targets ({stated.uncoverable} "
                    f"uncoverable), the verifier counts {report.seen}/{report.coverable} of "
                    f"{report.targets} ({report.uncoverable} uncoverable)")
-    return report
+
+
+def _proves_bounds(solver: str) -> bool:
+    """Whether the named solver is registered here as exact (one that can prove bounds)."""
+    try:
+        return get_solver(solver).capabilities.exact
+    except InputError:
+        return False
+
+
+def _check_claims(report: Verification, solution: Solution) -> None:
+    """The status, lower bound and gap must agree with the plan as flown."""
+    flown, bound, gap, status = (report.total_length, solution.lower_bound, solution.gap,
+                                 solution.status)
+    slack = TOLERANCE * max(1.0, flown)
+    if (bound is not None or status == "optimal") and not _proves_bounds(solution.solver):
+        report.add("claim", f"{solution.solver!r} is not a solver registered here that proves "
+                   "bounds, yet the solution claims " + ("optimality" if status == "optimal"
+                                                         else f"a lower bound of {bound:g} m"))
+    if bound is not None and bound > flown + slack:
+        report.add("claim", f"the lower bound {bound:.6f} m exceeds the length flown "
+                   f"{flown:.6f} m")
+    if gap is not None:
+        expected = None if bound is None else max(0.0, (flown - bound) / flown) if flown > 0 \
+            else 0.0
+        if gap < 0:
+            report.add("claim", f"the gap {gap:g} is negative")
+        elif expected is None:
+            report.add("claim", f"a gap ({gap:g}) is stated without a lower bound")
+        elif abs(gap - expected) > 1e-6:
+            report.add("claim", f"the gap {gap:g} is not the one the lower bound gives "
+                       f"({expected:g})")
+    if status == "optimal" and (bound is None or abs(flown - bound) > slack):
+        report.add("claim", "status optimal needs a lower bound equal to the length flown "
+                   f"({flown:.6f} m), " + ("but none is stated" if bound is None
+                                           else f"not {bound:.6f} m"))
+    if status == "infeasible" and report.coverable and report.seen == report.coverable:
+        report.add("claim", "status infeasible, yet the plan sees every coverable target")

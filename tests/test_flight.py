@@ -8,36 +8,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import build, instance_dict
-from tcover.flight import level_altitudes, segment_pieces
-from tcover.los import segment_blocked_reference
+from tcover.audit import audit_segments, graph_edges
+from tcover.flight import level_altitudes
+from tcover.hidden import hidden_segments, raise_for
 
 
-def corridor_violations(problem, max_edges=None):
-    """Edges whose samples (end points included) leave the hidden corridor, by the reference
-    line-of-sight rule and the instance's flight limits."""
-    t, ex, flight = problem.terrain, problem.exposure, problem.instance.flight
-    adj = problem.graph.adjacency.tocoo()
-    upper = adj.row < adj.col
-    pairs = list(zip(adj.row[upper], adj.col[upper], strict=True))[:max_edges]
-    bad = []
-    for u, v in pairs:
-        a, b = problem.graph.xyz[u], problem.graph.xyz[v]
-        pieces = segment_pieces(a[0], a[1], b[0], b[1], t.dx, t.dy)
-        for s in range(pieces + 1):
-            q = a + (b - a) * (s / pieces)
-            ground = float(t.height_at(q[0], q[1]))
-            if q[2] < ground + flight.clearance - 1e-9 or q[2] > ground + flight.max_agl + 1e-9:
-                bad.append((u, v, "corridor"))
-            for eye, reach in zip(ex.eyes, ex.ranges, strict=True):
-                if np.hypot(q[0] - eye[0], q[1] - eye[1]) > reach:
-                    continue
-                if not segment_blocked_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, eye, q):
-                    bad.append((u, v, "seen"))
-    return bad, len(pairs)
+def dense_violations(problem, per_cell=1000):
+    """Edges with a sample (``per_cell`` per cell side, end points included) that is seen by an
+    outpost even ``margin`` higher up (less the build's micrometre), below the floor or above
+    ``max_agl``; and the number of edges checked."""
+    flight = problem.instance.flight
+    a, b = graph_edges(problem.graph)
+    counts = audit_segments(problem.terrain, problem.exposure, flight, a, b, per_cell=per_cell,
+                            raise_by=raise_for(flight.margin))
+    return np.flatnonzero(counts.any(axis=1)).tolist(), len(a)
 
 
 def test_every_edge_of_the_demo_is_hidden_and_in_the_corridor(demo_problem):
-    bad, checked = corridor_violations(demo_problem)
+    bad, checked = dense_violations(demo_problem)
     assert checked == demo_problem.graph.n_edges > 1000
     assert bad == []
 
@@ -45,16 +33,31 @@ def test_every_edge_of_the_demo_is_hidden_and_in_the_corridor(demo_problem):
 @settings(max_examples=12)
 @given(family=st.sampled_from(["hills", "valleys", "ridges", "undulations", "mixed"]),
        seed=st.integers(0, 10_000), levels=st.integers(1, 3),
-       ox=st.floats(0, 1), oy=st.floats(0, 1), mast=st.floats(0, 20))
-def test_every_edge_is_hidden_on_random_terrains(family, seed, levels, ox, oy, mast):
+       ox=st.floats(0, 1), oy=st.floats(0, 1), mast=st.floats(0, 20),
+       reach=st.floats(20, 150))
+def test_every_edge_is_hidden_at_every_dense_sample_on_random_terrains(family, seed, levels, ox,
+                                                                        oy, mast, reach):
+    """Random terrains with detection ranges: 1,000 samples per cell side along every edge find
+    no point in view, below the floor or above max_agl."""
     problem = build(instance_dict(
         terrain={"generator": {"family": family, "seed": seed, "rows": 12, "cols": 15,
                                "relief": 50}, "cell_size": [9, 13]},
-        outposts=[{"x": ox * 126, "y": oy * 143, "mast": mast},
-                  {"x": (1 - ox) * 126, "y": 70, "mast": 2, "range": 90}],
+        outposts=[{"x": ox * 126, "y": oy * 143, "mast": mast, "range": reach},
+                  {"x": (1 - ox) * 126, "y": 70, "mast": 2, "range": 90},
+                  {"x": 60, "y": (1 - oy) * 143, "mast": 4}],
         flight={"clearance": 3, "max_agl": 60, "margin": 0.5, "levels": levels}))
-    bad, _ = corridor_violations(problem)
+    bad, _ = dense_violations(problem)
     assert bad == []
+
+
+def test_vertical_moves_between_levels_pass_the_exact_test(demo_problem):
+    """The build joins a node's levels without testing (a position is hidden below one
+    altitude); the exact segment test agrees."""
+    g = demo_problem.graph
+    f = g.n_flyable
+    ok = hidden_segments(demo_problem.terrain, demo_problem.exposure,
+                         demo_problem.instance.flight, g.xyz[:f], g.xyz[f:2 * f])
+    assert ok.all()
 
 
 def test_levels_sit_in_the_corridor_and_are_joined_vertically(hills_problem):

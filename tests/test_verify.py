@@ -37,7 +37,7 @@ def _kinds(report):
 def test_the_untouched_solution_is_valid(demo):
     problem, solution = demo
     report = verify_solution(problem.instance, solution, problem)
-    assert report.valid and report.samples > 100
+    assert report.valid and report.segments == sum(max(len(p.flight) - 1, 1) for p in solution.uavs) > 50
 
 
 def test_a_viewpoint_moved_into_an_outposts_view_is_caught(demo):
@@ -179,3 +179,104 @@ def test_each_tampering_exits_1_with_its_message(demo, tmp_path, capsys, tamper,
     assert main(["verify", str(ROOT / "instances" / "demo.json"), str(path)]) == 1
     out = capsys.readouterr().out
     assert out.startswith("invalid: ") and message in out
+
+
+VERIFY_DATA = ROOT / "tests" / "data" / "verify"
+
+
+def _verify_file(instance, name, *extra, capsys):
+    status = main(["verify", str(ROOT / "instances" / instance), str(VERIFY_DATA / name),
+                   *extra])
+    return status, capsys.readouterr().out
+
+
+def test_a_plan_of_the_sampled_flight_graph_is_caught_in_view(capsys):
+    """pdv on s45-11 as the quarter-cell-sampled graph of commit e2517cd built it: one edge
+    crosses into outpost 1's view between two samples (issue 11)."""
+    status, out = _verify_file("suite45/s45-11-valleys-r80.json",
+                               "s45-11-pdv-sampled-graph.solution.json", capsys=capsys)
+    assert status == 1
+    assert ("- UAV 1, segment 115 (1240.0, 60.0, 189.1) → (1240.0, 80.0, 76.7) is seen by "
+            "outpost 1 at (1240.0, 75.6, 101.5)") in out.splitlines()
+
+
+def test_a_one_uav_plan_is_judged_by_the_instances_uav_count(capsys):
+    status, out = _verify_file("suite45/s45-03-hills-r80.json", "s45-03-one-uav.solution.json",
+                               capsys=capsys)
+    assert status == 1 and "coverage: 1764 of 3650 coverable targets are not seen" in out
+    status, out = _verify_file("suite45/s45-03-hills-r80.json", "s45-03-one-uav.solution.json",
+                               "--uavs", "1", capsys=capsys)
+    assert status == 0 and out.startswith("valid: 1 UAVs")
+
+
+def test_more_uavs_than_allowed_are_a_violation(demo):
+    problem, solution = demo
+    report = verify_solution(problem.instance, solution, uavs=2)
+    assert [v.message for v in report.violations if v.kind == "uavs"] == [
+        "the solution has 3 UAVs but the instance allows 2 (verify --uavs checks another count)"]
+
+
+@pytest.mark.parametrize("x", [1e9, 1e15, float("inf")])
+def test_a_far_vertex_is_refused_before_any_other_check(demo, x):
+    problem, solution = demo
+    flight = solution.uavs[0].flight.copy()
+    flight[2, 0] = x
+    report = verify_solution(problem.instance, _replace_plan(solution, 0, flight=flight), problem)
+    assert [v.kind for v in report.violations] == ["outside"]
+    assert report.segments == 0  # nothing was sampled or walked
+    assert report.violations[0].message.startswith("UAV 1: flight vertex 3 (")
+
+
+def test_the_far_vertex_file_exits_1(capsys):
+    status, out = _verify_file("demo.json", "demo-far-vertex.solution.json", capsys=capsys)
+    assert status == 1 and out.splitlines() == [
+        "invalid: 1 violation",
+        "- UAV 1: flight vertex 3 (1000000000.0, 880.0, 65.9) is outside the terrain "
+        "(x 0..940 m, y 0..940 m)"]
+
+
+@pytest.mark.parametrize("name, messages", [
+    ("demo-heuristic-claims-optimal.solution.json",
+     ["'pdv' is not a solver registered here that proves bounds, yet the solution claims "
+      "optimality"]),
+    ("demo-bound-above-length.solution.json",
+     ["the lower bound 22928.627045 m exceeds the length flown 2292.862704 m",
+      "the gap -9 is negative"]),
+    ("demo-complete-plan-claims-infeasible.solution.json",
+     ["status infeasible, yet the plan sees every coverable target"]),
+])
+def test_claims_the_plan_contradicts_are_violations(name, messages, capsys):
+    status, out = _verify_file("demo.json", name, capsys=capsys)
+    assert status == 1
+    assert [line[2:] for line in out.splitlines()[1:]] == messages
+
+
+def test_optimal_needs_a_bound_equal_to_the_length(demo):
+    problem, solution = demo
+    claims = dataclasses.replace(solution, solver="milp", status="optimal",
+                                 lower_bound=0.9 * solution.total_length, gap=0.1)
+    report = verify_solution(problem.instance, claims, problem)
+    assert [v.message for v in report.violations] == [
+        f"status optimal needs a lower bound equal to the length flown "
+        f"({solution.total_length:.6f} m), not {0.9 * solution.total_length:.6f} m"]
+    honest = dataclasses.replace(claims, status="time_limit")
+    assert verify_solution(problem.instance, honest, problem).valid
+
+
+def test_a_sliver_in_view_between_samples_is_a_violation():
+    """The range-circle case of tests/test_hidden.py as a plan: the verifier's own plain
+    implementation finds the point in view."""
+    heights = np.zeros((11, 31))
+    heights[:, 10] = 10.0
+    data = {"format": "tcover-instance/1", "name": "wall", "uavs": 1,
+            "terrain": {"heights": heights.tolist(), "cell_size": 10},
+            "outposts": [{"x": 0, "y": 50, "mast": 10, "range": 204.5}],
+            "flight": {"clearance": 1, "max_agl": 100, "margin": 0.5}}
+    instance = parse_instance(json.dumps(data))
+    problem = build(data)
+    flight = np.array([[210.0, 50.0, 20.0], [200.0, 50.0, 5.0]])
+    plan = UAVPlan(viewpoints=flight[:1], flight=flight, length=float(np.linalg.norm(flight[1] - flight[0])))
+    solution = solve(problem, "pdv")
+    report = verify_solution(instance, dataclasses.replace(solution, uavs=(plan,)), problem)
+    assert ("UAV 1, segment 1 (210.0, 50.0, 20.0) → (200.0, 50.0, 5.0) is seen by outpost 1 at "
+            "(204.5, 50.0, 11.8)") in [v.message for v in report.violations]
