@@ -25,7 +25,7 @@ from tcover.instance import read_instance
 from tcover.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solution import Solution, read_solution, write_solution
-from tcover.solve import solve
+from tcover.solve import check_support, solve
 from tcover.verify import Verification, check_instance_digest, verify_solution
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT = 0, 1, 2
@@ -93,11 +93,20 @@ def cmd_solvers(args: argparse.Namespace) -> int:
 
 def _format_solution(solution: Solution, build_s: float) -> str:
     params = ", ".join(f"{k}={v}" for k, v in solution.params.items())
+    fleet = solution.makespan_s is not None
     lines = [f"{solution.instance_name}: {solution.solver} ({params}), seed {solution.seed}, "
              f"{len(solution.uavs)} UAVs", "",
-             "  UAV  viewpoints    length m"]
+             "  UAV  viewpoints    length m" + ("  sorties  flight time" if fleet else "")]
     for u, plan in enumerate(solution.uavs):
-        lines.append(f"  {u + 1:>3}  {len(plan.viewpoints):>10}  {plan.length:>10.1f}")
+        line = f"  {u + 1:>3}  {len(plan.viewpoints):>10}  {plan.length:>10.1f}"
+        if fleet:
+            line += f"  {len(plan.sorties):>7}  {_clock(plan.flight_time_s):>11}"
+        lines.append(line)
+        if fleet and len(plan.sorties) > 1:
+            for k, sortie in enumerate(plan.sorties):
+                lines.append(f"       s{k + 1:<3} {len(sortie.viewpoints):>6}  "
+                             f"{sortie.length:>10.1f}  {'':>7}  "
+                             f"{_clock(sortie.flight_time_s):>11}")
     c = solution.coverage
     total = "inf" if solution.total_length == float("inf") else f"{solution.total_length:.1f}"
     lines += [
@@ -105,12 +114,25 @@ def _format_solution(solution: Solution, build_s: float) -> str:
         "",
         f"coverage     {c.seen} of {c.coverable} coverable targets seen ({c.fraction:.1%}); "
         f"{c.uncoverable} of {c.targets} targets uncoverable",
+    ]
+    if c.unreached is not None:
+        lines.append(f"unreached    {c.unreached.targets} coverable targets: "
+                     f"{c.unreached.reason()}")
+    if fleet:
+        lines.append(f"makespan     {_clock(solution.makespan_s)} (the last UAV lands)")
+    lines += [
         f"status       {solution.status}"
         + ("" if solution.lower_bound is None else
            f"; lower bound {solution.lower_bound:.1f} m, gap {solution.gap:.2%}"),
         f"runtime      solver {solution.runtime_s:.3f} s, model build {build_s:.3f} s",
     ]
     return "\n".join(lines)
+
+
+def _clock(seconds: float) -> str:
+    """``h:mm:ss`` for a duration in seconds."""
+    whole = int(round(seconds))
+    return f"{whole // 3600}:{whole % 3600 // 60:02d}:{whole % 60:02d}"
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
@@ -120,6 +142,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         check_output_file(args.output, args.overwrite)
     instance = read_instance(args.instance)
     solver = get_solver(args.solver)
+    check_support(solver, instance)  # before the model is built
     progress = None if args.quiet else _stderr_progress
     problem = build_problem(instance, uavs=args.uavs, progress=progress)
     if not args.quiet:
@@ -154,7 +177,9 @@ def _format_verification(report: Verification, solution: Solution) -> str:
                 f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
                 f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
                 f"hidden along every segment ({report.segments} segments, every point checked, "
-                "the margin held) and in the corridor")
+                "the margin held) and in the corridor"
+                + ("" if report.makespan_s is None else
+                   f"; sorties within the fleet's limits, makespan {_clock(report.makespan_s)}"))
     lines = [f"invalid: {len(report.violations)} violation"
              f"{'s' if len(report.violations) != 1 else ''}"]
     lines += [f"- {v.message}" for v in report.violations]

@@ -6,6 +6,11 @@ least-recently-used cache; the distances from a source to the *sites* (the candi
 viewpoints, usually) are small and kept for good.  Nobody builds an all-pairs matrix over the
 whole surface.  Unreachable pairs (other components) are ``inf``.
 
+Flight times (fleet instances, :mod:`tcover.fleet`): with ``speeds`` each row also gives the
+seconds along its shortest-path tree, out from the source and back to it along the same paths
+reversed (climbs and descents swap, so the two differ).  :meth:`DistanceOracle.time` is the time
+of the polyline :meth:`DistanceOracle.polyline` draws.
+
 Deadlines (:mod:`tcover.deadline`): before computing rows the oracle checks the current solve's
 deadline and raises :class:`~tcover.deadline.DeadlineExpired` when it has expired; rows already
 computed stay cached.  Batches of rows are sized to take about :data:`BATCH_SECONDS` (from the
@@ -16,19 +21,54 @@ they make the geometry of a plan already chosen.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 
 import numpy as np
+from numba import njit
 from scipy.sparse import csgraph
 
 from tcover import deadline
+from tcover.fleet import Speeds, segment_times
 from tcover.flight import FlightGraph
 
 #: Default memory budget of the full-row cache, bytes.
 ROW_CACHE_BYTES = 256 * 2**20
 #: Seconds one batch of :meth:`DistanceOracle.site_rows` should take (at most 64 rows).
 BATCH_SECONDS = 0.25
+
+
+@njit(cache=True)
+def tree_times(pred, dist, xyz, source, cruise, climb, descent):
+    """Seconds along a shortest-path tree (scipy's predecessors ``pred``): ``out[v]`` from
+    ``source`` to ``v``, ``back[v]`` from ``v`` to ``source`` along the same path reversed;
+    ``inf`` where ``dist`` is.  Each segment takes the slower of its horizontal leg at
+    ``cruise`` and its vertical leg at ``climb`` (up) or ``descent`` (down) m/s."""
+    n = pred.size
+    out = np.full(n, np.inf)
+    back = np.full(n, np.inf)
+    out[source] = 0.0
+    back[source] = 0.0
+    stack = np.empty(n, dtype=np.int64)
+    for v in range(n):
+        if not np.isfinite(dist[v]) or np.isfinite(out[v]):
+            continue
+        m, u = 0, v
+        while not np.isfinite(out[u]):  # up the tree to a node whose time is known
+            stack[m] = u
+            m += 1
+            u = pred[u]
+        while m > 0:
+            m -= 1
+            w = stack[m]
+            p = pred[w]
+            flat = math.hypot(xyz[w, 0] - xyz[p, 0], xyz[w, 1] - xyz[p, 1]) / cruise
+            dz = xyz[w, 2] - xyz[p, 2]
+            up, down = (dz / climb, dz / descent) if dz > 0 else (-dz / descent, -dz / climb)
+            out[w] = out[p] + max(flat, up)
+            back[w] = back[p] + max(flat, down)
+    return out, back
 
 
 class DistanceOracle:
@@ -42,11 +82,16 @@ class DistanceOracle:
         Graph nodes whose mutual distances are asked for most (the candidates).
     cache_bytes
         Budget of the full-row cache in bytes; at least a few rows are always kept.
+    speeds
+        The fleet's speeds, for flight times (``None``: distances only).
     """
 
-    def __init__(self, graph: FlightGraph, sites: np.ndarray, cache_bytes: int = ROW_CACHE_BYTES):
+    def __init__(self, graph: FlightGraph, sites: np.ndarray, cache_bytes: int = ROW_CACHE_BYTES,
+                 speeds: Speeds | None = None):
         self.graph = graph
         self.sites = np.asarray(sites, dtype=np.int64)
+        self.speeds = speeds
+        self._site_times: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rows: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         row_bytes = max(1, graph.n_nodes * 12)
         self._max_rows = max(4, cache_bytes // row_bytes)
@@ -65,6 +110,11 @@ class DistanceOracle:
         self.dijkstra_runs += len(sources)
         for k, source in enumerate(sources):
             self._site_rows.setdefault(source, dist[k, self.sites].copy())
+            if self.speeds is not None and source not in self._site_times:
+                out, back = tree_times(pred[k], dist[k], self.graph.xyz, source,
+                                       self.speeds.cruise, self.speeds.climb,
+                                       self.speeds.descent)
+                self._site_times[source] = (out[self.sites], back[self.sites])
             self._rows[source] = (dist[k], pred[k].astype(np.int32))
             self._rows.move_to_end(source)
         while len(self._rows) > self._max_rows:
@@ -139,6 +189,20 @@ class DistanceOracle:
         """``(k, 3)`` metre positions of the shortest hidden path from ``a`` to ``b``."""
         return self.graph.xyz[self.path(a, b)]
 
+    def time(self, a: int, b: int) -> float:
+        """Seconds of flight along :meth:`polyline` ``(a, b)`` (``inf`` across components).
+
+        Raises
+        ------
+        ValueError
+            Without ``speeds``.
+        """
+        if self.speeds is None:
+            raise ValueError("this oracle has no speeds (the instance has no fleet section)")
+        if not np.isfinite(self.distance(a, b)):
+            return math.inf
+        return float(segment_times(self.polyline(a, b), self.speeds).sum())
+
     # -- site rows ----------------------------------------------------------------------------
 
     def _batch_size(self) -> int:
@@ -160,6 +224,31 @@ class DistanceOracle:
         row = self._site_rows[source]
         row.flags.writeable = False
         return row
+
+    def site_time_rows(self, source: int) -> tuple[np.ndarray, np.ndarray]:
+        """Seconds from graph node ``source`` to every site along the polylines
+        :meth:`polyline` draws from it, and from every site back to ``source`` along the same
+        polylines reversed (read-only views).
+
+        The second is the time of the legs a sortie flies *into* ``source`` when they are drawn
+        as reversed paths from it (:mod:`tcover.missions` does that for launch sites); a leg
+        ``site → source`` drawn from the site's own row follows the same path whenever the
+        shortest path is unique.
+
+        Raises
+        ------
+        ValueError
+            Without ``speeds``.
+        """
+        if self.speeds is None:
+            raise ValueError("this oracle has no speeds (the instance has no fleet section)")
+        source = int(source)
+        if source not in self._site_times:
+            deadline.current().check()
+            self._run([source])
+        out, back = self._site_times[source]
+        out.flags.writeable = back.flags.writeable = False
+        return out, back
 
     def site_rows(self, sources) -> np.ndarray:
         """``(len(sources), n_sites)`` distances, computing missing rows in batches (the

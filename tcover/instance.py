@@ -21,6 +21,7 @@ import numpy as np
 
 from tcover.errors import InputError
 from tcover.files import read_regular_bytes, write_text_atomic
+from tcover.fleet import Fleet, fleet_to_dict, parse_fleet
 from tcover.validate import check_keys, integer, join_key, load_json, number, pair, type_name
 
 FORMAT = "tcover-instance/1"
@@ -179,6 +180,7 @@ class Instance:
     sensor: SensorSpec = field(default_factory=SensorSpec)
     candidates: CandidateSpec = field(default_factory=CandidateSpec)
     starts: tuple[tuple[float, float], ...] | None = None
+    fleet: Fleet | None = None
     base_dir: Path | None = None
     sha256: str | None = None
 
@@ -419,7 +421,7 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
     """
     data = load_json(text, source or name or "instance")
     check_keys(data, "", ("format", "name", "terrain", "outposts", "uavs", "flight", "sensor",
-                           "candidates", "starts"), ("format", "terrain", "uavs"))
+                           "candidates", "starts", "fleet"), ("format", "terrain", "uavs"))
     if data["format"] != FORMAT:
         raise InputError("format", f"must be {FORMAT!r}, not {data['format']!r}")
     inst_name = data.get("name", name or "instance")
@@ -427,6 +429,10 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
         raise InputError("name", "must be a non-empty string")
     uavs = integer(data, "uavs", "", minimum=1, maximum=MAX_UAVS)
     starts = data.get("starts")
+    fleet = None if data.get("fleet") is None else parse_fleet(data["fleet"], uavs, _POSITION)
+    if fleet is not None and fleet.launch is not None and starts is not None:
+        raise InputError("fleet.launch", "and starts both place the UAVs; give one of them "
+                         "(launch sites are the take-off positions of a fleet)")
     return Instance(
         name=inst_name,
         terrain=_parse_terrain(data["terrain"]),
@@ -436,6 +442,7 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
         sensor=_parse_sensor(data.get("sensor", {})),
         candidates=_parse_candidates(data.get("candidates", {})),
         starts=None if starts is None else _parse_starts(starts, uavs),
+        fleet=fleet,
         base_dir=Path(base_dir) if base_dir is not None else None,
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
@@ -510,6 +517,8 @@ def instance_to_dict(instance: Instance) -> dict:
                                   "opposite_deg": cones.opposite_deg}
     if instance.starts is not None:
         out["starts"] = [list(s) for s in instance.starts]
+    if instance.fleet is not None:
+        out["fleet"] = fleet_to_dict(instance.fleet)
     return out
 
 

@@ -172,27 +172,49 @@ def check_memory(shape: tuple[int, int], instance: Instance, available: int | No
                          "flight.levels)")
 
 
-def _check_positions(instance: Instance, terrain: Terrain) -> None:
+def placed_sites(instance: Instance, uavs: int) -> tuple[str, tuple[tuple[float, float], ...]]:
+    """Where the UAVs take off, if the instance says: ``("starts", sites)`` for start positions,
+    ``("fleet.launch", sites)`` for a fleet's launch sites (one per UAV), or ``("", ())``."""
+    if instance.starts is not None:
+        return "starts", instance.starts
+    if instance.fleet is not None and instance.fleet.launch is not None:
+        return "fleet.launch", instance.fleet.launch_sites(uavs)
+    return "", ()
+
+
+def _site_key(instance: Instance, key: str, k: int) -> str:
+    """The key a message names for site ``k`` (a shared launch site is the one key)."""
+    shared = key == "fleet.launch" and instance.fleet.shared_launch
+    return key if shared else f"{key}[{k}]"
+
+
+def _check_positions(instance: Instance, terrain: Terrain, uavs: int) -> None:
     extent = (f"(the terrain spans x {terrain.x0:g}..{terrain.x1:g} m, "
               f"y {terrain.y0:g}..{terrain.y1:g} m)")
     for k, o in enumerate(instance.outposts):
         if not terrain.contains(o.x, o.y):
             raise InputError(f"outposts[{k}]", f"({o.x:g}, {o.y:g}) m is outside the terrain {extent}")
-    for k, (x, y) in enumerate(instance.starts or ()):
+    key, sites = placed_sites(instance, uavs)
+    for k, (x, y) in enumerate(sites):
         if not terrain.contains(x, y):
-            raise InputError(f"starts[{k}]", f"({x:g}, {y:g}) m is outside the terrain {extent}")
+            raise InputError(_site_key(instance, key, k), f"({x:g}, {y:g}) m is outside the "
+                             f"terrain {extent}")
 
 
-def _start_nodes(instance: Instance, terrain: Terrain, graph: FlightGraph) -> np.ndarray | None:
-    if instance.starts is None:
+def _start_nodes(instance: Instance, terrain: Terrain, graph: FlightGraph,
+                 uavs: int) -> np.ndarray | None:
+    """The ceiling graph node each UAV takes off from (start positions or launch sites)."""
+    key, sites = placed_sites(instance, uavs)
+    if not key:
         return None
     nodes = []
-    for k, (x, y) in enumerate(instance.starts):
+    for k, (x, y) in enumerate(sites):
         i, j = terrain.nearest_node(x, y)
         node = int(graph.graph_id[i * terrain.nx + j])
         if node < 0:
-            raise InputError(f"starts[{k}]", f"the node nearest ({x:g}, {y:g}) m is not flyable "
-                             "(exposed to an outpost, nodata, or no room between floor and ceiling)")
+            raise InputError(_site_key(instance, key, k), f"the node nearest ({x:g}, {y:g}) m is "
+                             "not flyable (exposed to an outpost, nodata, or no room between "
+                             "floor and ceiling)")
         nodes.append(node)
     return np.array(nodes, dtype=np.int64)
 
@@ -225,8 +247,9 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
     Raises
     ------
     InputError
-        For a terrain that cannot be loaded, positions outside it, unflyable start positions, a
-        start count that does not match ``uavs``, or a build too large for memory.
+        For a terrain that cannot be loaded, positions outside it, unflyable start positions or
+        launch sites, a start count that does not match ``uavs``, a build too large for memory,
+        or a fleet whose limits let no sortie reach any viewpoint.
     """
     uavs = instance.uavs if uavs is None else uavs
     check_uavs(uavs)
@@ -245,16 +268,22 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
 
     check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
     terrain = stage("terrain", load_terrain, instance.terrain, instance.base_dir)
-    _check_positions(instance, terrain)
+    _check_positions(instance, terrain, uavs)
     exposure = stage("exposure", compute_exposure, terrain, instance.outposts, instance.flight)
     graph = stage("flight_graph", build_flight_graph, terrain, exposure, instance.flight)
-    start_nodes = _start_nodes(instance, terrain, graph)
+    start_nodes = _start_nodes(instance, terrain, graph, uavs)
     candidates = stage("candidates", select_candidates, graph, terrain.nx, instance.candidates)
     visibility = stage("visibility", compute_visibility, terrain, candidates, instance.sensor)
     coverage = stage("coverage", plan_coverage, visibility, candidates, graph, start_nodes, uavs)
-    distances = DistanceOracle(graph, candidates.graph_node)
+    fleet = instance.fleet
+    distances = DistanceOracle(graph, candidates.graph_node,
+                               speeds=None if fleet is None else fleet.speed)
     problem = Problem(instance=instance, terrain=terrain, exposure=exposure, graph=graph,
                       candidates=candidates, visibility=visibility, coverage=coverage,
                       distances=distances, start_nodes=start_nodes, timings=timings)
     problem._coverage_cache[uavs] = coverage
+    if fleet is not None:
+        from tcover.missions import check_reach
+
+        check_reach(problem)
     return problem

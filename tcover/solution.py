@@ -56,12 +56,31 @@ def viewpoint_vertices(flight: np.ndarray, viewpoints: np.ndarray,
 
 
 @dataclass(frozen=True)
-class UAVPlan:
-    """One UAV's plan: ``viewpoints`` ``(k, 3)``, ``flight`` ``(n, 3)`` and the stated length."""
+class Sortie:
+    """One battery's flight of a UAV (fleet instances): its ``viewpoints`` ``(k, 3)``, its
+    ``flight`` ``(n, 3)`` from take-off to landing, the stated ``length`` (m) and
+    ``flight_time_s`` (take-off climb, legs, landing descent and captures)."""
 
     viewpoints: np.ndarray
     flight: np.ndarray
     length: float
+    flight_time_s: float
+
+
+@dataclass(frozen=True)
+class UAVPlan:
+    """One UAV's plan: ``viewpoints`` ``(k, 3)``, ``flight`` ``(n, 3)`` and the stated length.
+
+    For a fleet instance also its ``sorties`` (whose viewpoints and flights concatenate to the
+    plan's; consecutive sorties share the vertex where one lands and the next takes off) and
+    ``flight_time_s``, from its first take-off to its last landing (turnarounds included).
+    """
+
+    viewpoints: np.ndarray
+    flight: np.ndarray
+    length: float
+    sorties: tuple[Sortie, ...] | None = None
+    flight_time_s: float | None = None
 
     @property
     def flown_length(self) -> float:
@@ -70,13 +89,35 @@ class UAVPlan:
 
 
 @dataclass(frozen=True)
+class Unreached:
+    """Targets of ``S_c`` a fleet plan does not see (``targets``): ``beyond_one_sortie`` of them
+    no viewpoint within one sortie of a UAV's base sees (endurance or length too short),
+    ``not_flown`` the plan ran out of sorties for, or was stopped before."""
+
+    targets: int
+    beyond_one_sortie: int
+    not_flown: int
+
+    def reason(self) -> str:
+        """In words, for ``tcover solve``."""
+        parts = []
+        if self.beyond_one_sortie:
+            parts.append(f"{self.beyond_one_sortie} beyond one sortie's reach")
+        if self.not_flown:
+            parts.append(f"{self.not_flown} left when the sorties ran out")
+        return "; ".join(parts)
+
+
+@dataclass(frozen=True)
 class CoverageFigures:
-    """Targets seen out of the coverable set ``S_c``; all targets; those nobody can see."""
+    """Targets seen out of the coverable set ``S_c``; all targets; those nobody can see; and,
+    for a fleet plan that does not see all of ``S_c``, what is left and why."""
 
     seen: int
     coverable: int
     targets: int
     uncoverable: int
+    unreached: Unreached | None = None
 
     @property
     def complete(self) -> bool:
@@ -92,7 +133,8 @@ class Solution:
     """A plan for every UAV with its figures.
 
     ``total_length`` is ``inf`` for an ``infeasible`` status (written as ``null``), and
-    ``lower_bound``/``gap`` are ``None`` where unknown.
+    ``lower_bound``/``gap`` are ``None`` where unknown.  ``makespan_s`` (fleet instances) is
+    the time at which the last UAV lands.
     """
 
     instance_name: str
@@ -108,6 +150,7 @@ class Solution:
     lower_bound: float | None = None
     gap: float | None = None
     statistics: dict[str, Any] = field(default_factory=dict)
+    makespan_s: float | None = None
 
     def flown_length(self) -> float:
         """The sum of the flight polylines' lengths, recomputed (metres)."""
@@ -133,20 +176,48 @@ def _points(value: Any, where: str) -> np.ndarray:
     return np.array(value, dtype=np.float64).reshape(-1, 3)
 
 
+def _parse_sortie(obj: Any, where: str) -> Sortie:
+    keys = ("viewpoints", "flight", "length", "flight_time_s")
+    check_keys(obj, where, keys, keys)
+    flight = _points(obj["flight"], f"{where}.flight")
+    if not len(flight):
+        raise InputError(f"{where}.flight", "is empty (a sortie flies)")
+    return Sortie(viewpoints=_points(obj["viewpoints"], f"{where}.viewpoints"), flight=flight,
+                  length=number(obj, "length", where, nonnegative=True),
+                  flight_time_s=number(obj, "flight_time_s", where, nonnegative=True))
+
+
 def _parse_plan(obj: Any, where: str) -> UAVPlan:
-    check_keys(obj, where, ("viewpoints", "flight", "length"), ("viewpoints", "flight", "length"))
+    check_keys(obj, where, ("viewpoints", "flight", "length", "sorties", "flight_time_s"),
+               ("viewpoints", "flight", "length"))
     viewpoints = _points(obj["viewpoints"], f"{where}.viewpoints")
     flight = _points(obj["flight"], f"{where}.flight")
     if len(viewpoints) and not len(flight):
         raise InputError(f"{where}.flight", "is empty but the UAV has viewpoints")
+    sorties = None
+    if obj.get("sorties") is not None:
+        if not isinstance(obj["sorties"], list):
+            raise InputError(f"{where}.sorties", f"must be a list of sorties, not "
+                             f"{type_name(obj['sorties'])}")
+        sorties = tuple(_parse_sortie(item, f"{where}.sorties[{k}]")
+                        for k, item in enumerate(obj["sorties"]))
     return UAVPlan(viewpoints=viewpoints, flight=flight,
-                   length=number(obj, "length", where, nonnegative=True))
+                   length=number(obj, "length", where, nonnegative=True), sorties=sorties,
+                   flight_time_s=number(obj, "flight_time_s", where, None, nonnegative=True,
+                                        nullable=True))
 
 
 def _parse_coverage(obj: Any) -> CoverageFigures:
     keys = ("seen", "coverable", "targets", "uncoverable")
-    check_keys(obj, "coverage", keys, keys)
-    return CoverageFigures(*(integer(obj, key, "coverage", minimum=0) for key in keys))
+    check_keys(obj, "coverage", keys + ("unreached",), keys)
+    unreached = None
+    if obj.get("unreached") is not None:
+        parts = ("targets", "beyond_one_sortie", "not_flown")
+        check_keys(obj["unreached"], "coverage.unreached", parts, parts)
+        unreached = Unreached(*(integer(obj["unreached"], key, "coverage.unreached", minimum=0)
+                                for key in parts))
+    return CoverageFigures(*(integer(obj, key, "coverage", minimum=0) for key in keys),
+                           unreached=unreached)
 
 
 def parse_solution(text: str, source: str = "solution") -> Solution:
@@ -160,8 +231,8 @@ def parse_solution(text: str, source: str = "solution") -> Solution:
     """
     data = load_json(text, source)
     keys = ("format", "instance", "solver", "params", "seed", "status", "uavs", "total_length",
-            "coverage", "runtime_s", "lower_bound", "gap", "statistics")
-    check_keys(data, "", keys, keys[:-1], root="solution")
+            "coverage", "runtime_s", "lower_bound", "gap", "statistics", "makespan_s")
+    check_keys(data, "", keys, keys[:-2], root="solution")
     if data["format"] != FORMAT:
         raise InputError("format", f"must be {FORMAT!r}, not {data['format']!r}")
     inst = data["instance"]
@@ -196,29 +267,51 @@ def parse_solution(text: str, source: str = "solution") -> Solution:
         lower_bound=number(data, "lower_bound", "", nullable=True),
         gap=number(data, "gap", "", nullable=True),
         statistics=data.get("statistics", {}),
+        makespan_s=number(data, "makespan_s", "", None, nonnegative=True, nullable=True),
     )
 
 
+def _plan_to_dict(plan: UAVPlan) -> dict:
+    out = {"viewpoints": plan.viewpoints.tolist(), "flight": plan.flight.tolist(),
+           "length": plan.length}
+    if plan.sorties is not None:
+        out["sorties"] = [{"viewpoints": s.viewpoints.tolist(), "flight": s.flight.tolist(),
+                           "length": s.length, "flight_time_s": s.flight_time_s}
+                          for s in plan.sorties]
+    if plan.flight_time_s is not None:
+        out["flight_time_s"] = plan.flight_time_s
+    return out
+
+
 def solution_to_dict(solution: Solution) -> dict:
-    """The JSON object of a solution (the inverse of :func:`parse_solution`)."""
+    """The JSON object of a solution (the inverse of :func:`parse_solution`); the fleet keys
+    (``sorties``, ``flight_time_s``, ``makespan_s``, ``coverage.unreached``) only when set, so a
+    plan without a fleet is written exactly as before them."""
     c = solution.coverage
-    return {
+    coverage = {"seen": c.seen, "coverable": c.coverable, "targets": c.targets,
+                "uncoverable": c.uncoverable}
+    if c.unreached is not None:
+        u = c.unreached
+        coverage["unreached"] = {"targets": u.targets, "beyond_one_sortie": u.beyond_one_sortie,
+                                 "not_flown": u.not_flown}
+    out = {
         "format": FORMAT,
         "instance": {"name": solution.instance_name, "sha256": solution.instance_sha256},
         "solver": solution.solver,
         "params": solution.params,
         "seed": solution.seed,
         "status": solution.status,
-        "uavs": [{"viewpoints": plan.viewpoints.tolist(), "flight": plan.flight.tolist(),
-                  "length": plan.length} for plan in solution.uavs],
+        "uavs": [_plan_to_dict(plan) for plan in solution.uavs],
         "total_length": None if math.isinf(solution.total_length) else solution.total_length,
-        "coverage": {"seen": c.seen, "coverable": c.coverable, "targets": c.targets,
-                     "uncoverable": c.uncoverable},
+        "coverage": coverage,
         "runtime_s": solution.runtime_s,
         "lower_bound": solution.lower_bound,
         "gap": solution.gap,
         "statistics": solution.statistics,
     }
+    if solution.makespan_s is not None:
+        out["makespan_s"] = solution.makespan_s
+    return out
 
 
 def format_solution(solution: Solution) -> str:

@@ -17,6 +17,7 @@ far with status ``time_limit`` and ``statistics.interrupted: true``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -28,6 +29,9 @@ from tcover import deadline as deadlines
 from tcover.coverage import coverable_by
 from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
+from tcover.fleet import makespan
+from tcover.instance import Instance
+from tcover.missions import mission_plan, unreached_figures
 from tcover.problem import Problem
 from tcover.registry import get_solver
 from tcover.solution import CoverageFigures, Solution, UAVPlan, polyline_length
@@ -38,21 +42,50 @@ class SolverError(RuntimeError):
     """A solver returned something that is not a plan for the problem it was given."""
 
 
-def check_support(solver: Solver, problem: Problem) -> None:
-    """Refuse a problem that needs what the solver does not support or has not installed."""
+def needed_capabilities(instance: Instance) -> list[tuple[str, str]]:
+    """What an instance asks of a solver: ``(capability, the key that asks)`` pairs."""
+    need = []
+    if instance.sensor.cones is not None:
+        need.append(("cones", "viewing cones (sensor.cones)"))
+    if instance.starts is not None:
+        need.append(("starts", "start positions (starts)"))
+    fleet = instance.fleet
+    if fleet is not None:
+        if fleet.launch is not None:
+            need.append(("launch", "launch sites (fleet.launch)"))
+        if fleet.return_to_launch:
+            need.append(("returns", "sorties that return (fleet.return)"))
+        if fleet.limited:
+            need.append(("endurance", "a limit per sortie (fleet.endurance or max_length)"))
+        if fleet.sorties > 1:
+            need.append(("sorties", "several sorties per UAV (fleet.sorties)"))
+        if fleet.objective == "makespan":
+            need.append(("makespan", "the makespan objective (fleet.objective)"))
+    return need
+
+
+def check_support(solver: Solver, instance: Instance) -> None:
+    """Refuse an instance that needs what the solver does not support or has not installed
+    (from the instance alone, so the CLI can refuse before building anything)."""
     if not solver.available():
         raise InputError("--solver", f"{solver.name} is not available here (its dependencies "
                          "are not installed)")
-    if problem.instance.sensor.cones is not None and not solver.capabilities.cones:
-        raise InputError("--solver", f"{solver.name} does not support viewing cones "
-                         "(sensor.cones)")
-    if problem.start_nodes is not None and not solver.capabilities.starts:
-        raise InputError("--solver", f"{solver.name} does not support start positions (starts)")
+    for capability, what in needed_capabilities(instance):
+        if not getattr(solver.capabilities, capability):
+            raise InputError("--solver", f"{solver.name} does not support {what}")
 
 
 def _check_routes(problem: Problem, result: SolverResult, uavs: int, name: str) -> None:
     if len(result.routes) != uavs:
         raise SolverError(f"{name} returned {len(result.routes)} routes for {uavs} UAVs")
+    fleet = problem.instance.fleet
+    if result.sorties is not None and fleet is None:
+        raise SolverError(f"{name} returned sorties for an instance without a fleet")
+    most = 1 if fleet is None else fleet.sorties
+    for r, sorties in enumerate(result.sorties or []):
+        if len(sorties) > most:
+            raise SolverError(f"{name}: UAV {r + 1} flies {len(sorties)} sorties, at most {most} "
+                              "allowed")
     comp = problem.candidates.component
     for r, route in enumerate(result.routes):
         if any(not (0 <= int(k) < problem.candidates.count) for k in route):
@@ -103,13 +136,35 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[UAVPlan, ...]:
+    """A fleet plan's sorties flown (:mod:`tcover.missions`), each checked against the limits
+    (a sortie that breaks one is a bug in the solver)."""
+    fleet, starts = problem.instance.fleet, problem.start_nodes
+    sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]
+    plans = tuple(mission_plan(problem, uav, None if starts is None else int(starts[u]))
+                  for u, uav in enumerate(sorties))
+    for u, plan in enumerate(plans):
+        for k, sortie in enumerate(plan.sorties):
+            for limit, value, unit in ((fleet.endurance, sortie.flight_time_s, "s"),
+                                       (fleet.max_length, sortie.length, "m")):
+                if limit is not None and value > limit * (1 + 1e-9) + 1e-9:
+                    raise SolverError(f"{name}: UAV {u + 1} sortie {k + 1} takes {value:.3f} "
+                                      f"{unit}, beyond the fleet's {limit:g} {unit}")
+    return plans
+
+
 def make_solution(problem: Problem, result: SolverResult, *, solver: str, params: Mapping,
                   seed: int, runtime_s: float) -> Solution:
-    """The solution of a solver's result: geometry, lengths, coverage, bounds and gap."""
+    """The solution of a solver's result: geometry, lengths, coverage, bounds and gap (and for
+    a fleet: sorties, flight times, the makespan and what is left unreached)."""
     uavs = len(result.routes)
     starts = problem.start_nodes
-    plans = tuple(uav_plan(problem, route, None if starts is None else starts[r])
-                  for r, route in enumerate(result.routes))
+    fleet = problem.instance.fleet
+    if fleet is None:
+        plans = tuple(uav_plan(problem, route, None if starts is None else starts[r])
+                      for r, route in enumerate(result.routes))
+    else:
+        plans = _mission_plans(problem, result, solver)
     total = math.inf if result.status == "infeasible" else sum(p.length for p in plans)
     gap = None
     if result.lower_bound is not None and math.isfinite(total):
@@ -119,12 +174,16 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
     statistics.setdefault("viewpoints", sum(len(r) for r in result.routes))
     statistics["active_components"] = list(coverage.active_components)
     statistics["uncoverable_inactive_components"] = coverage.n_lost_to_inactive
+    figures = coverage_figures(problem, result.routes, uavs)
+    if fleet is not None:
+        figures = dataclasses.replace(figures,
+                                      unreached=unreached_figures(problem, result.routes, uavs))
     return Solution(
         instance_name=problem.instance.name, instance_sha256=problem.instance.sha256,
         solver=solver, params=_jsonable(dict(params)), seed=int(seed), status=result.status,
-        uavs=plans, total_length=total, coverage=coverage_figures(problem, result.routes, uavs),
-        runtime_s=float(runtime_s), lower_bound=result.lower_bound, gap=gap,
-        statistics=_jsonable(statistics))
+        uavs=plans, total_length=total, coverage=figures, runtime_s=float(runtime_s),
+        lower_bound=result.lower_bound, gap=gap, statistics=_jsonable(statistics),
+        makespan_s=None if fleet is None else makespan([p.flight_time_s for p in plans]))
 
 
 def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
@@ -171,7 +230,7 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
                          f"{len(problem.start_nodes)} start positions")
     if time_limit is not None and not (time_limit >= 0):
         raise InputError("--time-limit", f"must be a non-negative number of seconds, got {time_limit}")
-    check_support(solver, problem)
+    check_support(solver, problem.instance)
     values = resolve_params(solver, params)
     start = time.perf_counter()
     clock = Deadline(time_limit, parent=deadline, progress=progress)

@@ -18,9 +18,10 @@ from tcover.errors import InputError
 
 #: Statuses a solver may report.  ``feasible``: every coverable target is seen; ``optimal``: and
 #: proven shortest; ``time_limit``: stopped by the time limit, the best plan so far (it may not
-#: see everything); ``infeasible``: the solver established that it cannot see every coverable
-#: target (its length is reported as ``inf``).
-STATUSES = ("feasible", "optimal", "time_limit", "infeasible")
+#: see everything); ``partial``: a plan within a fleet's limits (endurance, length, sorties) that
+#: cannot see everything, the rest counted in ``coverage.unreached``; ``infeasible``: the solver
+#: established that it cannot see every coverable target (its length is reported as ``inf``).
+STATUSES = ("feasible", "optimal", "time_limit", "partial", "infeasible")
 
 #: What an exact solver's optimum and lower bound range over, recorded in its statistics as
 #: ``optimal_on``: plans whose flights follow tcover's hidden flight graph (its 16-neighbour
@@ -31,15 +32,31 @@ BOUND_SCOPE = "tcover's flight graph"
 
 @dataclass(frozen=True)
 class Capabilities:
-    """What a solver supports: viewing cones, user-given start positions, exact optimality."""
+    """What a solver supports.
+
+    ``cones``: viewing cones; ``starts``: user-given start positions; ``exact``: it proves
+    optimality (and lower bounds).  The mission model of a ``fleet`` section (DESIGN.md §9):
+    ``launch``: launch sites (several UAVs may share a site and a component); ``returns``:
+    sorties that end where they took off; ``endurance``: a per-sortie limit on flight time or
+    length; ``sorties``: more than one sortie per UAV; ``makespan``: the makespan objective.
+    The mission fields default to ``False``, so a plug-in written before them still declares
+    what it supports.
+    """
 
     cones: bool
     starts: bool
     exact: bool
+    launch: bool = False
+    returns: bool = False
+    endurance: bool = False
+    sorties: bool = False
+    makespan: bool = False
+
+    #: Names in the order ``tcover solvers`` lists them.
+    NAMES = ("cones", "starts", "exact", "launch", "returns", "endurance", "sorties", "makespan")
 
     def describe(self) -> str:
-        return ", ".join(f"{name} {'yes' if getattr(self, name) else 'no'}"
-                         for name in ("cones", "starts", "exact"))
+        return ", ".join(f"{name} {'yes' if getattr(self, name) else 'no'}" for name in self.NAMES)
 
 
 @dataclass(frozen=True)
@@ -88,23 +105,40 @@ class SolverResult:
     ----------
     routes
         One list per UAV of candidate indices in visiting order (after the UAV's start position,
-        when the instance gives one).
+        when the instance gives one); with ``sorties``, their concatenation.
     status
         One of :data:`STATUSES`.
     lower_bound
         A proven lower bound on the total length in metres, or ``None``.
     statistics
         Solver-specific figures (JSON-ready), recorded in the solution file.
+    sorties
+        For a fleet instance: one list per UAV of its sorties, each a list of candidate indices
+        in visiting order (where each sortie takes off and lands follows from the fleet's rules,
+        :mod:`tcover.missions`); ``None`` makes every UAV fly one sortie, its route.
     """
 
     routes: list[list[int]]
     status: str
     lower_bound: float | None = None
     statistics: dict[str, Any] = field(default_factory=dict)
+    sorties: list[list[list[int]]] | None = None
 
     def __post_init__(self):
         if self.status not in STATUSES:
             raise ValueError(f"unknown status {self.status!r}")
+        if self.sorties is not None:
+            flat = [[int(k) for sortie in uav for k in sortie] for uav in self.sorties]
+            if flat != [[int(k) for k in route] for route in self.routes]:
+                raise ValueError("routes must be the concatenation of each UAV's sorties")
+
+    @classmethod
+    def of_sorties(cls, sorties: list[list[list[int]]], status: str, **kwargs) -> SolverResult:
+        """A result given by its sorties (empty sorties dropped); routes are their
+        concatenation."""
+        sorties = [[[int(k) for k in s] for s in uav if len(s)] for uav in sorties]
+        return cls([[k for s in uav for k in s] for uav in sorties], status, sorties=sorties,
+                   **kwargs)
 
 
 @runtime_checkable

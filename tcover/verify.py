@@ -34,7 +34,7 @@ import numpy as np
 from tcover.errors import InputError
 from tcover.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
 from tcover.instance import Instance
-from tcover.problem import Problem, build_problem
+from tcover.problem import Problem, build_problem, placed_sites
 from tcover.registry import get_solver
 from tcover.solution import Solution, polyline_length, viewpoint_vertices
 from tcover.visibility import (
@@ -80,6 +80,7 @@ class Verification:
     targets: int = 0
     uncoverable: int = 0
     segments: int = 0
+    makespan_s: float | None = None
 
     @property
     def valid(self) -> bool:
@@ -154,14 +155,87 @@ def _check_order(report: Verification, u: int, viewpoints: np.ndarray, flight: n
                        "not on its flight (after the previous viewpoint)", u)
 
 
-def _check_start(report: Verification, problem: Problem, u: int, flight: np.ndarray):
-    x, y = problem.instance.starts[u]
-    i, j = problem.terrain.nearest_node(x, y)
+def _check_start(report: Verification, problem: Problem, site: tuple[float, float], u: int,
+                 flight: np.ndarray, what: str):
+    """The flight takes off at the node nearest its start position or launch site."""
+    i, j = problem.terrain.nearest_node(*site)
     node = (problem.terrain.x0 + j * problem.terrain.dx, problem.terrain.y0 + i * problem.terrain.dy)
     if not len(flight) or math.hypot(flight[0, 0] - node[0], flight[0, 1] - node[1]) > TOLERANCE:
         where = _fmt(flight[0]) if len(flight) else "nowhere (no flight)"
-        report.add("start", f"UAV {u + 1} starts at {where}, not at its start position "
+        report.add("start", f"UAV {u + 1} starts at {where}, not at its {what} "
                    f"({node[0]:.1f}, {node[1]:.1f})", u)
+
+
+def _same_point(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.linalg.norm(np.asarray(a) - np.asarray(b)) <= TOLERANCE)
+
+
+def _sortie_seconds(problem: Problem, flight: np.ndarray, captures: int) -> float:
+    """Flight time of a sortie by the rule of DESIGN.md §9, computed here, plainly: take-off
+    climb from the ground, each segment the slower of horizontal at cruise and vertical at the
+    climb or descent rate, landing descent, and the captures."""
+    speed = problem.instance.fleet.speed
+    ground = problem.terrain.height_at
+    seconds = max(flight[0][2] - float(ground(flight[0][0], flight[0][1])), 0.0) / speed.climb
+    for a, b in zip(flight[:-1], flight[1:], strict=True):
+        rise = b[2] - a[2]
+        vertical = rise / speed.climb if rise > 0 else -rise / speed.descent
+        seconds += max(math.hypot(b[0] - a[0], b[1] - a[1]) / speed.cruise, vertical)
+    seconds += max(flight[-1][2] - float(ground(flight[-1][0], flight[-1][1])), 0.0) / speed.descent
+    return seconds + captures * speed.capture
+
+
+def _check_sorties(report: Verification, problem: Problem, u: int, plan) -> list[float]:
+    """One UAV's sorties: they make up its plan, take off where the last landed, return when
+    they must, keep their limits and state their lengths and times; the times recomputed."""
+    fleet = problem.instance.fleet
+    sorties = plan.sorties or ()
+    name = f"UAV {u + 1}"
+    if plan.sorties is None and len(plan.flight):
+        report.add("sorties", f"{name}: a fleet plan must state its sorties", u)
+        return []
+    if len(sorties) > fleet.sorties:
+        report.add("sorties", f"{name} flies {len(sorties)} sorties, at most {fleet.sorties} "
+                   "allowed (fleet.sorties)", u)
+    if sorties:
+        flight = np.concatenate([sorties[0].flight] + [s.flight[1:] for s in sorties[1:]])
+        views = np.concatenate([s.viewpoints for s in sorties])
+        if flight.shape != plan.flight.shape or not np.allclose(flight, plan.flight, rtol=0,
+                                                                atol=TOLERANCE) \
+                or views.shape != plan.viewpoints.shape \
+                or not np.allclose(views, plan.viewpoints, rtol=0, atol=TOLERANCE):
+            report.add("sorties", f"{name}: its flight and viewpoints are not those of its "
+                       "sorties, one after the other", u)
+    times = []
+    for k, sortie in enumerate(sorties):
+        where = f"{name} sortie {k + 1}"
+        if k and not _same_point(sortie.flight[0], sorties[k - 1].flight[-1]):
+            report.add("sorties", f"{where} takes off at {_fmt(sortie.flight[0])}, not where "
+                       f"sortie {k} landed {_fmt(sorties[k - 1].flight[-1])}", u)
+        if fleet.return_to_launch and not _same_point(sortie.flight[0], sortie.flight[-1]):
+            report.add("return", f"{where} lands at {_fmt(sortie.flight[-1])}, not where it "
+                       f"took off {_fmt(sortie.flight[0])} (fleet.return)", u)
+        _check_order(report, u, sortie.viewpoints, sortie.flight)
+        length = polyline_length(sortie.flight)
+        seconds = _sortie_seconds(problem, sortie.flight, len(sortie.viewpoints))
+        times.append(seconds)
+        if abs(sortie.length - length) > TOLERANCE * max(1.0, length):
+            report.add("length", f"{where}: states {sortie.length:.6f} m, flies {length:.6f} m", u)
+        if abs(sortie.flight_time_s - seconds) > 1e-6 * max(1.0, seconds):
+            report.add("time", f"{where}: states {sortie.flight_time_s:.3f} s of flight, takes "
+                       f"{seconds:.3f} s", u)
+        if fleet.endurance is not None and seconds > fleet.endurance + 1e-6 * fleet.endurance:
+            report.add("endurance", f"{where} takes {seconds:.1f} s, beyond the endurance "
+                       f"{fleet.endurance:g} s", u)
+        if fleet.max_length is not None and length > fleet.max_length * (1 + 1e-9) + TOLERANCE:
+            report.add("endurance", f"{where} flies {length:.1f} m, beyond max_length "
+                       f"{fleet.max_length:g} m", u)
+    total = sum(times) + fleet.turnaround * max(len(times) - 1, 0)
+    if plan.flight_time_s is None or abs(plan.flight_time_s - total) > 1e-6 * max(1.0, total):
+        stated = "none" if plan.flight_time_s is None else f"{plan.flight_time_s:.3f} s"
+        report.add("time", f"{name}: states {stated} from first take-off to last landing, "
+                   f"takes {total:.3f} s", u)
+    return [total]
 
 
 def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray) -> np.ndarray:
@@ -257,6 +331,7 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     if instance.starts is not None and uavs != len(instance.starts):
         raise InputError("--uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
                          "start positions")
+    key, sites = placed_sites(instance, uavs)
     if len(solution.uavs) > uavs:
         report.add("uavs", f"the solution has {len(solution.uavs)} UAVs but the instance allows "
                    f"{uavs}" + ("" if problem is not None else " (verify --uavs checks another "
@@ -266,13 +341,17 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     _outside_vertices(report, problem.terrain, solution)
     if report.violations:  # nothing else is meaningful, and sampling far vertices is unbounded
         return report
+    uav_times: list[float] = []
     for u, plan in enumerate(solution.uavs):
         flight = plan.flight
         if len(flight):
             _check_flight(report, problem, u, flight)
         _check_order(report, u, plan.viewpoints, flight)
-        if instance.starts is not None and u < len(instance.starts):
-            _check_start(report, problem, u, flight)
+        if u < len(sites) and (len(flight) or key == "starts"):  # a fleet UAV may stay down
+            _check_start(report, problem, sites[u], u, flight,
+                         "start position" if key == "starts" else "launch site")
+        if instance.fleet is not None:
+            uav_times.extend(_check_sorties(report, problem, u, plan))
         flown = polyline_length(flight)
         report.flown_lengths.append(flown)
         if abs(plan.length - flown) > TOLERANCE * max(1.0, flown):
@@ -282,9 +361,19 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
             > TOLERANCE * max(1.0, report.total_length):
         report.add("length", f"total length stated as {solution.total_length:.6f} m, flown "
                    f"{report.total_length:.6f} m")
+    if instance.fleet is not None:
+        _check_makespan(report, solution, uav_times)
     _check_coverage(report, problem, solution, uavs)
     _check_claims(report, solution)
     return report
+
+
+def _check_makespan(report: Verification, solution: Solution, uav_times: list[float]) -> None:
+    report.makespan_s = max(uav_times, default=0.0)
+    stated = solution.makespan_s
+    if stated is None or abs(stated - report.makespan_s) > 1e-6 * max(1.0, report.makespan_s):
+        report.add("time", f"makespan stated as {'none' if stated is None else f'{stated:.3f} s'},"
+                   f" the last UAV lands after {report.makespan_s:.3f} s")
 
 
 def _check_coverage(report: Verification, problem: Problem, solution: Solution, uavs: int):
@@ -298,9 +387,19 @@ def _check_coverage(report: Verification, problem: Problem, solution: Solution, 
     report.targets = problem.visibility.n_targets
     report.uncoverable = coverage.n_uncoverable
     missing = report.coverable - report.seen
-    if missing:
+    unreached = solution.coverage.unreached
+    if missing and solution.status == "partial" and problem.instance.fleet is not None:
+        # a plan the fleet's limits cut short: what is left must be stated, and right
+        if unreached is None or unreached.targets != missing or \
+                unreached.beyond_one_sortie + unreached.not_flown != unreached.targets:
+            report.add("coverage", f"coverage: {missing} of {report.coverable} coverable targets "
+                       "are not seen, and coverage.unreached does not say so")
+    elif missing:
         report.add("coverage", f"coverage: {missing} of {report.coverable} coverable targets are "
                    f"not seen ({report.seen / max(report.coverable, 1):.1%} seen)")
+    if not missing and unreached is not None:
+        report.add("coverage", f"coverage.unreached counts {unreached.targets} targets, but every "
+                   "coverable target is seen")
     stated = solution.coverage
     if (stated.seen, stated.coverable, stated.targets, stated.uncoverable) != \
             (report.seen, report.coverable, report.targets, report.uncoverable):
@@ -346,3 +445,5 @@ def _check_claims(report: Verification, solution: Solution) -> None:
                                            else f"not {bound:.6f} m"))
     if status == "infeasible" and report.coverable and report.seen == report.coverable:
         report.add("claim", "status infeasible, yet the plan sees every coverable target")
+    if status == "partial" and report.seen == report.coverable:
+        report.add("claim", "status partial, yet the plan sees every coverable target")
