@@ -8,6 +8,14 @@ It prints progress on stderr and writes a Markdown report with the machine, the 
 seconds of every build stage and of the solver.  Every figure is measured in this one run, after
 a JIT warm-up; each measurement is repeated and the median reported (the machine is shared and
 noisy).  Solver times exclude the model build, which is reported separately.
+
+``--sections`` (or ``--only``) runs a part: ``model``, ``pdv``, ``visibility`` (default: all).
+The visibility section times the exact viewshed sweep, the pair-by-pair walk it replaced and,
+when GDAL's Python bindings can be imported, GDAL's ``ViewshedGenerate`` on the same viewpoints
+in the same run (single thread, CPU time, interleaved).  GDAL is looked for in this environment
+and then in Debian's ``python3-gdal`` (``apt-get install python3-gdal``), whose
+``/usr/lib/python3/dist-packages`` is appended to ``sys.path`` for the import only; without it
+the section reports tcover alone.
 """
 
 from __future__ import annotations
@@ -28,9 +36,10 @@ import numba
 import numpy as np
 
 from tcover.files import write_text_atomic
-from tcover.instance import parse_instance, read_instance
+from tcover.instance import SensorSpec, parse_instance, read_instance
 from tcover.problem import build_problem
 from tcover.solve import solve
+from tcover.visibility import NORMAL_VIEW, terrain_targets, view_bits, view_kinds_reference_batch
 
 STAGES = ("terrain", "exposure", "flight_graph", "candidates", "visibility", "coverage")
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
@@ -146,7 +155,8 @@ def section_growth(repeats: int, budget: int) -> list[str]:
                      f"{f['visibility']:.1f}× | {t:.1f}× |")
     lines += ["", "Exposure and every flight-graph sample trace one sight line per node and "
               "outpost (O(n) grid lines each), so they grow like nodes × side ≈ 8× per doubling; "
-              "visibility grows like candidates × targets × (crossings until the first blocker).",
+              "visibility (one viewshed sweep per candidate, linear in the grid) grows like "
+              "candidates × targets.",
               ""]
     return lines
 
@@ -214,11 +224,9 @@ def section_jacksboro(repeats: int) -> list[str]:
         f"**{rate / 1e6:.1f} M pairs/s** ({stages['visibility'] / p.candidates.count * 1e3:.1f} "
         "ms per exact viewshed on 2 threads); "
         f"{normal.sum() / pairs:.1%} of the pairs see each other.",
-        f"- beside `gdal_viewshed`: about 1 ms per viewshed on this DEM, i.e. "
-        f"~{p.visibility.n_targets / 1e-3 / 1e6:.0f} M pairs/s, but only ~99% right near "
-        "horizons; tcover's rows are exact under the R3 rule (checked against the reference on "
-        "random terrains), which costs about "
-        f"{p.visibility.n_targets / 1e-3 / rate:.0f}× the time.",
+        "- the rows are exact under the R3 rule (the viewshed sweep, equal bit for bit to the "
+        "pair-by-pair walk and the reference); *Visibility beside GDAL* below times them against "
+        "GDAL's viewshed in the same run.",
         f"- with viewing cones (30°/60°) the visibility stage took "
         f"{cone_stages['visibility']:.2f} s (the cone test rejects pairs before the sight line "
         "is traced).",
@@ -230,6 +238,247 @@ def section_jacksboro(repeats: int) -> list[str]:
         f"{pc.visibility.nbytes / (pc.candidates.count * pc.visibility.n_targets):.3f} bytes per "
         "pair (normal and partial bits).", "",
     ]
+
+
+# --------------------------------------------------------------------------------------------
+# Visibility beside GDAL.
+
+#: Where Debian's python3-gdal installs the ``osgeo`` package.
+DEBIAN_DIST_PACKAGES = "/usr/lib/python3/dist-packages"
+
+
+def load_gdal():
+    """GDAL's Python bindings (single-threaded), or ``None`` when they cannot be imported.
+
+    This environment is tried first, then Debian's ``python3-gdal``: its ``dist-packages`` is
+    appended to ``sys.path`` (after this environment's own packages) for the import and removed
+    again.  Only ``gdal`` itself is used, with raw ``ReadRaster``/``WriteRaster`` buffers:
+    Debian's ``gdal_array`` is built for Debian's numpy 1.x and does not load beside numpy 2.
+    """
+    os.environ["GDAL_NUM_THREADS"] = "1"
+    try:
+        from osgeo import gdal
+    except ImportError:
+        if not Path(DEBIAN_DIST_PACKAGES).is_dir() or DEBIAN_DIST_PACKAGES in sys.path:
+            return None
+        sys.path.append(DEBIAN_DIST_PACKAGES)
+        try:
+            from osgeo import gdal
+        except ImportError:
+            return None
+        finally:
+            sys.path.remove(DEBIAN_DIST_PACKAGES)
+    gdal.UseExceptions()
+    gdal.SetConfigOption("GDAL_NUM_THREADS", "1")
+    return gdal
+
+
+class GdalViewshed:
+    """``gdal.ViewshedGenerate`` on a terrain held as an in-memory raster, with settings
+    comparable to tcover's: the observer at the viewpoint's altitude (observer height = altitude
+    minus the DEM at its cell), targets on the ground (target height 0), unlimited range, no
+    earth curvature, the default ``GVM_Edge`` mode."""
+
+    def __init__(self, gdal, terrain):
+        self.gdal = gdal
+        self.terrain = terrain
+        ny, nx = terrain.shape
+        self.dataset = gdal.GetDriverByName("MEM").Create("", nx, ny, 1, gdal.GDT_Float64)
+        top = terrain.y0 + (ny - 1) * terrain.dy
+        self.dataset.SetGeoTransform([terrain.x0 - terrain.dx / 2, terrain.dx, 0.0,
+                                      top + terrain.dy / 2, 0.0, -terrain.dy])
+        self.band = self.dataset.GetRasterBand(1)
+        north_first = np.ascontiguousarray(terrain.los_heights[::-1], dtype=np.float64)
+        self.band.WriteRaster(0, 0, nx, ny, north_first.tobytes())
+
+    def __call__(self, viewpoint) -> np.ndarray:
+        """``(ny, nx)`` bool, rows south first: the cells GDAL marks visible."""
+        t = self.terrain
+        x, y, z = (float(v) for v in viewpoint)
+        i, j = t.nearest_node(x, y)
+        out = self.gdal.ViewshedGenerate(self.band, "MEM", "", [], x, y,
+                                         z - float(t.los_heights[i, j]), 0.0, 255.0, 0.0, 0.0,
+                                         -1.0, 0.0, self.gdal.GVM_Edge, 0.0)
+        raster = out.GetRasterBand(1).ReadRaster()
+        ny, nx = t.shape
+        return np.frombuffer(raster, dtype=np.uint8).reshape(ny, nx)[::-1] == 255
+
+
+def jacksboro_visibility_problem():
+    """``instances/real/jacksboro.json`` with ``candidates.max = 1000`` and unlimited range."""
+    path = Path(__file__).resolve().parent.parent / "instances" / "real" / "jacksboro.json"
+    spec = json.loads(path.read_text())
+    spec["candidates"] = {"stride": 1, "max": 1000}
+    spec.pop("sensor", None)
+    return build_problem(parse_instance(json.dumps(spec), base_dir=path.parent,
+                                        name="jacksboro"))
+
+
+def _unpack(bits: np.ndarray, n: int) -> np.ndarray:
+    return np.unpackbits(bits, axis=-1, count=n, bitorder="little").astype(bool)
+
+
+def measure_visibility(problem, repeats: int, gdal, chunk: int = 48, old_every: int = 8) -> dict:
+    """Single-thread CPU time per viewpoint of the sweep, the walk and GDAL (interleaved chunk
+    by chunk, the order rotating between repeats; medians over the repeats), the sweep's counts,
+    its rows against the walk's (every pair) and the reference's (a sample), and GDAL's
+    agreement with the exact rows."""
+    terrain, points = problem.terrain, problem.candidates.xyz
+    targets = terrain_targets(terrain)
+    sensor = SensorSpec()
+    n, k = targets.flat.size, len(points)
+    viewshed = GdalViewshed(gdal, terrain) if gdal is not None else None
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        view_bits(terrain, points[:2], targets, sensor)
+        view_bits(terrain, points[:2], targets, sensor, method="walk")
+        rows = np.zeros((k, (n + 7) // 8), dtype=np.uint8)
+        gdal_rows = np.zeros_like(rows)
+        counts = np.zeros((k, 4), dtype=np.int64)
+        old_idx = np.arange(0, k, old_every)
+        times = {"sweep": [], "walk": [], "gdal": []}
+        for rep in range(repeats):
+            spent = {"sweep": 0.0, "walk": 0.0, "gdal": 0.0}
+            for start in range(0, k, chunk):
+                part = np.arange(start, min(start + chunk, k))
+                olds = part[np.isin(part, old_idx)]
+                order = ["sweep", "walk", "gdal"]
+                order = order[rep % 3:] + order[:rep % 3]
+                for what in order:
+                    if what == "sweep":
+                        t0 = time.process_time()
+                        bits, _, c = view_bits(terrain, points[part], targets, sensor,
+                                               stats=True)
+                        spent["sweep"] += time.process_time() - t0
+                        if rep == 0:
+                            rows[part], counts[part] = bits, c
+                    elif what == "walk" and olds.size:
+                        t0 = time.process_time()
+                        view_bits(terrain, points[olds], targets, sensor, method="walk")
+                        spent["walk"] += time.process_time() - t0
+                    elif what == "gdal" and viewshed is not None:
+                        for q in part:
+                            t0 = time.process_time()
+                            seen = viewshed(points[q])
+                            spent["gdal"] += time.process_time() - t0
+                            if rep == 0:
+                                gdal_rows[q] = np.packbits(seen.ravel()[targets.flat],
+                                                           bitorder="little")
+            times["sweep"].append(spent["sweep"] / k)
+            times["walk"].append(spent["walk"] / max(len(old_idx), 1))
+            times["gdal"].append(spent["gdal"] / k)
+    finally:
+        numba.set_num_threads(threads)
+    # Every row against the walking kernel (both threads).
+    t0 = time.perf_counter()
+    walk_rows, _ = view_bits(terrain, points, targets, sensor, method="walk")
+    walk_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    view_bits(terrain, points, targets, sensor)
+    sweep_wall = time.perf_counter() - t0
+    mismatched = int(np.unpackbits(rows ^ walk_rows).sum())
+    # A sample of pairs against the plain reference rule.
+    rng = np.random.default_rng(0)
+    vp = rng.integers(k, size=4000)
+    tp = rng.integers(n, size=4000)
+    kinds = view_kinds_reference_batch(terrain, points[vp], targets.xyz[tp], targets.normals[tp],
+                                       sensor)
+    ours = (rows[vp, tp >> 3] >> (tp & 7)) & 1
+    ref_mismatched = int(((kinds == NORMAL_VIEW) != ours.astype(bool)).sum())
+    result = {
+        "targets": n, "viewpoints": k, "old_viewpoints": len(old_idx),
+        "sweep_ms": statistics.median(times["sweep"]) * 1e3,
+        "walk_ms": statistics.median(times["walk"]) * 1e3,
+        "gdal_ms": statistics.median(times["gdal"]) * 1e3 if viewshed is not None else None,
+        "decided": counts[:, 0].sum() / (n * k), "walked": counts[:, 3].sum() / (n * k),
+        "given_up": int(counts[:, 2].sum()), "horizon": int(counts[:, 1].max()),
+        "mismatched": mismatched, "ref_pairs": len(vp), "ref_mismatched": ref_mismatched,
+        "visible": np.unpackbits(rows).sum() / (n * k),
+        "sweep_wall_2t": sweep_wall / k * 1e3, "walk_wall_2t": walk_wall / k * 1e3,
+        "threads": threads,
+    }
+    if viewshed is not None:
+        agree = inter = union = 0
+        for q in range(k):
+            ours, g = _unpack(rows[q], n), _unpack(gdal_rows[q], n)
+            agree += int((ours == g).sum())
+            inter += int((ours & g).sum())
+            union += int((ours | g).sum())
+        result["gdal_agreement"] = agree / (n * k)
+        result["gdal_iou"] = inter / max(union, 1)
+        result["gdal_version"] = gdal.__version__
+    return result
+
+
+def section_visibility(repeats: int) -> list[str]:
+    gdal = load_gdal()
+    log("visibility: GDAL " + (gdal.__version__ if gdal is not None else "not available"))
+    cases = []
+    log("visibility: building jacksboro")
+    cases.append(("Jacksboro 344×403 (`instances/real/jacksboro.json`, `candidates.max = "
+                  "1000`, no range)", jacksboro_visibility_problem(), 2.0))
+    log("visibility: building hills 512²")
+    cases.append(("hills 512² (generated, `candidates.max = 500`)",
+                  build_problem(parse_instance(json.dumps(
+                      generated(512, "hills", candidates={"max": 500})))), 3.0))
+    results = []
+    for label, problem, target in cases:
+        log(f"visibility: measuring {label}")
+        results.append((label, measure_visibility(problem, repeats, gdal), target))
+    have_gdal = gdal is not None
+    lines = ["## Visibility beside GDAL", "",
+             "Exact visibility rows per viewpoint, unlimited sensor range, no cones: the "
+             "viewshed sweep (`tcover/viewshed.py`, *tcover-new*), the pair-by-pair walk it "
+             "replaced (`view_bits(..., method=\"walk\")`, *tcover-old*) and "
+             + (f"GDAL {gdal.__version__}'s `ViewshedGenerate` (Debian `python3-gdal`, in this "
+                "process, `GDAL_NUM_THREADS=1`; observer at the viewpoint's altitude, target "
+                "height 0, no curvature, `GVM_Edge`)"
+                if have_gdal else "GDAL's `ViewshedGenerate` — **not available here** "
+                "(`apt-get install python3-gdal` to compare)")
+             + ". Single thread (`numba.set_num_threads(1)`), CPU time (`time.process_time`) "
+             f"per viewpoint; the three are interleaved in chunks of 48 viewpoints, the order "
+             f"rotating, and each figure is the median of {repeats} passes. tcover-old is timed "
+             "on every 8th viewpoint (it is slow). Rows are tcover-new's; *mismatches* counts "
+             "the pairs where they differ from tcover-old over **every** pair (and from the "
+             "plain reference rule on a random sample of pairs).", "",
+             "| terrain | targets | viewpoints | GDAL ms | tcover-new ms | new / GDAL | "
+             "tcover-old ms | old / GDAL | old / new | decided by the sweep | walked | "
+             "mismatches vs old | vs reference | GDAL agreement | GDAL IoU |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    verdicts = []
+    for label, r, target in results:
+        g = r["gdal_ms"]
+        gdal_cells = (f"{g:.2f}", f"**{r['sweep_ms'] / g:.2f}×**", f"{r['walk_ms'] / g:.1f}×",
+                      f"{r['gdal_agreement']:.2%}", f"{r['gdal_iou']:.3f}") if g else ("–",) * 5
+        lines.append(
+            f"| {label} | {r['targets']:,} | {r['viewpoints']} | {gdal_cells[0]} | "
+            f"{r['sweep_ms']:.2f} | {gdal_cells[1]} | {r['walk_ms']:.2f} | {gdal_cells[2]} | "
+            f"{r['walk_ms'] / r['sweep_ms']:.1f}× | {r['decided']:.3%} | {r['walked']:.3%} | "
+            f"**{r['mismatched']}** | {r['ref_mismatched']}/{r['ref_pairs']:,} | "
+            f"{gdal_cells[3]} | {gdal_cells[4]} |")
+        name = label.split(" (")[0]
+        tail = (f"{r['walk_ms'] / r['sweep_ms']:.1f}× faster than tcover-old; "
+                f"{r['visible']:.1%} of the pairs see each other; largest horizon "
+                f"{r['horizon']} vertices; {r['given_up']} sectors given up; on {r['threads']} "
+                f"threads tcover-new takes {r['sweep_wall_2t']:.2f} ms per viewpoint (wall "
+                f"clock), tcover-old {r['walk_wall_2t']:.2f} ms.")
+        if g:
+            ok = r["sweep_ms"] / g <= target
+            verdicts.append(f"- {name}: tcover-new at **{r['sweep_ms'] / g:.2f}× GDAL** "
+                            f"({'meets' if ok else 'misses'} the ≤ {target:.1f}× target), "
+                            + tail)
+        else:
+            verdicts.append(f"- {name}: tcover-new {r['sweep_ms']:.2f} ms per viewpoint, " + tail)
+    lines += ["", *verdicts, "",
+              "*Decided by the sweep*: the share of (viewpoint, target) pairs whose sight line "
+              "the exact horizon settled with a margin beyond its float error bound; the rest "
+              "(the targets next to the viewpoint, near ties, viewpoints the sweep does not take) "
+              "are walked with the line-of-sight kernel itself, so tcover-new's rows are "
+              "tcover-old's bit for bit. GDAL interpolates the horizon between neighbouring "
+              "cells and is not exact under the R3 rule; its agreement is over every pair, its "
+              "IoU that of the visible sets pooled over all viewpoints.", ""]
+    return lines
 
 
 def timed_solves(problem, uavs: int, repeats: int, **params):
@@ -314,9 +563,15 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--budget", type=int, default=2000)
     parser.add_argument("--overwrite", action="store_true", help="replace an existing report")
-    parser.add_argument("--sections", default="model,pdv",
-                        help="comma-separated sections to run: model, pdv")
+    parser.add_argument("--sections", "--only", dest="sections",
+                        default="model,pdv,visibility",
+                        help="comma-separated sections to run: model, pdv, visibility")
     args = parser.parse_args(argv)
+    sections = set(args.sections.split(","))
+    unknown = sections - {"model", "pdv", "visibility"}
+    if unknown:
+        parser.error(f"unknown section(s) {', '.join(sorted(unknown))}; "
+                     "choose from model, pdv, visibility")
 
     log("JIT warm-up")
     build_problem(parse_instance(json.dumps(generated(16, "hills"))))
@@ -324,7 +579,6 @@ def main(argv=None) -> int:
     cones["sensor"] = {"cones": {}}
     build_problem(parse_instance(json.dumps(cones)))
 
-    sections = set(args.sections.split(","))
     lines = ["# Performance", "",
              "Written by `python benchmarks/perf.py -o reports/perf.md --overwrite`.", "",
              "## Machine", "", *machine(), ""]
@@ -335,6 +589,8 @@ def main(argv=None) -> int:
         lines += section_jacksboro(args.repeats)
     if "pdv" in sections:
         lines += section_pdv(args.repeats)
+    if "visibility" in sections:
+        lines += section_visibility(args.repeats)
     write_text_atomic(args.output, "\n".join(lines), overwrite=args.overwrite)
     log(f"wrote {args.output}")
     return 0

@@ -9,6 +9,13 @@ tangent plane at ``p``, differ by more than ``opposite_deg`` (:func:`views_oppos
 
 Rows are bits over the targets (``numpy.packbits`` order, little-endian within a byte): 1 bit per
 (candidate, target) pair, two with cones.
+
+The rows are computed by the viewshed sweep of :mod:`tcover.viewshed`: per viewpoint, an exact
+horizon decides almost every sight line without walking it, and the few pairs too close to call
+are walked with :func:`tcover.los.segment_blocked`, so every row equals the pair-by-pair walk
+(``view_bits(..., method="walk")``, :func:`_visibility_bits`) and the reference
+(:func:`view_reference`) bit for bit.  Range and cones are applied per pair, with the same
+arithmetic, before the sight line.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from tcover.los import (
     segments_blocked_reference_batch,
 )
 from tcover.terrain import Terrain
+from tcover.viewshed import sweep_view_bits
 
 NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW = 0, 1, 2
 
@@ -248,25 +256,48 @@ def terrain_targets(terrain: Terrain) -> Targets:
                    tangent_v=v.reshape(-1, 3)[flat])
 
 
-def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets,
-              sensor: SensorSpec) -> tuple[np.ndarray, np.ndarray | None]:
+#: Kernels of :func:`view_bits`: the viewshed sweep (default) and the pair-by-pair walk.
+METHODS = ("sweep", "walk")
+
+
+def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: SensorSpec, *,
+              method: str = "sweep", stats: bool = False):
     """Packed normal and partial (``None`` without cones) view rows of arbitrary viewpoints
-    ``points`` ``(K, 3)`` over the targets (fast kernel)."""
+    ``points`` ``(K, 3)`` over the targets (fast kernels).
+
+    ``method="sweep"`` (:mod:`tcover.viewshed`) decides most pairs from an exact horizon per
+    viewpoint and walks the rest; ``"walk"`` walks every pair with
+    :func:`~tcover.los.segment_blocked`.  Both give the same rows bit for bit.  With
+    ``stats=True`` the sweep also returns its ``(K, 4)`` counts (pairs decided by the sweep,
+    largest horizon, sectors given up, pairs walked) as a third value.
+    """
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    n_bytes = (targets.flat.size + 7) // 8
-    normal_bits = np.zeros((points.shape[0], n_bytes), dtype=np.uint8)
     use_cones = sensor.cones is not None
-    partial_bits = np.zeros_like(normal_bits) if use_cones else np.zeros((0, n_bytes), np.uint8)
     range2 = np.inf if sensor.range is None else sensor.range**2
     cos0, cosmax = _cone_cosines(sensor) if use_cones else (0.0, 0.0)
-    _visibility_bits(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
-                     points, targets.xyz, targets.normals, range2, use_cones, cos0, cosmax,
-                     LOS_EPS, normal_bits, partial_bits)
-    return normal_bits, (partial_bits if use_cones else None)
+    if method == "sweep":
+        normal_bits, partial_bits, counts = sweep_view_bits(
+            terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy, points,
+            targets.flat, targets.xyz, targets.normals, range2, use_cones, cos0, cosmax,
+            LOS_EPS)
+    elif method == "walk":
+        n_bytes = (targets.flat.size + 7) // 8
+        normal_bits = np.zeros((points.shape[0], n_bytes), dtype=np.uint8)
+        partial_bits = (np.zeros_like(normal_bits) if use_cones
+                        else np.zeros((0, n_bytes), np.uint8))
+        _visibility_bits(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
+                         points, targets.xyz, targets.normals, range2, use_cones, cos0, cosmax,
+                         LOS_EPS, normal_bits, partial_bits)
+        counts = np.zeros((points.shape[0], 4), dtype=np.int64)
+        counts[:, 3] = targets.flat.size
+    else:
+        raise ValueError(f"unknown visibility method {method!r}; choose from {METHODS}")
+    rows = normal_bits, (partial_bits if use_cones else None)
+    return (*rows, counts) if stats else rows
 
 
 def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec) -> Visibility:
-    """Visibility rows of every candidate over every valid target (fast kernel)."""
+    """Visibility rows of every candidate over every valid target (the viewshed sweep)."""
     targets = terrain_targets(terrain)
     normal_bits, partial_bits = view_bits(terrain, candidates.xyz, targets, sensor)
     return Visibility(target_flat=targets.flat, target_xyz=targets.xyz, normals=targets.normals,

@@ -166,3 +166,20 @@ def test_batch_reference_view_kinds_match_the_scalar_reference(cone_problem):
                              vis.normals[b], cone_problem.instance.sensor) for a, b in zip(k, p, strict=True)]
     assert batch.tolist() == scalar
     assert {NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW} <= set(scalar)
+
+
+def test_sweep_rows_equal_the_walking_kernel_on_the_fixtures(hills_problem, cone_problem,
+                                                             demo_problem):
+    """The model's rows (the viewshed sweep) are the pair-by-pair kernel's, bit for bit."""
+    from tcover.visibility import terrain_targets, view_bits
+
+    for problem in (hills_problem, cone_problem, demo_problem):
+        vis, sensor = problem.visibility, problem.instance.sensor
+        walk_normal, walk_partial = view_bits(problem.terrain, problem.candidates.xyz,
+                                              terrain_targets(problem.terrain), sensor,
+                                              method="walk")
+        np.testing.assert_array_equal(vis.normal_bits, walk_normal)
+        if sensor.cones is None:
+            assert vis.partial_bits is None and walk_partial is None
+        else:
+            np.testing.assert_array_equal(vis.partial_bits, walk_partial)
