@@ -16,6 +16,22 @@
    (flight distances), opened into a path by dropping its longest edge.  With start positions,
    clusters are the start positions' nearest candidates within their component, the tour
    includes the start, and it is opened at the start (the longer of its two edges dropped).
+   Several UAVs at one start node split its candidates by k-means (seeded as above).
+
+Missions (a ``fleet`` section, DESIGN.md §9): what fits the method naturally, and nothing more.
+
+* **Launch sites** are start positions: the UAV's cluster is the candidates nearest its site in
+  its component, and a site several UAVs share (one shared launch site, say) has its candidates
+  split among them by k-means, one cluster each — without that, the first UAV at a site would
+  get every candidate and the others none.
+* **return**: the Christofides tour is kept closed instead of opened — through the launch site
+  when there is one (the sortie takes off there and returns), otherwise from the cluster's
+  first guard (the one seeing the most), which becomes the UAV's base.  Each UAV flies one
+  sortie, its cluster's tour.
+* **Refused** (not declared, so ``tcover solve`` says so before building anything): endurance
+  or ``max_length``, several sorties, and the makespan objective.  The method fixes one
+  cluster per UAV and one tour per cluster before any flight time is known; cutting tours
+  into sorties or balancing finishing times would be a different method, not method B.
 
 The redundancy the paper blames for B's poor results — targets seen by the guards of several
 clusters — is counted in the statistics (``redundant_targets``).
@@ -88,13 +104,30 @@ def open_tour(nodes: list[int], d: np.ndarray, fixed: int | None = None) -> list
     return ring if d[fixed, ring[-1]] >= d[fixed, ring[1]] else [fixed] + ring[1:][::-1]
 
 
+def closed_tour(nodes: list[int], d: np.ndarray, fixed: int | None = None) -> list[int]:
+    """A Christofides tour over ``nodes`` (indices into the symmetric metric ``d``) kept
+    closed: the cycle's nodes in order from ``fixed`` (default: the first of ``nodes``), the
+    return to it implied."""
+    if not nodes:
+        return []
+    first = nodes[0] if fixed is None else fixed
+    if len(nodes) <= 3:  # every order is the same cycle
+        return [first] + [n for n in nodes if n != first]
+    graph = nx.Graph()
+    graph.add_weighted_edges_from((a, b, float(d[a, b])) for i, a in enumerate(nodes)
+                                  for b in nodes[i + 1:])
+    cycle = nx.algorithms.approximation.christofides(graph, weight="weight")[:-1]
+    at = cycle.index(first)
+    return cycle[at:] + cycle[:at]
+
+
 class DecoupledBSolver:
     """Method B of the paper: cluster by distance, guard each cluster, Christofides paths."""
 
     name = "decoupled-b"
     description = ("method B: k-means clusters of the exposure surface, a greedy guard set per "
-                   "cluster, Christofides tours opened into paths")
-    capabilities = Capabilities(cones=True, starts=True, exact=False)
+                   "cluster, Christofides tours opened into paths (kept closed with return)")
+    capabilities = Capabilities(cones=True, starts=True, exact=False, launch=True, returns=True)
     parameters = ()
 
     def available(self) -> bool:
@@ -105,16 +138,7 @@ class DecoupledBSolver:
         coverage = problem.coverage_for(uavs)
         xy = cands.xyz[:, :2]
         if problem.start_nodes is not None:
-            starts = problem.graph.xyz[problem.start_nodes, :2]
-            comps = [problem.graph.component_of(s) for s in problem.start_nodes]
-            owner = np.full(cands.count, -1)
-            for c in set(comps):
-                mine = np.flatnonzero(cands.component == c)
-                uav_ids = [u for u in range(uavs) if comps[u] == c]
-                near = np.argmin(np.linalg.norm(xy[mine, None] - starts[None, uav_ids], axis=2),
-                                 axis=1)
-                owner[mine] = np.array(uav_ids)[near]
-            return [np.flatnonzero(owner == u) for u in range(uavs)]
+            return self._placed_clusters(problem, uavs, rng)
         active = list(coverage.active_components)
         members = [np.flatnonzero(cands.component == c) for c in active]
         clusters = []
@@ -122,6 +146,33 @@ class DecoupledBSolver:
             labels = kmeans_labels(xy[idx], k, rng)
             clusters += [idx[labels == c] for c in range(k)]
         return clusters + [np.zeros(0, dtype=np.int64)] * (uavs - len(clusters))
+
+    @staticmethod
+    def _placed_clusters(problem, uavs, rng) -> list[np.ndarray]:
+        """Clusters when the UAVs' start positions or launch sites are given: each candidate
+        goes to the nearest (horizontally) distinct site in its component; the candidates of a
+        site several UAVs share are split among them by k-means."""
+        cands = problem.candidates
+        xy = cands.xyz[:, :2]
+        nodes = [int(n) for n in problem.start_nodes]
+        sites = list(dict.fromkeys(nodes))  # distinct, in UAV order
+        where = problem.graph.xyz[sites, :2]
+        comps = [problem.graph.component_of(n) for n in sites]
+        owner = np.full(cands.count, -1)
+        for c in set(comps):
+            mine = np.flatnonzero(cands.component == c)
+            ids = [i for i in range(len(sites)) if comps[i] == c]
+            near = np.argmin(np.linalg.norm(xy[mine, None] - where[None, ids], axis=2), axis=1)
+            owner[mine] = np.array(ids)[near]
+        clusters: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * uavs
+        for i, site in enumerate(sites):
+            members = np.flatnonzero(owner == i)
+            sharing = [u for u in range(uavs) if nodes[u] == site]
+            labels = kmeans_labels(xy[members], min(len(sharing), max(len(members), 1)), rng) \
+                if len(sharing) > 1 else np.zeros(len(members), dtype=int)
+            for j, u in enumerate(sharing):
+                clusters[u] = members[labels == j]
+        return clusters
 
     @staticmethod
     def _metric(problem, chosen: list[int], start: int | None) -> np.ndarray:
@@ -172,6 +223,8 @@ class DecoupledBSolver:
             guards[cluster_of[k]].append(k)
         seen_by = [coverable_by(vis, cands, np.array(g, dtype=int)) & coverable for g in guards]
         multiplicity = np.sum(seen_by, axis=0) if seen_by else np.zeros(vis.n_targets)
+        fleet = problem.instance.fleet
+        closed = fleet is not None and fleet.return_to_launch
         routes, timed_out = [], False
         clock.note(f"decoupled-b: tours of {len(guards)} clusters")
         for u, chosen in enumerate(guards):
@@ -183,8 +236,9 @@ class DecoupledBSolver:
                 except DeadlineExpired:
                     timed_out = True
                 else:
-                    order = open_tour(list(range(len(metric))), metric,
-                                      fixed=None if fixed is None else len(chosen))
+                    tour = closed_tour if closed else open_tour
+                    order = tour(list(range(len(metric))), metric,
+                                 fixed=None if fixed is None else len(chosen))
                     routes.append([chosen[i] for i in order if i < len(chosen)])
                     continue
             routes.append(self._known_chain(problem, chosen))  # best so far

@@ -95,7 +95,7 @@ def plan_of_sorties(sorties: list[Sortie], turnaround: float) -> UAVPlan:
 # What a sortie can reach
 
 
-def _single_sortie_reach(problem, base: int | None) -> tuple[np.ndarray, np.ndarray]:
+def single_sortie_reach(problem, base: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Per candidate, the length (m) and flight time (s) of the cheapest sortie that visits
     only it: from ``base`` and back (``return``) or from ``base`` on (open), or, without a
     base, a take-off and landing at the candidate itself."""
@@ -118,7 +118,7 @@ def reachable_candidates(problem, base: int | None) -> np.ndarray:
     """``(n_candidates,)`` bool: the viewpoints one sortie from ``base`` can visit within the
     fleet's endurance and length (both inclusive)."""
     fleet = problem.instance.fleet
-    length, seconds = _single_sortie_reach(problem, base)
+    length, seconds = single_sortie_reach(problem, base)
     ok = np.isfinite(length) & np.isfinite(seconds)
     if fleet.max_length is not None:
         ok &= length <= fleet.max_length
@@ -127,9 +127,17 @@ def reachable_candidates(problem, base: int | None) -> np.ndarray:
     return ok
 
 
-def _bases(problem) -> list[int | None]:
+def _bases(problem, routes: list[list[int]] | None = None) -> list[int | None]:
+    """The bases sorties return to: the launch nodes; without launch sites, with ``return``,
+    the first viewpoint of each flying UAV (given its ``routes``); otherwise ``[None]`` (a
+    sortie may take off at any viewpoint, where the last one landed)."""
     starts = problem.start_nodes
-    return [None] if starts is None else sorted(set(int(n) for n in starts))
+    if starts is not None:
+        return sorted(set(int(n) for n in starts))
+    if routes is not None and problem.instance.fleet.return_to_launch:
+        firsts = {int(problem.candidates.graph_node[r[0]]) for r in routes if len(r)}
+        return sorted(firsts) or [None]
+    return [None]
 
 
 def check_reach(problem) -> None:
@@ -145,7 +153,7 @@ def check_reach(problem) -> None:
         return
     lengths, times = [], []
     for base in _bases(problem):
-        length, seconds = _single_sortie_reach(problem, base)
+        length, seconds = single_sortie_reach(problem, base)
         if base is not None:
             same = problem.candidates.component == problem.graph.component_of(base)
             length, seconds = length[same], seconds[same]
@@ -173,7 +181,7 @@ def unreached_figures(problem, routes: list[list[int]], uavs: int) -> Unreached 
     if left == 0:
         return None
     reach = np.zeros(problem.candidates.count, dtype=bool)
-    for base in _bases(problem):
+    for base in _bases(problem, routes):
         reach |= reachable_candidates(problem, base)
     reachable = coverable_by(problem.visibility, problem.candidates, np.flatnonzero(reach))
     beyond = int((coverage.coverable & ~seen & ~reachable).sum())

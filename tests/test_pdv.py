@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 import instances
 from conftest import build, instance_dict
-from solvers.pdv import FREE, Route
+from solvers.pdv import FREE, PDVSolver, Route
 from tcover.coverage import SeenTracker, coverable_by
 from tcover.instance import parse_instance
 from tcover.solve import solve
@@ -268,3 +268,30 @@ def test_partial_views_count_only_in_opposite_pairs():
         [np.flatnonzero((problem.candidates.xyz == v).all(1))[0] for v in viewpoints])]
         .any(axis=0) & problem.coverage.coverable).sum())
     assert pairs_only > 0  # some targets are seen only through an opposite pair
+
+
+# --------------------------------------------------------------------------------------------
+# Missions (issue 12; tests/test_pdv_fleet.py has the rest): without a fleet, the paper's run.
+
+
+def test_without_a_fleet_the_run_is_the_papers():
+    """No ``fleet`` section: no sorties in the result, the paper's trace, the plan unchanged
+    (the replay above holds it to every pick)."""
+    problem = build(instances.demo())
+    result = PDVSolver().solve(problem, 3, {"alpha": 0.7, "beta": 0.22}, 0, None)
+    assert result.sorties is None
+    assert result.statistics["trace_columns"] == ["phase", "candidate", "uav", "gain",
+                                                  "insertion_m"]
+    assert "stopped" not in result.statistics
+
+
+def test_with_a_fleet_the_trace_names_the_sortie_and_its_seconds():
+    data = instances.demo()
+    data["fleet"] = {"launch": [940, 220], "return": True, "endurance": 600, "sorties": 3}
+    problem = build(data)
+    result = PDVSolver().solve(problem, 3, {"alpha": 0.7, "beta": 0.22}, 0, None)
+    assert result.sorties is not None and len(result.sorties) == 3
+    columns = result.statistics["trace_columns"]
+    assert columns[3] == "sortie" and columns[-1] == "insertion_s"
+    assert all(len(row) == len(columns) for row in result.statistics["trace"])
+    assert result.statistics["stopped"] in ("everything seen", "nothing fits")

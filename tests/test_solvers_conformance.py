@@ -187,3 +187,75 @@ def test_every_solver_declares_itself(solver):
     assert s.name == solver and s.description
     assert isinstance(s.available(), bool)
     assert {p.name for p in s.parameters} == set(s.parameters and [p.name for p in s.parameters])
+
+
+# --------------------------------------------------------------------------------------------
+# The mission model (issue 12): every capability a solver declares, judged by the verifier.
+
+#: Fleet cases: the fleet keys added to a small instance, and the capabilities they ask for.
+#: ``endurance`` is a factor of the longest single-viewpoint round trip from the launch site,
+#: so the limit always admits a plan: 1.6 lets every viewpoint be reached but not all in one
+#: sortie; 0.8 leaves some beyond reach (a ``partial`` plan).
+FLEET_CASES = {
+    "speeds": {},
+    "launch-return": {"launch": "site", "return": True},
+    "endurance-sorties": {"launch": "site", "return": True, "endurance": 1.6, "sorties": 4,
+                          "turnaround": 30},
+    "endurance-too-short": {"launch": "site", "return": True, "endurance": 0.8, "sorties": 2},
+    "open-sorties": {"endurance": 1.6, "sorties": 3},
+    "makespan": {"launch": "site", "return": True, "objective": "makespan"},
+}
+
+
+def _fleet_instance(case: str, terrain_seed: int) -> dict:
+    """small-hills (25 viewpoints at most) with a fleet: the launch site is the flyable node
+    nearest the centre of the largest flight-graph component."""
+    data = instances.capped(instances.small_hills, 25)()
+    data["terrain"]["generator"]["seed"] = terrain_seed
+    data["name"] = f"fleet-{case}-{terrain_seed}"
+    base = build(data)
+    g = base.graph
+    xs, ys = base.terrain.node_xy(g.node_flat)
+    big = g.component == np.bincount(g.component).argmax()
+    cx, cy = xs[big].mean(), ys[big].mean()
+    k = np.flatnonzero(big)[np.argmin(np.hypot(xs[big] - cx, ys[big] - cy))]
+    fleet = {"speed": {"cruise": 8, "climb": 3, "descent": 2, "capture": 1}}
+    for key, value in FLEET_CASES[case].items():
+        fleet[key] = [float(xs[k]), float(ys[k])] if value == "site" else value
+    if "endurance" in fleet:
+        from tcover.missions import single_sortie_reach
+
+        probe = dict(data, fleet={key: v for key, v in fleet.items() if key != "endurance"})
+        p = build(probe)
+        bases = [None] if p.start_nodes is None else [int(p.start_nodes[0])]
+        _, seconds = single_sortie_reach(p, bases[0])
+        finite = seconds[np.isfinite(seconds)]
+        fleet["endurance"] = round(float(finite.max()) * fleet["endurance"], 1)
+    data["fleet"] = fleet
+    return data
+
+
+@pytest.mark.parametrize("terrain_seed", [1, 5])
+@pytest.mark.parametrize("case", list(FLEET_CASES))
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_declared_mission_capability_gives_verified_missions(solver, case, terrain_seed):
+    from tcover.solve import needed_capabilities
+
+    data = _fleet_instance(case, terrain_seed)
+    instance = parse_instance(json.dumps(data))
+    caps = get_solver(solver).capabilities
+    problem = build(data)
+    if not all(getattr(caps, c) for c, _ in needed_capabilities(instance)):
+        with pytest.raises(InputError, match="does not support"):
+            solve(problem, solver, seed=0)
+        return
+    solution = solve(problem, solver, seed=0, time_limit=60)
+    report = verify_solution(instance, solution, problem)
+    assert report.valid, [v.message for v in report.violations]
+    assert solution.status in ("feasible", "optimal", "partial")
+    assert (solution.status == "partial") == (solution.coverage.seen < solution.coverage.coverable)
+    assert all(len(p.sorties) <= instance.fleet.sorties for p in solution.uavs)
+    if case == "endurance-sorties":  # every viewpoint can be reached, just not at once
+        assert solution.status != "partial"
+    if case == "endurance-too-short":
+        assert solution.coverage.unreached.beyond_one_sortie > 0
