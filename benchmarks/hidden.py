@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -38,8 +39,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def instance_paths() -> list[Path]:
+    """suite45 and the real DEMs; the mission variants of a DEM share its flight graph, so
+    only the instances without a fleet are audited."""
     suite = sorted((ROOT / "instances" / "suite45").glob("s45-*.json"))
-    real = sorted(p for p in (ROOT / "instances" / "real").glob("*.json"))
+    real = sorted(p for p in (ROOT / "instances" / "real").glob("*.json")
+                  if '"fleet"' not in p.read_text())
     return suite + real
 
 
@@ -118,7 +122,14 @@ def render(rows: list[dict], baseline: dict, per_cell: int, command: str,
                      f"{_fmt(old['pdv_length'], '.1f')} |")
         lines.append(line)
     if baseline:
-        lines += ["", f"*Before* columns: {baseline_note}"]
+        lines += ["", f"*Before* columns: {baseline_note}.", "",
+                  "Why the graphs moved both ways: the exact test rejects the edges that dipped "
+                  "into view between two samples (the old graphs' defect), and it accepts edges "
+                  "that lie exactly on an outpost's shadow plane (a ceiling linear along the "
+                  "edge, as behind a straight ridge line): raised by the full margin such an "
+                  "edge touches the lowest visible altitude all along, exactly as its end nodes "
+                  "do, and the sampled test had rejected it or not by rounding. Raised by the "
+                  "margin less a micrometre it is hidden, so the flight keeps the margin."]
         both = [(r, baseline[r["instance"]]) for r in rows if r["instance"] in baseline]
         moved = [(r["pdv_length"] - o["pdv_length"]) / o["pdv_length"] for r, o in both
                  if r["pdv_length"] and o["pdv_length"]]
@@ -157,7 +168,7 @@ def main(argv=None) -> int:
     if args.json:
         write_text_atomic(args.json, json.dumps(rows, indent=1) + "\n", overwrite=args.overwrite)
     if args.output:
-        command = "python benchmarks/hidden.py " + " ".join(argv or sys.argv[1:])
+        command = "python benchmarks/hidden.py " + shlex.join(argv or sys.argv[1:])
         write_text_atomic(args.output, render(rows, baseline, args.per_cell, command,
                                               args.baseline_note), overwrite=args.overwrite)
     bad = sum(r.get("edges_seen", 0) + r.get("edges_low", 0) + r.get("edges_high", 0)
