@@ -333,12 +333,19 @@ def _georef_for(terrain, origin: str | None):
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from tcover.export import export
+    from tcover.export import build_missions, check_items, item_count, mission_paths, write_missions
     from tcover.files import check_output_folder
 
     check_output_folder(args.output)
     instance = read_instance(args.instance)
+    fleet = instance.fleet
+    if fleet is not None and args.cruise_speed is not None:
+        raise InputError("--cruise-speed", f"the instance's fleet sets the cruise speed "
+                         f"(fleet.speed.cruise, {fleet.speed.cruise:g} m/s), which its flight "
+                         "times assume; drop --cruise-speed")
+    fleet_cruise = None if fleet is None else fleet.speed.cruise
     solution = read_solution(args.solution)
+    mission_paths(solution, args.format, args.output, overwrite=args.overwrite)  # before work
     problem = build_problem(instance, uavs=args.uavs)
     georef = _georef_for(problem.terrain, args.origin)
     if not args.no_verify:
@@ -351,7 +358,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.simplify:
         from tcover.simplify import simplify_solution
 
-        simpler = simplify_solution(problem, solution)
+        fits = None if args.max_items is None else (
+            lambda flight, views: item_count(len(flight), len(views), fleet_cruise is not None)
+            <= args.max_items)
+        simpler = simplify_solution(problem, solution, fits=fits)
         report = verify_solution(instance, simpler, problem)  # new geometry: checked again
         if not report.valid:
             print(_format_verification(report, simpler))
@@ -359,16 +369,34 @@ def cmd_export(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return EXIT_INVALID
         for u, (old, new) in enumerate(zip(solution.uavs, simpler.uavs, strict=True)):
-            if len(old.viewpoints):
+            if old.sorties is not None and new.sorties is not None:
+                for k, (a, b) in enumerate(zip(old.sorties, new.sorties, strict=True)):
+                    print(f"uav{u + 1}-s{k + 1}: {len(a.flight)} → {len(b.flight)} flight "
+                          f"vertices, {a.length:.1f} → {b.length:.1f} m, "
+                          f"{_clock(a.flight_time_s)} → {_clock(b.flight_time_s)}")
+            elif len(old.viewpoints):
                 print(f"UAV {u + 1}: {len(old.flight)} → {len(new.flight)} flight vertices, "
                       f"{old.length:.1f} → {new.length:.1f} m")
         solution = simpler
-    paths = export(solution, problem.terrain, georef, args.format, args.output,
-                   overwrite=args.overwrite,
-                   **({"firmware": args.firmware, "cruise_speed": args.cruise_speed,
-                       "hover_speed": args.hover_speed} if args.format == "plan" else {}))
-    for path in paths:
-        print(f"wrote {path}")
+    missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise)
+    if args.max_items is not None:
+        check_items(missions, args.max_items, simplified=args.simplify)
+    plan_options = {}
+    if args.format == "plan":
+        plan_options = {"firmware": args.firmware, "hover_speed": args.hover_speed,
+                        "cruise_speed": 15.0 if args.cruise_speed is None else args.cruise_speed}
+    paths = write_missions(missions, args.format, args.output, crs_name=georef.crs_name,
+                           overwrite=args.overwrite, **plan_options)
+    width = max(len(str(p)) for p in paths)
+    timed = any(m.flight_time_s is not None for m in missions)
+    print(f"{'file':<{width}}  {'items':>6}  {'length m':>10}" + ("  flight time" if timed else ""))
+    for path, mission in zip(paths, missions, strict=True):
+        line = f"{str(path):<{width}}  {len(mission.items):>6}  {mission.length_m:>10.1f}"
+        if mission.flight_time_s is not None:
+            line += f"  {_clock(mission.flight_time_s):>11}"
+        print(line)
+    if timed and solution.makespan_s is not None:
+        print(f"makespan {_clock(solution.makespan_s)} (the last UAV lands)")
     return EXIT_OK
 
 
@@ -416,7 +444,14 @@ def cmd_make_instance(args: argparse.Namespace) -> int:
                          flight={"clearance": args.clearance, "max_agl": args.max_agl,
                                  "margin": args.margin},
                          sensor_range=args.sensor_range, cones=args.cones,
-                         candidates={"stride": args.stride, "max": args.max_candidates})
+                         candidates={"stride": args.stride, "max": args.max_candidates},
+                         launch=[_floats(site, "--launch", (2,)) for site in args.launch],
+                         fleet={"cruise": args.cruise, "climb": args.climb,
+                                "descent": args.descent, "capture": args.capture,
+                                "return": True if args.return_ else None,
+                                "endurance": args.endurance, "max_length": args.max_length,
+                                "sorties": args.sorties, "turnaround": args.turnaround,
+                                "objective": args.objective})
     from tcover.files import write_text_atomic
 
     write_text_atomic(args.output, text, overwrite=args.overwrite)
@@ -578,9 +613,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=cmd_bench)
 
     exp = sub.add_parser("export", help="ground-station missions and map files of a solution",
-                         description="Write one file per UAV (uav1.plan, ...) into a folder: "
-                         "QGroundControl plans, QGC WPL 110 waypoints, GeoJSON or KML, in WGS 84 "
-                         "with absolute altitudes. The solution is verified first.")
+                         description="Write one file per mission into a folder: per UAV "
+                         "(uav1.plan, ...), or per sortie of a fleet plan (uav1-s1.plan, "
+                         "uav1-s2.plan, ...): QGroundControl plans, QGC WPL 110 waypoints, "
+                         "GeoJSON or KML, in WGS 84 with absolute altitudes. The solution is "
+                         "verified first.")
     exp.add_argument("instance", help="instance file")
     exp.add_argument("solution", help="solution file")
     exp.add_argument("--format", required=True, choices=("plan", "waypoints", "geojson", "kml"))
@@ -588,7 +625,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--origin", default=None, metavar="LON,LAT",
                      help="for an instance without CRS: where its (0, 0) metres are")
     exp.add_argument("--firmware", default="px4", choices=("px4", "ardupilot", "generic"))
-    exp.add_argument("--cruise-speed", type=_non_negative_float, default=15.0, help="m/s")
+    exp.add_argument("--cruise-speed", type=_non_negative_float, default=None,
+                     help="m/s (default 15) for the .plan; a fleet instance sets its own")
     exp.add_argument("--hover-speed", type=_non_negative_float, default=5.0, help="m/s")
     exp.add_argument("--uavs", type=_positive_int, default=None,
                      help="UAV count the plan is verified for (default: the instance's)")
@@ -596,6 +634,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--simplify", action="store_true",
                      help="replace runs of flight vertices by hidden straight chords (fewer "
                      "waypoints); the result is verified again")
+    exp.add_argument("--max-items", type=_positive_int, default=None, metavar="N",
+                     help="refuse a mission of more than N items (exit 2), or with --simplify "
+                     "simplify further until it fits")
     exp.add_argument("--overwrite", action="store_true")
     exp.set_defaults(func=cmd_export)
 
@@ -625,8 +666,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     make = sub.add_parser("make-instance", help="an instance file for a DEM",
                           description="Write a tcover-instance/1 file for a DEM (GeoTIFF, "
-                          ".asc, .npy, .npz) with outposts by longitude/latitude or in the "
-                          "DEM's CRS.")
+                          ".asc, .npy, .npz) with outposts (and a fleet's launch sites) by "
+                          "longitude/latitude or in the DEM's CRS.")
     make.add_argument("dem", help="the DEM file; the instance refers to it by relative path")
     make.add_argument("-o", "--output", required=True, help="instance file to write")
     make.add_argument("--uavs", type=_positive_int, required=True)
@@ -647,6 +688,33 @@ def build_parser() -> argparse.ArgumentParser:
     make.add_argument("--cones", action="store_true", help="use the default viewing cones")
     make.add_argument("--stride", type=_positive_int, default=1)
     make.add_argument("--max-candidates", type=_positive_int, default=None)
+    fleet = make.add_argument_group(
+        "fleet", "any of these writes a fleet section (missions: launch sites, speeds, limits, "
+        "sorties); the instance's checks name its keys (fleet.speed.cruise, ...)")
+    finite = _number_at_least(float, -math.inf, "a number")
+    fleet.add_argument("--launch", action="append", default=[], metavar="LON,LAT",
+                       help="a launch site, in the outposts' frame: once for one site shared by "
+                       "all UAVs, or once per UAV; it must be flyable")
+    fleet.add_argument("--cruise", type=finite, default=None, metavar="M/S",
+                       help="horizontal speed (default 12)")
+    fleet.add_argument("--climb", type=finite, default=None, metavar="M/S",
+                       help="vertical climb speed (default 3)")
+    fleet.add_argument("--descent", type=finite, default=None, metavar="M/S",
+                       help="vertical descent speed (default 2)")
+    fleet.add_argument("--capture", type=finite, default=None, metavar="S",
+                       help="seconds hovering per viewpoint (default 0)")
+    fleet.add_argument("--endurance", type=finite, default=None, metavar="S",
+                       help="seconds of flight per sortie")
+    fleet.add_argument("--max-length", type=finite, default=None, metavar="M",
+                       help="metres of flight per sortie")
+    fleet.add_argument("--sorties", type=_number_at_least(int, -2**31, "an integer"),
+                       default=None, metavar="N", help="most sorties per UAV (default 1)")
+    fleet.add_argument("--turnaround", type=finite, default=None, metavar="S",
+                       help="seconds between two sorties (default 0)")
+    fleet.add_argument("--return", dest="return_", action="store_true",
+                       help="every sortie lands where it took off (closed tours)")
+    fleet.add_argument("--objective", default=None, choices=("length", "makespan"),
+                       help="sum of lengths (default) or the time the last UAV lands")
     make.add_argument("--overwrite", action="store_true")
     make.set_defaults(func=cmd_make_instance)
 

@@ -228,3 +228,128 @@ def test_existing_files_are_kept_and_an_invalid_plan_is_not_exported(tmp_path, c
     assert _export(instance, solution, "plan", tmp_path / "bad") == 1
     assert not (tmp_path / "bad").exists()
     assert _export(instance, solution, "plan", tmp_path / "bad", "--no-verify") == 0
+
+
+# --------------------------------------------------------------------------------------------
+# Fleet plans (DESIGN.md §9): one mission per sortie
+
+from test_simplify import fleet_case  # noqa: E402
+
+from tcover.cli import _clock  # noqa: E402
+
+ORIGIN = ["--origin", "8.5,47.4"]
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    return fleet_case(tmp_path_factory.mktemp("fleet"))
+
+
+def _lonlat(x, y):
+    """WGS 84 of local metres around ORIGIN, as export's local georeference places them."""
+    from tcover.geo import local_georeference
+
+    lon, lat = local_georeference(8.5, 47.4).to_lonlat(np.array([x]), np.array([y]))
+    return float(np.atleast_1d(lon)[0]), float(np.atleast_1d(lat)[0])
+
+
+def test_a_fleet_plan_exports_one_mission_per_sortie_from_the_launch_site_and_back(
+        fleet, tmp_path, capsys):
+    instance, _, problem, solution_path, solution = fleet
+    assert _export(instance, solution_path, "plan", tmp_path / "plan", *ORIGIN) == 0
+    names = sorted(p.name for p in (tmp_path / "plan").iterdir())
+    assert names == ["uav1-s1.plan", "uav1-s2.plan", "uav2-s1.plan"]
+    out = capsys.readouterr().out
+    lon, lat = _lonlat(*problem.graph.xyz[problem.start_nodes[0], :2])
+    for u, k in ((0, 0), (0, 1), (1, 0)):
+        sortie = solution.uavs[u].sorties[k]
+        data = json.loads((tmp_path / "plan" / f"uav{u + 1}-s{k + 1}.plan").read_text())
+        check_plan(data)
+        assert data["mission"]["cruiseSpeed"] == 12.0  # the fleet's, not --cruise-speed's
+        items = data["mission"]["items"]
+        assert [i["command"] for i in items[:3]] == [22, 178, 16]
+        assert items[1]["params"] == [1.0, 12.0, -1.0, 0.0, 0.0, 0.0, 0.0]  # ground speed
+        assert items[1]["frame"] == 2
+        takeoff, land = items[0]["params"], items[-1]["params"]
+        assert items[-1]["command"] == 21 and 20 not in [i["command"] for i in items]
+        assert abs(takeoff[5] - lon) < 1e-9 and abs(takeoff[4] - lat) < 1e-9  # the launch site
+        assert land[4:6] == takeoff[4:6]  # return: lands where it took off
+        assert land[6] < takeoff[6]  # on the ground, below the flight altitude
+        waypoints = [i for i in items if i["command"] == 16]
+        assert len(waypoints) == len(sortie.flight)
+        assert sum(i["command"] == 2000 for i in items) == len(sortie.viewpoints)
+        line = next(x for x in out.splitlines() if f"uav{u + 1}-s{k + 1}.plan" in x)
+        assert line.split()[1:] == [str(len(items)), f"{sortie.length:.1f}",
+                                    _clock(sortie.flight_time_s)]
+    assert f"makespan {_clock(solution.makespan_s)}" in out
+
+
+def test_fleet_waypoints_load_in_pymavlink_with_the_speed_item(fleet, tmp_path):
+    mavwp = pytest.importorskip("pymavlink.mavwp")
+    instance, _, _, solution_path, solution = fleet
+    assert _export(instance, solution_path, "waypoints", tmp_path / "wp", *ORIGIN) == 0
+    sortie = solution.uavs[0].sorties[1]
+    loader = mavwp.MAVWPLoader()
+    count = loader.load(str(tmp_path / "wp" / "uav1-s2.waypoints"))
+    items = [loader.wp(i) for i in range(count)]
+    # home, take-off, speed, one waypoint per vertex, a trigger per viewpoint, land
+    assert count == 3 + len(sortie.flight) + len(sortie.viewpoints) + 1
+    assert [m.command for m in items[:4]] == [16, 22, 178, 16]
+    assert (items[2].param1, items[2].param2, items[2].param3) == (1, 12, -1)
+    assert items[-1].command == 21 and (items[-1].x, items[-1].y) == (items[1].x, items[1].y)
+
+
+def test_open_sorties_land_where_their_path_ends(tmp_path):
+    instance, _, _, solution_path, solution = fleet_case(tmp_path, launch=None, **{"return": False})
+    assert _export(instance, solution_path, "geojson", tmp_path / "gj", *ORIGIN) == 0
+    first, second = (solution.uavs[0].sorties[k].flight for k in (0, 1))
+    assert not np.array_equal(first[0], first[-1])  # open: no return leg
+    assert np.array_equal(second[0], first[-1])  # the next takes off where it landed
+    data = json.loads((tmp_path / "gj" / "uav1-s2.geojson").read_text())
+    line = data["features"][0]
+    assert line["properties"]["sortie"] == 2 and line["properties"]["cruise_speed"] == 12
+    assert line["properties"]["flight_time_s"] == solution.uavs[0].sorties[1].flight_time_s
+    assert line["geometry"]["coordinates"][-1][:2] == list(_lonlat(*second[-1, :2]))
+
+
+def test_a_fleet_sets_the_cruise_speed_itself(fleet, tmp_path, capsys):
+    instance, _, _, solution_path, _ = fleet
+    assert _export(instance, solution_path, "plan", tmp_path / "x", *ORIGIN,
+                   "--cruise-speed", "10") == 2
+    err = capsys.readouterr().err
+    assert "--cruise-speed" in err and "fleet.speed.cruise" in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_max_items_refuses_naming_the_mission_or_simplifies_until_it_fits(fleet, tmp_path,
+                                                                         capsys):
+    from tcover.export import build_missions
+    from tcover.geo import local_georeference
+    from tcover.simplify import simplify_solution
+
+    instance, _, problem, solution_path, solution = fleet
+    georef = local_georeference(8.5, 47.4)
+    full = build_missions(solution, problem.terrain, georef, fleet_cruise=12)
+    short = build_missions(simplify_solution(problem, solution, window=None), problem.terrain,
+                           georef, fleet_cruise=12)
+    limit = max(len(m.items) for m in short)
+    over = [m for m in full if len(m.items) > limit]
+    assert over
+    assert _export(instance, solution_path, "plan", tmp_path / "a", *ORIGIN,
+                   "--max-items", str(limit)) == 2
+    err = capsys.readouterr().err
+    assert f"--max-items: {over[0].name} has {len(over[0].items)} items, more than {limit}" in err
+    assert err.count("\n") == 1 and not (tmp_path / "a").exists()
+    assert _export(instance, solution_path, "plan", tmp_path / "b", *ORIGIN,
+                   "--max-items", str(limit), "--simplify") == 0
+    out = capsys.readouterr().out
+    assert "uav1-s1: " in out and "flight vertices" in out
+    for path in (tmp_path / "b").iterdir():
+        items = json.loads(path.read_text())["mission"]["items"]
+        assert len(items) <= limit and items[1]["command"] == 178 and items[-1]["command"] == 21
+    # fewer items than take-off, speed, a waypoint and a trigger per viewpoint and landing
+    assert _export(instance, solution_path, "plan", tmp_path / "c", *ORIGIN,
+                   "--max-items", "5", "--simplify") == 2
+    err = capsys.readouterr().err
+    assert "--max-items: uav1-s1 has" in err and "even simplified" in err
+    assert not (tmp_path / "c").exists()

@@ -166,3 +166,72 @@ def test_options_outside_the_instance_ranges_are_refused(args, message, tmp_path
                  *extra, *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and not out.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Fleet sections (DESIGN.md §9)
+
+FLEET_OPTIONS = ["--cruise", "12", "--climb", "4", "--descent", "3", "--capture", "2",
+                 "--endurance", "1500", "--return", "--sorties", "6", "--turnaround", "300",
+                 "--objective", "makespan"]
+
+
+def test_launch_sites_round_trip_and_the_fleet_keys_are_written(geo, tmp_path):
+    out = tmp_path / "fleet.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "3",
+                 "--launch=14.0031,46.5047", *FLEET_OPTIONS]) == 0
+    data = json.loads(out.read_text())
+    assert data["fleet"] == {"speed": {"cruise": 12, "climb": 4, "descent": 3, "capture": 2},
+                             "launch": data["fleet"]["launch"], "return": True,
+                             "endurance": 1500, "sorties": 6, "turnaround": 300,
+                             "objective": "makespan"}
+    instance = read_instance(out)
+    fleet = instance.fleet
+    assert fleet.shared_launch and fleet.launch_sites(3) == fleet.launch * 3
+    terrain = load_terrain(instance.terrain, out.parent)
+    lon, lat = terrain.georef.to_lonlat(*fleet.launch[0])
+    assert lon == pytest.approx(14.0031, abs=1e-7) and lat == pytest.approx(46.5047, abs=1e-7)
+    assert (fleet.speed.cruise, fleet.speed.climb, fleet.speed.descent, fleet.speed.capture) == \
+        (12, 4, 3, 2)
+    assert (fleet.return_to_launch, fleet.endurance, fleet.sorties, fleet.turnaround,
+            fleet.objective, fleet.max_length) == (True, 1500, 6, 300, "makespan", None)
+    from tcover.problem import build_problem
+
+    problem = build_problem(instance)  # the site is flyable: the model builds
+    assert len(set(problem.start_nodes.tolist())) == 1
+
+
+def test_one_launch_site_per_uav_in_the_dems_own_coordinates(utm, tmp_path):
+    out = tmp_path / "two.json"
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "2", "--frame", "crs",
+                 "--launch", "500100,5149700", "--launch", "500300,5149900",
+                 "--max-length", "2000"]) == 0
+    fleet = read_instance(out).fleet
+    assert not fleet.shared_launch and fleet.launch == ((500100, 5149700), (500300, 5149900))
+    assert fleet.max_length == 2000 and fleet.endurance is None and fleet.sorties == 1
+    assert json.loads(out.read_text())["fleet"] == {
+        "launch": [[500100, 5149700], [500300, 5149900]], "max_length": 2000}
+
+
+def test_without_fleet_options_there_is_no_fleet_section(geo, tmp_path):
+    out = tmp_path / "plain.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1"]) == 0
+    assert "fleet" not in json.loads(out.read_text()) and read_instance(out).fleet is None
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--launch=13.0,46.5"], "--launch: (13.0, 46.5) lies outside the DEM"),
+    (["--launch=14.001"], "--launch: expected 2 finite numbers"),
+    (["--launch=14.0031,46.5047", "--launch=14.0032,46.5047"],
+     "fleet.launch: has 2 sites but uavs is 3"),
+    (["--launch=14.0031,46.5047", "--cruise", "0"], "fleet.speed.cruise: must be positive"),
+    (["--sorties", "0"], "fleet.sorties: must be at least 1"),
+    (["--endurance", "-5"], "fleet.endurance: must be positive"),
+    (["--outpost=14.0031,46.5047,5", "--launch=14.0031,46.5047"],
+     "--launch: the node nearest"),  # on the outpost: in its view
+])
+def test_bad_fleet_options_are_refused_naming_the_key(geo, tmp_path, capsys, args, message):
+    out = tmp_path / "bad.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "3", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and not out.exists()

@@ -97,3 +97,56 @@ def test_html_view_is_a_self_contained_plotly_page_with_every_uav(tmp_path, demo
     flying = [k for k, p in enumerate(read_solution(demo_solution).uavs) if len(p.viewpoints)]
     assert flying and all(f"UAV {k + 1} viewpoints" in text for k in flying)
     assert "outposts" in text
+
+
+# --------------------------------------------------------------------------------------------
+# Fleet plans (DESIGN.md §9): launch sites, landings, sorties
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    from test_simplify import fleet_case
+
+    return fleet_case(tmp_path_factory.mktemp("fleet"))
+
+
+def test_a_fleet_map_draws_launch_sites_landings_and_each_sortie(fleet, tmp_path):
+    import dataclasses
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from tcover.plot import _map_axes, plot_map, sortie_style
+
+    instance_path, _, problem, solution_path, solution = fleet
+    bare, planned = tmp_path / "bare.png", tmp_path / "planned.png"
+    assert main(["plot", str(instance_path), "-o", str(bare)]) == 0
+    assert main(["plot", str(instance_path), str(solution_path), "-o", str(planned)]) == 0
+    a, b = _pixels(bare), _pixels(planned)
+    assert not (a.shape == b.shape and np.allclose(a, b))
+    # the same flights drawn as one line per UAV (no sorties) look different
+    merged = dataclasses.replace(solution, uavs=tuple(
+        dataclasses.replace(p, sorties=None, flight_time_s=None) for p in solution.uavs))
+    c = _pixels_of(plot_map(problem, merged))
+    assert not (c.shape == b.shape and np.allclose(c, b))
+    # and without the fleet, no launch site is drawn
+    plain = _pixels_of(plot_map(dataclasses.replace(problem, instance=dataclasses.replace(
+        problem.instance, fleet=None)), None))
+    assert not (plain.shape == a.shape and np.allclose(plain, a))
+
+    fig, ax = plt.subplots()
+    grid = coverage_grid(problem, solution)
+    labels = [h.get_label() for h in _map_axes(ax, problem, solution, grid)]
+    plt.close(fig)
+    assert "launch site" in labels and "landing" in labels and "take-off" not in labels
+    assert sum("sortie 1:" in x for x in labels) == 1  # UAV 2 flies one: no sortie entries
+    assert any(x.startswith("UAV 1:") and "2 sorties" in x for x in labels)
+    assert sortie_style((0.2, 0.4, 0.6), 1) != sortie_style((0.2, 0.4, 0.6), 0)
+    assert sortie_style((0.2, 0.4, 0.6), 4)[0] != sortie_style((0.2, 0.4, 0.6), 0)[0]
+
+
+def _pixels_of(png: bytes) -> np.ndarray:
+    from matplotlib.image import imread
+
+    return imread(io.BytesIO(png), format="png")

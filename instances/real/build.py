@@ -13,6 +13,14 @@
 
 Then one instance per DEM with ``tcover make-instance`` (the commands are printed and listed in
 ``instances/real/README.md``); outposts are on high ground chosen by longitude and latitude.
+
+Then, per DEM, two mission variants (DESIGN.md §9, ``fleet``): the same instance with a fleet of
+multirotors (``<dem>-multirotor.json``) and of fixed wings (``<dem>-fixedwing.json``), options in
+:data:`MISSIONS`.  All UAVs share one launch site, chosen by :func:`launch_site`: the flyable
+node of the largest hidden flight-graph component nearest that component's centroid — the
+largest component holds the most hidden ground (with a launch site every UAV flies there, and
+``S_c`` is what its viewpoints see), and a central site brings the most of it within a battery's
+round trip.  It is computed from the base instance each time, so the build is reproducible.
 """
 
 from __future__ import annotations
@@ -44,6 +52,44 @@ INSTANCES = {
              ["--clearance", "20", "--max-agl", "150", "--sensor-range", "3000",
               "--max-candidates", "400"]),
 }
+
+
+#: Mission variants: file suffix → fleet options of ``tcover make-instance`` (README.md).
+MISSIONS = {
+    # 25 min at 12 m/s, climb 4, descent 3, 2 s hover per photo, 5 min battery swap
+    "multirotor": ["--cruise", "12", "--climb", "4", "--descent", "3", "--capture", "2",
+                   "--endurance", "1500", "--return", "--sorties", "6", "--turnaround", "300"],
+    # a VTOL fixed wing (it takes off and lands vertically in the hidden column, as the model
+    # does): 90 min at 22 m/s, photos on the fly, the same vertical rates, sorties and swap
+    "fixedwing": ["--cruise", "22", "--climb", "4", "--descent", "3", "--capture", "0",
+                  "--endurance", "5400", "--return", "--sorties", "6", "--turnaround", "300"],
+}
+
+
+def launch_site(instance_path: Path) -> tuple[float, float]:
+    """Longitude and latitude (rounded to 1e-5°, about a metre) of the shared launch site of
+    an instance's mission variants: the flyable node of its largest flight-graph component
+    nearest that component's centroid (ties: the lowest node index)."""
+    from tcover.exposure import compute_exposure
+    from tcover.flight import build_flight_graph
+    from tcover.instance import read_instance
+    from tcover.terrain import load_terrain
+
+    instance = read_instance(instance_path)
+    terrain = load_terrain(instance.terrain, instance.base_dir)
+    graph = build_flight_graph(terrain, compute_exposure(terrain, instance.outposts,
+                                                         instance.flight), instance.flight)
+    largest = int(np.argmax(graph.component_sizes()))
+    nodes = np.flatnonzero(graph.component == largest)  # ceiling nodes 0..F-1
+    xy = graph.xyz[nodes, :2]
+    best = int(nodes[np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1))])
+    lon, lat = terrain.georef.to_lonlat(*graph.xyz[best, :2])
+    lon, lat = round(float(lon), 5), round(float(lat), 5)
+    x, y = terrain.georef.from_lonlat(lon, lat)
+    i, j = terrain.nearest_node(float(x), float(y))
+    if int(graph.graph_id[i * terrain.nx + j]) != best:  # rounding moved it off the node
+        raise RuntimeError(f"{instance_path.name}: the rounded launch site is another node")
+    return lon, lat
 
 
 def _write_geotiff(path: Path, heights_north_first: np.ndarray, west: float, north: float,
@@ -105,12 +151,24 @@ def main(argv=None) -> int:
                    "--uavs", str(uavs), "--name", name, *options]
         for lon, lat, mast, reach in outposts:
             command.append(f"--outpost={lon},{lat},{mast},{reach}")  # = : west is negative
-        if args.overwrite:
-            command.append("--overwrite")
-        print("tcover " + shlex.join(command).replace(str(HERE.parent.parent) + "/", ""))
-        if tcover(command) != 0:
+        if _run(tcover, command, args.overwrite) != 0:
             return 1
+        lon, lat = launch_site(HERE / f"{name}.json")
+        for variant, fleet in MISSIONS.items():
+            mission = [*command, "--launch=" + f"{lon},{lat}", *fleet]
+            mission[3] = str(HERE / f"{name}-{variant}.json")
+            mission[mission.index("--name") + 1] = f"{name}-{variant}"
+            if _run(tcover, mission, args.overwrite) != 0:
+                return 1
     return 0
+
+
+def _run(tcover, command: list[str], overwrite: bool) -> int:
+    """Print the ``tcover`` command (paths relative to the repository) and run it."""
+    if overwrite:
+        command = [*command, "--overwrite"]
+    print("tcover " + shlex.join(command).replace(str(HERE.parent.parent) + "/", ""))
+    return tcover(command)
 
 
 if __name__ == "__main__":
