@@ -64,7 +64,8 @@ def test_one_verified_row_per_run_with_the_solvers_lengths(mini, tmp_path):
     # the optimum is attached only where it applies: the instance's own UAV count (2)
     assert row["optimum"] is None
     own = next(r for r in rows if r["instance"] == "small-02-valleys" and r["uavs"] == 2)
-    assert own["optimum"] == pytest.approx(220.741370249618)
+    optima = json.loads((ROOT / "instances" / "small" / "optima.json").read_text())
+    assert own["optimum"] == pytest.approx(optima["instances"]["small-02-valleys"]["optimum"])
     config = json.loads((out / "bench.json").read_text())
     assert config["commands"][0]["command"].startswith("tcover bench ")
 
