@@ -126,8 +126,8 @@ class Fleet:
             parts.append(f"endurance {self.endurance:g} s")
         if self.max_length is not None:
             parts.append(f"max {self.max_length:g} m per sortie")
-        parts.append(f"up to {self.sorties} sorties" + (
-            f", {self.turnaround:g} s apart" if self.sorties > 1 else ""))
+        parts.append("one sortie per UAV" if self.sorties == 1 else
+                     f"up to {self.sorties} sorties, {self.turnaround:g} s apart")
         parts.append(f"objective {self.objective}")
         return ", ".join(parts)
 
