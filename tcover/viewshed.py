@@ -124,6 +124,11 @@ def _minor(Y, first, X, inv_x, inv_prev, xx, x_prev, s_l, s_w, s_r, p_l, p_w, p_
         u_w = min(max(Y * inv_x, -1.0), 1.0)
         h_c = h_w + (ay - X) * (h_w - h_back)
         u_c = 1.0 if Y > 0 else -1.0
+        if u_w == u_c:
+            # |Y| < X by less than u_w's rounding (a viewpoint on its cell's diagonal): the
+            # edge spans no representable u, and its values differ from the node's by a few
+            # roundoffs of s_w and D / X -- far inside the slack.  The node's piece stands for it.
+            return 0, 0.0, u_c
         sl_c = ((h_c - ez) / ay - s_w) / (u_c - u_w)
         if Y > 0 and sl_c > (s_r - s_w) * X:
             return 1, sl_c, u_c
@@ -706,10 +711,12 @@ def _row_bits(hl, hlT, x0, y0, dx, dy, e, targ_flat, targ, normals, range2, use_
 
 @njit(cache=True, parallel=True)
 def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_cones, cos0,
-               cosmax, eps, normal_out, partial_out, stats_out):
+               cosmax, eps, normal_out, partial_out, stats_out, done):
     """Packed visibility rows of the viewpoints ``cand`` (``(K, 3)``) over the targets, equal bit
     for bit to the walking kernel's, in parallel over the viewpoints.  ``stats_out[k]``: asked
-    pairs the sweep decided, largest horizon, sectors given up, pairs walked."""
+    pairs the sweep decided, largest horizon, sectors given up, pairs walked.  ``done[k]`` is
+    set when row ``k`` is complete: an exception inside a numba ``prange`` can end a thread's
+    share without reaching the caller, so the caller checks every row was finished."""
     hlT = np.ascontiguousarray(hl.T)
     ny, nx = hl.shape
     h_abs = 0.0
@@ -729,6 +736,7 @@ def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_c
         _row_bits(hl, hlT, x0, y0, dx, dy, cand[k], targ_flat, targ, normals, range2, use_cones,
                   cos0, cosmax, eps, h_abs, h_step, normal_out[k], partial_row, dec, kinds,
                   stats_out[k])
+        done[k] = True
 
 
 def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals, range2,
@@ -746,11 +754,15 @@ def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals
     partial_bits = (np.zeros_like(normal_bits) if use_cones
                     else np.zeros((0, n_bytes), dtype=np.uint8))
     stats = np.zeros((points.shape[0], 4), dtype=np.int64)
+    done = np.zeros(points.shape[0], dtype=np.bool_)
     if points.shape[0]:
         sweep_rows(np.ascontiguousarray(hl, dtype=np.float64), float(x0), float(y0), float(dx),
                    float(dy), points, np.ascontiguousarray(target_flat, dtype=np.int64),
                    np.ascontiguousarray(target_xyz, dtype=np.float64),
                    np.ascontiguousarray(normals, dtype=np.float64), float(range2),
                    bool(use_cones), float(cos0), float(cosmax), float(eps), normal_bits,
-                   partial_bits, stats)
+                   partial_bits, stats, done)
+        if not done.all():
+            raise RuntimeError(f"viewshed sweep: {int((~done).sum())} of {done.size} rows were "
+                               "not completed (an error inside the parallel kernel)")
     return normal_bits, partial_bits, stats

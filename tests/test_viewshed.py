@@ -241,3 +241,18 @@ def test_sweep_with_range_and_cones_on_a_larger_terrain():
     sensor = SensorSpec(range=300.0, cones=ConeSpec(theta0_deg=20.0, theta_max_deg=88.0))
     counts = assert_rows_equal(terrain, points, sensor)
     assert (counts[:, 0] > 0.95 * (counts[:, 0] + counts[:, 3])).all()
+
+
+def test_viewpoint_on_its_cells_diagonal_is_swept_without_a_division_by_zero():
+    """Found by the property test: from (0.875, 0.525) on a 2×2 grid with ``dy = 0.6`` the first
+    line's minor edge spans no representable direction (``Y / X`` rounds to -1); the sweep
+    must still give the reference's rows -- and the rows of the viewpoints after it, which a
+    failure inside the parallel loop used to leave empty."""
+    terrain = make_terrain(np.array([[12.73923375, 5.39573428], [0.81947048, 0.33055271]]),
+                           1.0, 0.6)
+    z = 12.73923375
+    points = [(0.0, 0.0, z)] * 3 + [(0.875, 0.525, z)] + [(0.0, 0.0, z)] * 2
+    assert_rows_equal(terrain, points, SensorSpec())
+    targets = terrain_targets(terrain)
+    normal, _ = view_bits(terrain, np.array(points, dtype=float), targets, SensorSpec())
+    assert (normal[:, 0] == 15).all()
