@@ -1,0 +1,181 @@
+"""The adaptive large neighbourhood search loop.
+
+Each iteration draws a destroy and a repair operator from the roulette wheel, removes ``q``
+viewpoints (``q`` uniform in ``1 .. min(viewpoints, ruin_max, max(ruin_min, ruin *
+viewpoints))``), covers what they
+uncovered again, drops the viewpoints that became redundant, improves the tour by local search
+from the changed places, and accepts or rejects the result
+(:mod:`~solvers.alns_search.accept`).  Every new best plan is also given the set-exchange
+descent (:func:`~solvers.alns_search.operators.exchange_descent`), at most once every
+``exchange_gap`` iterations.  With ``restart`` the search returns to the best plan after that
+many iterations without a new best.  With closed paths and no launch sites, a tenth of the
+iterations first move an anchor along its tour (:meth:`~solvers.alns_search.plan.Plan.rebase`).
+
+The iteration budget decides the work; the deadline only caps it (``stopped_by:
+"time_limit"``).  Distance rows asked for by an insertion may raise
+:class:`~tcover.deadline.DeadlineExpired`: the iteration is undone and the search ends.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solvers.alns_search.accept import (
+    ACCEPTED,
+    BEST,
+    BETTER,
+    REJECTED,
+    RecordToRecord,
+    RouletteWheel,
+    SimulatedAnnealing,
+)
+from solvers.alns_search.operators import destroy_operators, exchange_descent, repair_operators
+from solvers.alns_search.plan import Infeasible, Plan
+from solvers.alns_search.routing import EPS
+from tcover.deadline import Deadline, DeadlineExpired
+
+
+#: Share of the iterations that first move an anchor along its closed tour (anchored plans).
+REBASE = 0.1
+
+
+@dataclass
+class Settings:
+    iterations: int = 2000
+    ruin: float = 0.2
+    ruin_max: int = 12
+    ruin_min: int = 3
+    k: int = 8
+    noise: float = 0.1
+    accept: str = "annealing"
+    start_worse: float = 0.01
+    end_worse: float = 0.0001
+    decay: float = 0.8
+    restart: int = 0
+    exchange_gap: int = 50
+
+
+@dataclass
+class SearchResult:
+    iterations: int = 0
+    stopped_by: str = "iterations"
+    best: float = float("inf")
+    trajectory: list = field(default_factory=list)
+    trajectory_seconds: list = field(default_factory=list)
+    operators: dict = field(default_factory=dict)
+    accepted: int = 0
+    exchanges: dict = field(default_factory=lambda: {"swaps": 0, "merges": 0})
+    seconds: float = 0.0
+
+
+def _acceptance(settings: Settings, reference: float):
+    if settings.accept == "record":
+        return RecordToRecord(reference, settings.iterations, settings.start_worse,
+                              settings.end_worse)
+    return SimulatedAnnealing(reference, settings.iterations, settings.start_worse,
+                              settings.end_worse)
+
+
+def _descend(plan: Plan, settings: Settings, clock: Deadline, out: SearchResult) -> None:
+    """The set-exchange descent on ``plan``; undone if the deadline strikes inside."""
+    snap = plan.snapshot()
+    try:
+        done = exchange_descent(plan, k=settings.k, deadline=clock)
+    except DeadlineExpired:
+        plan.restore(snap)
+        return
+    for key, value in done.items():
+        out.exchanges[key] += value
+
+
+def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Deadline,
+           started: float | None = None) -> SearchResult:
+    """Improve ``plan`` (feasible: it sees every coverable target); on return it holds the
+    best plan found."""
+    started = time.perf_counter() if started is None else started
+    out = SearchResult()
+    destroy = destroy_operators(settings.k)
+    repair = repair_operators(settings.noise)
+    wheel = RouletteWheel(len(destroy), len(repair), decay=settings.decay)
+    stats = {"destroy": {op.name: [0, 0, 0, 0] for op in destroy},
+             "repair": {op.name: [0, 0, 0, 0] for op in repair}}
+    best_snap = plan.snapshot()
+    best = current = plan.cost()
+    accept = _acceptance(settings, current)
+    out.trajectory.append([0, best])
+    out.trajectory_seconds.append(time.perf_counter() - started)
+    last_best, last_exchange = 0, -settings.exchange_gap
+    for it in range(1, settings.iterations + 1):
+        if clock.expired():
+            out.stopped_by = "time_limit"
+            break
+        n_views = int((plan.tour < plan.model.n).sum())
+        if n_views == 0:
+            break
+        q_max = min(n_views, settings.ruin_max,
+                    max(settings.ruin_min, int(round(settings.ruin * n_views))))
+        q = int(rng.integers(1, q_max + 1))
+        d, r = wheel.select(rng)
+        if plan.model.anchored and rng.random() < REBASE:
+            plan.rebase(rng)  # free: the same closed tours
+        snap = plan.snapshot()
+        try:
+            uncovered = destroy[d](plan, rng, q)
+            banned = plan.removed if rng.random() < destroy[d].ban else None
+            repair[r](plan, uncovered, rng, banned)
+        except Infeasible:
+            plan.restore(snap)
+            wheel.update(d, r, REJECTED)
+            out.iterations = it
+            continue
+        except DeadlineExpired:
+            plan.restore(snap)
+            out.stopped_by = "time_limit"
+            break
+        cost = plan.finish()
+        if cost < best - EPS:
+            outcome = BEST
+        elif cost < current - EPS:
+            outcome = BETTER
+        elif accept(rng, best, current, cost, it):
+            outcome = ACCEPTED
+        else:
+            outcome = REJECTED
+        if outcome == REJECTED:
+            plan.restore(snap)
+        else:
+            current = cost
+            out.accepted += 1
+        if outcome == BEST:
+            if it - last_exchange >= settings.exchange_gap:
+                last_exchange = it
+                _descend(plan, settings, clock, out)
+                current = cost = plan.cost()
+            best, best_snap, last_best = cost, plan.snapshot(), it
+            out.trajectory.append([it, best])
+            out.trajectory_seconds.append(time.perf_counter() - started)
+        wheel.update(d, r, outcome)
+        stats["destroy"][destroy[d].name][outcome] += 1
+        stats["repair"][repair[r].name][outcome] += 1
+        if settings.restart and it - last_best >= settings.restart and current > best + EPS:
+            plan.restore(best_snap)
+            current = best
+            last_best = it
+        out.iterations = it
+    plan.restore(best_snap)
+    out.best = best
+    out.seconds = time.perf_counter() - started
+    out.operators = {
+        kind: {name: {"used": sum(c), "best": c[BEST], "better": c[BETTER],
+                      "accepted": c[ACCEPTED], "rejected": c[REJECTED]}
+               for name, c in table.items()}
+        for kind, table in stats.items()}
+    out.operators["weights"] = {
+        "destroy": {op.name: round(float(w), 6) for op, w in zip(destroy, wheel.destroy,
+                                                                 strict=True)},
+        "repair": {op.name: round(float(w), 6) for op, w in zip(repair, wheel.repair,
+                                                                strict=True)}}
+    return out
