@@ -9,7 +9,17 @@ seconds of every build stage and of the solver.  Every figure is measured in thi
 a JIT warm-up; each measurement is repeated and the median reported (the machine is shared and
 noisy).  Solver times exclude the model build, which is reported separately.
 
-``--sections`` (or ``--only``) runs a part: ``model``, ``pdv``, ``visibility`` (default: all).
+``--sections`` (or ``--only``) runs a part -- ``model``, ``pdv``, ``visibility``, ``growth``,
+``threads``, ``large`` (default: all) -- and keeps the other sections of an existing report
+(each section sits between ``<!-- perf:section NAME -->`` markers and carries the date and load
+of its run).
+
+``growth`` builds every stage from 128² to 2048² (each size in a fresh child process, so that
+its peak resident size is its own), fits growth exponents in the nodes and says where the time
+goes; ``threads`` times the parallel stages on 1 and 2 threads; ``large`` is the issue's
+2000×2000 build with its memory, the same visibility rows through a local two-worker Dask cluster
+(``distributed``, the dev extra) and a ``pdv`` solve.  They take about half an hour here.
+
 The visibility section times the exact viewshed sweep, the pair-by-pair walk it replaced and,
 when GDAL's Python bindings can be imported, GDAL's ``ViewshedGenerate`` on the same viewpoints
 in the same run (single thread, CPU time, interleaved).  GDAL is looked for in this environment
@@ -26,7 +36,9 @@ import json
 import math
 import os
 import platform
+import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -122,42 +134,6 @@ def section_64(repeats: int) -> list[str]:
                      f"{stages['coverage']:.3f} | **{total:.3f}** |")
     lines += ["", f"Slowest whole build: **{worst:.2f} s** "
               f"({'meets' if worst < 2 else 'misses'} the 2 s target).", ""]
-    return lines
-
-
-def section_growth(repeats: int, budget: int) -> list[str]:
-    lines = [f"## Growth with the grid: hills, candidate budget {budget}", "",
-             f"`candidates.max = {budget}`: the lattice stride grows until at most {budget} "
-             "flyable nodes remain (plus one per component the lattice misses). Median of "
-             f"{repeats} builds.", "",
-             "| grid | targets | flyable | edges | candidates (stride) | exposure s | "
-             "flight graph s | visibility s | coverage s | whole build s |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    previous = None
-    growth = []
-    for n in (64, 128, 256):
-        log(f"growth {n}×{n}")
-        inst = parse_instance(json.dumps(generated(n, "hills", candidates={"max": budget})))
-        stages, total, p = timed_builds(inst, repeats)
-        lines.append(f"| {n}² | {p.visibility.n_targets:,} | {p.graph.n_flyable:,} | "
-                     f"{p.graph.n_edges:,} | {p.candidates.count} ({p.candidates.stride}) | "
-                     f"{stages['exposure']:.3f} | {stages['flight_graph']:.3f} | "
-                     f"{stages['visibility']:.3f} | {stages['coverage']:.3f} | {total:.3f} |")
-        if previous is not None:
-            growth.append((n, {s: stages[s] / max(previous[s], 1e-9) for s in STAGES},
-                           total / previous["total"]))
-        previous = dict(stages, total=total)
-    lines += ["", "Growth factor per doubling of the side (4× the nodes):", "",
-              "| to | exposure | flight graph | visibility | whole build |",
-              "|---|---:|---:|---:|---:|"]
-    for n, f, t in growth:
-        lines.append(f"| {n}² | {f['exposure']:.1f}× | {f['flight_graph']:.1f}× | "
-                     f"{f['visibility']:.1f}× | {t:.1f}× |")
-    lines += ["", "Exposure and every flight-graph sample trace one sight line per node and "
-              "outpost (O(n) grid lines each), so they grow like nodes × side ≈ 8× per doubling; "
-              "visibility (one viewshed sweep per candidate, linear in the grid) grows like "
-              "candidates × targets.",
-              ""]
     return lines
 
 
@@ -481,6 +457,546 @@ def section_visibility(repeats: int) -> list[str]:
     return lines
 
 
+# --------------------------------------------------------------------------------------------
+# Large grids: every stage from 128² to 2048², threads, and the 2000² build (child processes).
+
+#: Grid sides of the growth section.
+GROWTH_SIDES = (128, 256, 512, 1024, 2048)
+#: Candidate budget of the growth and 2000² runs.
+LARGE_BUDGET = 1000
+#: Outposts' detection range as a fraction of the terrain's side (growth and 2000² runs).
+LARGE_RANGE = 0.3
+#: Seconds the 2000² pdv solve may take.
+LARGE_PDV_SECONDS = 600.0
+
+
+def large_instance(n: int, budget: int = LARGE_BUDGET, reach: float | None = LARGE_RANGE) -> dict:
+    """:func:`generated` hills, ``n``×``n`` nodes of 10 m, with ``candidates.max = budget`` and
+    the three outposts' detection range ``reach`` × the side (``None``: unlimited)."""
+    spec = generated(n, "hills", candidates={"max": budget})
+    if reach is not None:
+        for o in spec["outposts"]:
+            o["range"] = reach * (n - 1) * 10.0
+    return spec
+
+
+def _status_kib(key: str) -> int:
+    with open("/proc/self/status") as handle:
+        for line in handle:
+            if line.startswith(key + ":"):
+                return int(line.split()[1])
+    return 0
+
+
+def _reset_peak_rss() -> bool:
+    """Reset the process's peak resident size (``VmHWM``) to its current size (Linux)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as handle:
+            handle.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def _thread_cpu() -> dict[str, float]:
+    """CPU seconds of every thread of this process (``/proc/self/task``)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as handle:
+                fields = handle.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        out[tid] = (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def _cpu_by_thread(before: dict, after: dict) -> list[float]:
+    return sorted((after[t] - before.get(t, 0.0) for t in after), reverse=True)
+
+
+class _KernelClock:
+    """Wraps a module function to add up the CPU seconds spent in it."""
+
+    def __init__(self, module, name: str):
+        self.module, self.name, self.cpu, self.calls = module, name, 0.0, 0
+        self.inner = getattr(module, name)
+        setattr(module, name, self)
+
+    def __call__(self, *args, **kwargs):
+        start = time.process_time()
+        try:
+            return self.inner(*args, **kwargs)
+        finally:
+            self.cpu += time.process_time() - start
+            self.calls += 1
+
+
+def _warm_up(spec: dict) -> None:
+    """Compile (or load) every kernel the build of ``spec`` uses, on a 16² copy of it."""
+    small = json.loads(json.dumps(spec))
+    small["terrain"]["generator"].update(rows=16, cols=16)
+    for o in small["outposts"]:
+        o["x"], o["y"] = o["x"] % 150, o["y"] % 150
+        if "range" in o:
+            o["range"] = 60.0
+    build_problem(parse_instance(json.dumps(small)))
+
+
+def measure_build(spec: dict, *, dask: bool = False, pdv_seconds: float | None = None) -> dict:
+    """Build ``spec`` once (in this process, after a warm-up) and measure every stage: CPU and
+    wall seconds, the peak resident size over the size before the build, the CPU in the flight
+    graph's segment kernel and in the visibility kernel; optionally the same rows through a
+    local two-worker Dask cluster and a pdv solve.  Meant for a child process."""
+    from tcover import flight as flight_module
+    from tcover import visibility as visibility_module
+    from tcover.problem import build_memory, estimate_build_bytes
+
+    _warm_up(spec)
+    instance = parse_instance(json.dumps(spec))
+    segment_clock = _KernelClock(flight_module, "hidden_segments")
+    rows_clock = _KernelClock(visibility_module, "view_bits")
+    marks = []
+    base_kib = _status_kib("VmRSS")
+    resettable = _reset_peak_rss()
+
+    def progress(name):
+        marks.append((name, time.process_time(), time.perf_counter(), _status_kib("VmHWM")))
+        _reset_peak_rss()
+
+    load = os.getloadavg()[0]
+    problem = build_problem(instance, progress=progress)
+    progress("end")
+    result = {
+        "n": problem.terrain.shape[0], "nodes": problem.terrain.nx * problem.terrain.ny,
+        "targets": problem.visibility.n_targets, "flyable": problem.graph.n_flyable,
+        "edges": problem.graph.n_edges, "tested": problem.graph.edges_tested,
+        "components": problem.graph.n_components, "candidates": problem.candidates.count,
+        "stride": problem.candidates.stride, "threads": numba.get_num_threads(),
+        "load_before": load, "load_after": os.getloadavg()[0], "rss_resettable": resettable,
+        "stages": {}, "segment_kernel_cpu": segment_clock.cpu,
+        "rows_kernel_cpu": rows_clock.cpu,
+    }
+    for (name, cpu0, wall0, _), (_, cpu1, wall1, hwm) in zip(marks, marks[1:], strict=False):
+        result["stages"][name] = {"cpu": cpu1 - cpu0, "wall": wall1 - wall0,
+                                  "peak_mib": (hwm - base_kib) / 1024}
+    result["peak_mib"] = max(s["peak_mib"] for s in result["stages"].values())
+    shape = problem.terrain.shape
+    result["model_mib"] = {k: v / 2**20 for k, v in build_memory(
+        shape, instance, targets=problem.visibility.n_targets,
+        flyable=problem.graph.n_flyable).items()}
+    from tcover.distances import ROW_CACHE_BYTES
+
+    result["estimate_mib"] = (estimate_build_bytes(shape, instance, targets=result["targets"],
+                                                   flyable=result["flyable"])
+                              - ROW_CACHE_BYTES) / 2**20
+    result["estimate_worst_mib"] = (estimate_build_bytes(shape, instance)
+                                    - ROW_CACHE_BYTES) / 2**20
+    result["row_cache_mib"] = ROW_CACHE_BYTES / 2**20
+    if dask:
+        result["dask"] = _dask_rows(problem)
+    if pdv_seconds is not None:
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        solution = solve(problem, "pdv", time_limit=pdv_seconds)
+        result["pdv"] = {
+            "wall": time.perf_counter() - wall0, "cpu": time.process_time() - cpu0,
+            "runtime_s": solution.runtime_s, "status": solution.status,
+            "viewpoints": solution.viewpoint_count, "length": solution.total_length,
+            "seen": solution.coverage.seen, "coverable": solution.coverage.coverable,
+            "distance_rows": solution.statistics.get("distance_rows"),
+            "distance_seconds": solution.statistics.get("distance_seconds"),
+            "limit": pdv_seconds}
+    result["maxrss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    result["base_mib"] = base_kib / 1024
+    return result
+
+
+def _dask_rows(problem) -> dict:
+    """The problem's visibility rows again, through a local two-worker Dask cluster (processes,
+    one thread each), compared bit for bit with the local rows."""
+    from distributed import Client, LocalCluster
+
+    from tcover.cluster import cluster_view_bits
+    from tcover.visibility import terrain_targets
+
+    terrain, points, sensor = problem.terrain, problem.candidates.xyz, problem.instance.sensor
+    wall0 = time.perf_counter()
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        started = time.perf_counter() - wall0
+        # the workers load the kernels once (numba's cache), outside the measurement
+        small = build_problem(parse_instance(json.dumps(generated(16, "hills"))))
+        cluster_view_bits(client, small.terrain, small.candidates.xyz,
+                          terrain_targets(small.terrain), sensor)
+        worker_cpu0 = client.run(time.process_time)
+        wall1 = time.perf_counter()
+        targets = terrain_targets(terrain)
+        normal, partial = cluster_view_bits(client, terrain, points, targets, sensor)
+        wall = time.perf_counter() - wall1
+        worker_cpu = sum(client.run(time.process_time).values()) - sum(worker_cpu0.values())
+        worker_rss = client.run(
+            lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    vis = problem.visibility
+    same = bool(np.array_equal(normal, vis.normal_bits) and (
+        (partial is None and vis.partial_bits is None)
+        or (partial is not None and vis.partial_bits is not None
+            and np.array_equal(partial, vis.partial_bits))))
+    return {"wall": wall, "worker_cpu": worker_cpu, "cluster_start_s": started,
+            "identical": same, "differing_bytes": int((normal != vis.normal_bits).sum()),
+            "worker_peak_mib": max(worker_rss.values()), "workers": len(worker_rss),
+            "local_wall": problem.timings["visibility"]}
+
+
+def run_child(task: dict) -> dict:
+    """Run one measurement in a fresh Python process (clean peak memory and caches) and return
+    its JSON result."""
+    command = [sys.executable, str(Path(__file__).resolve()), "--child", json.dumps(task)]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"perf child failed ({done.returncode}): {done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _child_main(task: dict) -> None:
+    kind = task["kind"]
+    if kind == "build":
+        result = measure_build(task["spec"], dask=task.get("dask", False),
+                               pdv_seconds=task.get("pdv_seconds"))
+    elif kind == "threads":
+        result = measure_threads(task["spec"], task["repeats"])
+    else:
+        raise ValueError(kind)
+    print(json.dumps(result))
+
+
+def fit_exponent(ns, values) -> float:
+    """Least-squares slope of ``log(value)`` against ``log(n)``."""
+    x, y = np.log(np.asarray(ns, float)), np.log(np.maximum(np.asarray(values, float), 1e-6))
+    return float(np.polyfit(x, y, 1)[0])
+
+
+GROWTH_STAGES = ("terrain", "exposure", "flight_graph", "candidates", "visibility", "coverage")
+
+
+def section_growth(repeats: int, sides=GROWTH_SIDES) -> list[str]:
+    """Every build stage from 128² to 2048²: CPU seconds, growth exponents in the nodes N,
+    peak memory against the estimate, where the time goes."""
+    runs = []
+    for n in sides:
+        times = 1 if n >= 1024 else repeats
+        log(f"growth {n}×{n} ({times} build{'s' if times > 1 else ''}, child processes)")
+        results = [run_child({"kind": "build", "spec": large_instance(n)}) for _ in range(times)]
+        # the median build by total CPU, its stages as measured
+        results.sort(key=lambda r: sum(s["cpu"] for s in r["stages"].values()))
+        runs.append((n, results[len(results) // 2], times))
+    nodes = [r["nodes"] for _, r, _ in runs]
+    lines = [
+        f"## Growth with the grid: every stage from {sides[0]}² to {sides[-1]}²", "",
+        f"Generated hills (`{large_instance(sides[0])['terrain']['generator']['family']}`, "
+        "10 m cells, 150 m relief), three outposts with 5 m masts and a detection range of "
+        f"{LARGE_RANGE:g} × the side (the same scene at every size: the generator scales its "
+        "features with the grid), clearance 5 m, max AGL 100 m, margin 1 m, two flight levels, "
+        f"`candidates.max = {LARGE_BUDGET}`, unlimited sensor range. Each size is built in a "
+        "fresh process after a JIT warm-up; **CPU seconds** (`time.process_time`, both threads "
+        "together) per stage, the median of "
+        f"{repeats} builds up to 512² and one build above; *peak* is the largest resident size "
+        "during the build over the size before it (`VmHWM`, reset at every stage), beside the "
+        "estimate `check_memory` uses (`tcover.problem.estimate_build_bytes` without the "
+        "distance row cache; *worst* assumes every node flyable, as before the terrain is "
+        "read). Wall seconds are in the second table; the machine was shared (load average "
+        "in the table).", "",
+        "| grid | nodes N | flyable | edges | candidates (stride) | terrain | exposure | "
+        "flight graph | candidates | visibility | coverage | whole build | peak MiB | "
+        "estimate MiB (worst) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for n, r, _ in runs:
+        st = r["stages"]
+        total = sum(s["cpu"] for s in st.values())
+        lines.append(
+            f"| {n}² | {r['nodes']:,} | {r['flyable']:,} | {r['edges']:,} | "
+            f"{r['candidates']} ({r['stride']}) | "
+            + " | ".join(f"{st[s]['cpu']:.2f}" for s in GROWTH_STAGES)
+            + f" | **{total:.1f}** | {r['peak_mib']:,.0f} | {r['estimate_mib']:,.0f} "
+              f"({r['estimate_worst_mib']:,.0f}) |")
+    lines += ["", "| grid | exposure wall s | flight graph wall s | visibility wall s | whole "
+              "build wall s | whole build CPU / wall | load average before, after |",
+              "|---|---:|---:|---:|---:|---:|---|"]
+    for n, r, _ in runs:
+        st = r["stages"]
+        wall = sum(s["wall"] for s in st.values())
+        cpu = sum(s["cpu"] for s in st.values())
+        lines.append(f"| {n}² | {st['exposure']['wall']:.2f} | {st['flight_graph']['wall']:.2f} "
+                     f"| {st['visibility']['wall']:.2f} | {wall:.1f} | {cpu / wall:.2f} | "
+                     f"{r['load_before']:.1f}, {r['load_after']:.1f} |")
+    # exponents: over all sizes, and over the last two doublings
+    lines += ["", "Growth exponents `b` in `CPU ∝ N^b` (least squares over the sizes; *upper* "
+              "over the two largest doublings):", "",
+              "| stage | b (all sizes) | b (upper) | at the largest grid: share of the build |",
+              "|---|---:|---:|---:|"]
+    big = runs[-1][1]
+    big_total = sum(s["cpu"] for s in big["stages"].values())
+    for s in GROWTH_STAGES + ("whole build",):
+        if s == "whole build":
+            values = [sum(x["cpu"] for x in r["stages"].values()) for _, r, _ in runs]
+            share = 1.0
+        else:
+            values = [r["stages"][s]["cpu"] for _, r, _ in runs]
+            share = big["stages"][s]["cpu"] / big_total
+        upper = fit_exponent(nodes[-3:], values[-3:]) if len(nodes) >= 3 else float("nan")
+        lines.append(f"| {s.replace('_', ' ')} | {fit_exponent(nodes, values):.2f} | "
+                     f"{upper:.2f} | {share:.0%} |")
+    mem = [r["peak_mib"] for _, r, _ in runs]
+    lines += ["", f"Peak memory grows as N^{fit_exponent(nodes, mem):.2f} over the sizes "
+              f"(N^{fit_exponent(nodes[-3:], mem[-3:]):.2f} over the two largest doublings).",
+              ""]
+    # where the time goes at the largest size
+    st = big["stages"]
+    seg = big["segment_kernel_cpu"]
+    rows = big["rows_kernel_cpu"]
+    n = runs[-1][0]
+    per_seg = seg / max(big["tested"], 1) * 1e6
+    lines += [
+        f"Where the time goes at {n}² ({big['nodes']:,} nodes, {big['flyable']:,} flyable, "
+        f"{big_total:.0f} s of CPU):", "",
+        f"- **flight graph {st['flight_graph']['cpu'] / big_total:.0%}**: "
+        f"{big['tested']:,} segments tested (8 forward neighbours × 2 levels × flyable nodes) "
+        f"in {seg:.0f} s of CPU in the exact segment kernel (`tcover.hidden`, "
+        f"{per_seg:.1f} µs a segment: a greedy cover of the in-range part by blocking grid "
+        "lines, walked from the far end towards each outpost, so a segment costs about its "
+        f"distance to the outposts in cells); the assembly around it (pairs, chunks, the CSR "
+        f"matrix, components) {st['flight_graph']['cpu'] - seg:.1f} s.",
+        f"- **visibility {st['visibility']['cpu'] / big_total:.0%}**: "
+        f"{big['candidates']} exact viewsheds of {big['targets']:,} targets in {rows:.0f} s of "
+        f"CPU ({rows / max(big['candidates'], 1) * 1e3:.0f} ms each, linear in the grid), the "
+        f"targets' normals and tangents {st['visibility']['cpu'] - rows:.1f} s.",
+        f"- **exposure {st['exposure']['cpu'] / big_total:.0%}**: one exact sight line per "
+        f"node and outpost in range ({st['exposure']['cpu'] / big['nodes'] / 3 * 1e9:.0f} ns a "
+        "node and outpost).",
+        f"- coverage {st['coverage']['cpu'] / big_total:.0%}, terrain generation "
+        f"{st['terrain']['cpu'] / big_total:.0%}, candidates "
+        f"{st['candidates']['cpu'] / big_total:.0%}.", ""]
+    lines += _memory_table(runs)
+    return lines
+
+
+def _memory_table(runs) -> list[str]:
+    lines = ["Peak memory per stage (resident MiB over the size before the build, measured / "
+             "`build_memory`'s formula with the measured counts, before allocator slack):", "",
+             "| grid | " + " | ".join(s.replace("_", " ") for s in GROWTH_STAGES)
+             + " | estimate / peak |", "|---|" + "---:|" * (len(GROWTH_STAGES) + 1)]
+    for n, r, _ in runs:
+        cells = [f"{r['stages'][s]['peak_mib']:,.0f} / {r['model_mib'][s]:,.0f}"
+                 for s in GROWTH_STAGES]
+        lines.append(f"| {n}² | " + " | ".join(cells)
+                     + f" | {r['estimate_mib'] / max(r['peak_mib'], 1e-9):.2f} |")
+    lines += ["", "The estimate is the largest stage's formula × 1.2 (allocator slack) + 64 MiB "
+              "(numba's kernels loaded at the first build, interpreter objects); `check_memory` "
+              "adds the distance oracle's 256 MiB row cache and refuses a build above 80% of the "
+              "available memory. At small grids the fixed allowance dominates the ratio.", ""]
+    return lines
+
+
+def measure_threads(spec: dict, repeats: int) -> dict:
+    """Wall and CPU seconds of exposure, the flight graph and visibility on 1 and 2 numba
+    threads, with the work dealt out to the threads (as built) and in plain grid order
+    (``dealt`` disabled), and each thread's CPU.  Meant for a child process."""
+    from tcover import exposure as exposure_module
+    from tcover import flight as flight_module
+    from tcover import viewshed as viewshed_module
+    from tcover.candidates import select_candidates
+    from tcover.exposure import compute_exposure
+    from tcover.flight import build_flight_graph
+    from tcover.terrain import load_terrain
+    from tcover.visibility import compute_visibility
+
+    _warm_up(spec)
+    instance = parse_instance(json.dumps(spec))
+    terrain = load_terrain(instance.terrain)
+    exposure = compute_exposure(terrain, instance.outposts, instance.flight)
+    graph = build_flight_graph(terrain, exposure, instance.flight)
+    candidates = select_candidates(graph, terrain.nx, instance.candidates)
+    stages = {
+        "exposure": lambda: compute_exposure(terrain, instance.outposts, instance.flight),
+        "flight_graph": lambda: build_flight_graph(terrain, exposure, instance.flight),
+        "visibility": lambda: compute_visibility(terrain, candidates, instance.sensor),
+    }
+    real_dealt = viewshed_module.dealt
+
+    def plain(*args, **kwargs):
+        return None
+
+    out = {"flyable": graph.n_flyable, "tested": graph.edges_tested,
+           "candidates": candidates.count, "nodes": terrain.nx * terrain.ny,
+           "load_before": os.getloadavg()[0], "runs": {}}
+    threads_before = numba.get_num_threads()
+    try:
+        for rep in range(repeats):
+            configs = [(t, d) for t in (1, 2) for d in ("dealt", "plain")]
+            if rep % 2:
+                configs.reverse()
+            for threads, order in configs:
+                numba.set_num_threads(threads)
+                for module in (exposure_module, flight_module, viewshed_module):
+                    module.dealt = real_dealt if order == "dealt" else plain
+                for name, func in stages.items():
+                    before = _thread_cpu()
+                    wall0, cpu0 = time.perf_counter(), time.process_time()
+                    func()
+                    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+                    split = _cpu_by_thread(before, _thread_cpu())[:threads]
+                    out["runs"].setdefault(f"{name}/{threads}/{order}", []).append(
+                        {"wall": wall, "cpu": cpu, "threads": split})
+    finally:
+        numba.set_num_threads(threads_before)
+        for module in (exposure_module, flight_module, viewshed_module):
+            module.dealt = real_dealt
+    out["load_after"] = os.getloadavg()[0]
+    return out
+
+
+def section_threads(repeats: int, n: int = 512) -> list[str]:
+    """Speed-up of the parallel stages on two threads, and what dealing the work out buys."""
+    spec = large_instance(n, reach=None)
+    log(f"threads {n}×{n} ({repeats} rounds, child process)")
+    r = run_child({"kind": "threads", "spec": spec, "repeats": repeats})
+
+    def med(key, field):
+        return statistics.median(x[field] for x in r["runs"][key])
+
+    def balance(key):
+        """Speed-up the threads' CPU split allows: total CPU / the busiest thread's."""
+        return statistics.median(sum(x["threads"]) / max(max(x["threads"]), 1e-9)
+                                 for x in r["runs"][key])
+
+    lines = [
+        f"## Threads: the parallel stages on 1 and 2 threads ({n}² hills, unlimited range)", "",
+        f"The growth section's scene at {n}² ({r['flyable']:,} flyable nodes, {r['tested']:,} "
+        f"segments, {r['candidates']} candidates) but with **unlimited** outpost range, so that "
+        "exposure has work to share. Each stage alone, on 1 and 2 numba threads "
+        "(`numba.set_num_threads`), with the work *dealt* out to the threads as built "
+        "(`tcover.viewshed.dealt`: rows, blocks of 64 segments, viewpoints round robin) and in "
+        "plain grid order (numba's contiguous shares); medians of "
+        f"{repeats} interleaved rounds. *Wall* speed-up = 1-thread wall / 2-thread wall, "
+        "which the shared machine distorts (load average "
+        f"{r['load_before']:.1f} before, {r['load_after']:.1f} after, on 2 cores); *balance* = "
+        "the CPU of both threads / the CPU of the busiest one (`/proc/self/task`), the speed-up "
+        "the split allows on an idle machine, which load barely changes; *CPU ratio* = "
+        "2-thread CPU / 1-thread CPU (above 1: time lost to sharing caches and memory).", "",
+        "| stage | 1 thread CPU s | 1 thread wall s | 2 threads wall s | wall speed-up | "
+        "balance, dealt | balance, plain order | CPU ratio |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    verdicts = []
+    for name in ("exposure", "flight_graph", "visibility"):
+        one = f"{name}/1/dealt"
+        two = f"{name}/2/dealt"
+        plain_key = f"{name}/2/plain"
+        speed = med(one, "wall") / max(med(two, "wall"), 1e-9)
+        lines.append(f"| {name.replace('_', ' ')} | {med(one, 'cpu'):.2f} | "
+                     f"{med(one, 'wall'):.2f} | {med(two, 'wall'):.2f} | {speed:.2f}× | "
+                     f"{balance(two):.2f} | {balance(plain_key):.2f} | "
+                     f"{med(two, 'cpu') / max(med(one, 'cpu'), 1e-9):.2f} |")
+        verdicts.append((name, balance(two), balance(plain_key)))
+    lines += ["", "The flight graph's balance counts its serial assembly (pairs, chunks, the CSR "
+              "matrix) on the main thread too. In plain grid order a thread's share is one band "
+              "of rows, and bands cost unequally (distance to the outposts, in range or not, the "
+              "horizon a viewshed builds); dealt out, each share samples the whole grid: "
+              + "; ".join(f"{n.replace('_', ' ')} {p:.2f} → {d:.2f}" for n, d, p in verdicts)
+              + ".", ""]
+    return lines
+
+
+def section_large() -> list[str]:
+    """The 2000×2000 build of the issue, its memory, the rows through a local two-worker Dask
+    cluster, and a pdv solve."""
+    spec = large_instance(2000)
+    log("large 2000×2000 (child process: build, Dask rows, pdv; minutes)")
+    r = run_child({"kind": "build", "spec": spec, "dask": True,
+                   "pdv_seconds": LARGE_PDV_SECONDS})
+    st = r["stages"]
+    cpu = sum(s["cpu"] for s in st.values())
+    wall = sum(s["wall"] for s in st.values())
+    d, p = r["dask"], r["pdv"]
+    total_wall = wall + p["wall"]
+    lines = [
+        "## 2000×2000: the whole build, the rows on a Dask cluster, pdv", "",
+        f"The growth section's scene at 2000×2000 ({r['nodes']:,} nodes, outposts' range "
+        f"{LARGE_RANGE * 1999 * 10 / 1000:.1f} km, `candidates.max = {LARGE_BUDGET}`), built once "
+        f"in a fresh process on {r['threads']} threads (load average {r['load_before']:.1f} "
+        f"before, {r['load_after']:.1f} after the build, on 2 cores).", "",
+        "| stage | CPU s | wall s | peak MiB (resident over the start) |",
+        "|---|---:|---:|---:|",
+        *[f"| {s.replace('_', ' ')} | {st[s]['cpu']:.1f} | {st[s]['wall']:.1f} | "
+          f"{st[s]['peak_mib']:,.0f} |" for s in GROWTH_STAGES],
+        f"| **whole build** | **{cpu:.0f}** | **{wall:.0f}** | **{r['peak_mib']:,.0f}** |", "",
+        f"- {r['flyable']:,} flyable nodes, {r['edges']:,} hidden flight edges of "
+        f"{r['tested']:,} tested, {r['components']:,} components, {r['candidates']} candidates "
+        f"(stride {r['stride']}), {r['targets']:,} targets.",
+        f"- memory: peak {r['peak_mib']:,.0f} MiB over the {r['base_mib']:,.0f} MiB the process "
+        f"held before the build (largest resident size of the process over the whole run, pdv "
+        f"included: {r['maxrss_mib']:,.0f} MiB); the estimate `check_memory` uses says "
+        f"{r['estimate_worst_mib'] + r['row_cache_mib']:,.0f} MiB with every node flyable "
+        f"({r['estimate_mib'] + r['row_cache_mib']:,.0f} MiB with the flyable count "
+        "measured), both with the 256 MiB distance row cache: **"
+        + ("within" if r["maxrss_mib"] < 8 * 1024 else "over") + " 8 GB**.",
+        f"- the same visibility rows through a local two-worker Dask cluster "
+        f"(`LocalCluster(n_workers=2, processes=True, threads_per_worker=1)`, "
+        f"`tcover.cluster`): **{'bit-identical' if d['identical'] else 'DIFFERENT'}** to the "
+        f"local rows ({d['differing_bytes']} bytes differ), {d['wall']:.0f} s wall "
+        f"({d['worker_cpu']:.0f} s of worker CPU) against {d['local_wall']:.0f} s for the local "
+        f"stage; each worker peaked at {d['worker_peak_mib']:,.0f} MiB resident (the terrain, "
+        f"the targets, one chunk's rows); the cluster took {d['cluster_start_s']:.1f} s to start.",
+    ]
+    finished = p["status"] != "time_limit"
+    lines.append(
+        f"- `pdv` (3 UAVs, defaults, full Dijkstra rows): {p['runtime_s']:.0f} s "
+        + (f"to a plan seeing {p['seen']:,} of {p['coverable']:,} coverable targets with "
+           f"{p['viewpoints']} viewpoints ({p['length'] / 1000:,.1f} km)"
+           if finished else
+           f"and stopped by its {p['limit']:.0f} s limit (status `time_limit`, "
+           f"{p['seen']:,} of {p['coverable']:,} targets seen with {p['viewpoints']} "
+           "viewpoints)")
+        + f"; {p['distance_rows']} distance rows took {p['distance_seconds']:.0f} s of it. "
+        f"Build plus solve: **{total_wall / 60:.1f} minutes** wall ("
+        + ("under" if total_wall < 600 and finished else "over")
+        + " the 10-minute target"
+        + ("" if finished else "; the solve did not finish")
+        + "). The solve's time is its distance rows: each is a full single-source Dijkstra "
+        "over the "
+        f"{2 * r['flyable']:,}-node flight graph; bounded rows (issue 14's distance part) are "
+        "what it waits for.")
+    lines.append("")
+    return lines
+
+
+# --------------------------------------------------------------------------------------------
+# The report: sections between markers, so that a partial run keeps the others.
+
+SECTIONS = ("model", "pdv", "visibility", "growth", "threads", "large")
+
+
+def _marker(name: str, end: bool = False) -> str:
+    return f"<!-- perf:{'end' if end else 'section'} {name} -->"
+
+
+def split_sections(text: str) -> dict[str, str]:
+    """The marked sections of an earlier report, by name."""
+    out = {}
+    for name in SECTIONS:
+        start, stop = _marker(name), _marker(name, end=True)
+        if start in text and stop in text:
+            out[name] = text[text.index(start) + len(start):text.index(stop)].strip("\n")
+    return out
+
+
+def assemble(header: list[str], sections: dict[str, str]) -> str:
+    lines = list(header)
+    for name in SECTIONS:
+        if name in sections:
+            lines += [_marker(name), sections[name], _marker(name, end=True), ""]
+    return "\n".join(lines)
+
+
 def timed_solves(problem, uavs: int, repeats: int, **params):
     """Median solver seconds over ``repeats`` solves, and the last solution."""
     seconds, solution = [], None
@@ -561,17 +1077,26 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", default="reports/perf.md")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--budget", type=int, default=2000)
     parser.add_argument("--overwrite", action="store_true", help="replace an existing report")
-    parser.add_argument("--sections", "--only", dest="sections",
-                        default="model,pdv,visibility",
-                        help="comma-separated sections to run: model, pdv, visibility")
+    parser.add_argument("--sections", "--only", dest="sections", default=",".join(SECTIONS),
+                        help="comma-separated sections to run: " + ", ".join(SECTIONS)
+                        + " (the others are kept from the existing report)")
+    parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    sections = set(args.sections.split(","))
-    unknown = sections - {"model", "pdv", "visibility"}
+    if args.child is not None:
+        _child_main(json.loads(args.child))
+        return 0
+    sections = list(dict.fromkeys(args.sections.split(",")))
+    unknown = set(sections) - set(SECTIONS)
     if unknown:
         parser.error(f"unknown section(s) {', '.join(sorted(unknown))}; "
-                     "choose from model, pdv, visibility")
+                     f"choose from {', '.join(SECTIONS)}")
+    output = Path(args.output)
+    kept = {}
+    if output.exists() and args.overwrite and set(sections) != set(SECTIONS):
+        kept = split_sections(output.read_text(encoding="utf-8"))
+    if output.exists() and not args.overwrite:
+        parser.error(f"{output} exists (use --overwrite)")
 
     log("JIT warm-up")
     build_problem(parse_instance(json.dumps(generated(16, "hills"))))
@@ -579,20 +1104,27 @@ def main(argv=None) -> int:
     cones["sensor"] = {"cones": {}}
     build_problem(parse_instance(json.dumps(cones)))
 
-    lines = ["# Performance", "",
-             "Written by `python benchmarks/perf.py -o reports/perf.md --overwrite`.", "",
-             "## Machine", "", *machine(), ""]
-    if "model" in sections:
-        lines += ["# Model build", ""]
-        lines += section_64(args.repeats)
-        lines += section_growth(args.repeats, args.budget)
-        lines += section_jacksboro(args.repeats)
-    if "pdv" in sections:
-        lines += section_pdv(args.repeats)
-    if "visibility" in sections:
-        lines += section_visibility(args.repeats)
-    write_text_atomic(args.output, "\n".join(lines), overwrite=args.overwrite)
-    log(f"wrote {args.output}")
+    stamp = (f"Measured {datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%d %H:%M UTC')}, "
+             f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start.")
+    builders = {
+        "model": lambda: (["# Model build", ""] + section_64(args.repeats)
+                          + section_jacksboro(args.repeats)),
+        "pdv": lambda: section_pdv(args.repeats),
+        "visibility": lambda: section_visibility(args.repeats),
+        "growth": lambda: ["# Large grids", ""] + section_growth(args.repeats),
+        "threads": lambda: section_threads(args.repeats),
+        "large": section_large,
+    }
+    for name in sections:
+        body = builders[name]()
+        kept[name] = "\n".join([stamp, "", *body]).rstrip("\n")
+        # written after every section, so that a long run keeps what it measured
+        header = ["# Performance", "",
+                  "Written by `python benchmarks/perf.py -o reports/perf.md --overwrite` "
+                  "(`--sections` reruns a part and keeps the others).", "",
+                  "## Machine", "", *machine(), ""]
+        write_text_atomic(args.output, assemble(header, kept), overwrite=True)
+        log(f"wrote {args.output} ({name})")
     return 0
 
 

@@ -22,6 +22,7 @@ from numba import njit, prange
 from tcover.instance import FlightSpec, Outpost
 from tcover.los import LOS_EPS, required_height, required_height_reference
 from tcover.terrain import Terrain
+from tcover.viewshed import dealt
 
 
 @dataclass(frozen=True)
@@ -67,10 +68,12 @@ def outpost_eyes(terrain: Terrain, outposts: tuple[Outpost, ...]) -> tuple[np.nd
 
 
 @njit(cache=True, parallel=True)
-def _z_vis_grid(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps):
-    ny, nx = hl.shape
-    out = np.empty((ny, nx))
-    for i in prange(ny):
+def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, rows, out):
+    """``out[i, j]`` = ``z_vis`` of node ``(i, j)`` for the rows ``rows`` (in that order, one
+    row per ``prange`` step)."""
+    nx = hl.shape[1]
+    for k in prange(rows.shape[0]):
+        i = rows[k]
         y = y0 + i * dy
         for j in range(nx):
             x = x0 + j * dx
@@ -78,14 +81,25 @@ def _z_vis_grid(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps):
                 out[i, j] = np.inf
             else:
                 out[i, j] = max(hl[i, j], required_height(hl, x0, y0, dx, dy, ex, ey, ez, x, y, eps))
-    return out
 
 
-def z_vis_grid(terrain: Terrain, eye: np.ndarray, reach: float) -> np.ndarray:
-    """``z_vis`` of one outpost over the whole grid (fast kernel), metres."""
+def _rows(ny: int) -> np.ndarray:
+    """The rows dealt round robin to the threads (:func:`tcover.viewshed.dealt`): a row costs
+    about its distance to the outpost, so contiguous shares would be unequal."""
+    order = dealt(ny)
+    return np.arange(ny, dtype=np.int64) if order is None else order
+
+
+def z_vis_grid(terrain: Terrain, eye: np.ndarray, reach: float,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """``z_vis`` of one outpost over the whole grid (fast kernel), metres (into ``out``, a
+    ``(ny, nx)`` float64 array, when given)."""
     t = terrain
-    return _z_vis_grid(t.los_heights, t.x0, t.y0, t.dx, t.dy, float(eye[0]), float(eye[1]),
-                       float(eye[2]), float(reach), LOS_EPS)
+    if out is None:
+        out = np.empty(t.shape)
+    _z_vis_rows(t.los_heights, t.x0, t.y0, t.dx, t.dy, float(eye[0]), float(eye[1]),
+                float(eye[2]), float(reach), LOS_EPS, _rows(t.ny), out)
+    return out
 
 
 def z_vis_reference(terrain: Terrain, eye, reach: float, i: int, j: int) -> float:
@@ -102,11 +116,16 @@ def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...],
                      flight: FlightSpec) -> Exposure:
     """The exposure ceiling, floor and flyable mask for these outposts and flight limits."""
     eyes, ranges = outpost_eyes(terrain, outposts)
-    z_vis = np.stack([z_vis_grid(terrain, eyes[k], ranges[k]) for k in range(len(outposts))]) \
-        if outposts else np.zeros((0,) + terrain.shape)
+    # One (ny, nx) grid per outpost, filled in place (no list of grids stacked into a copy).
+    z_vis = np.empty((len(outposts),) + terrain.shape)
+    for k in range(len(outposts)):
+        z_vis_grid(terrain, eyes[k], ranges[k], out=z_vis[k])
     exposure_ceiling = z_vis.min(axis=0) if outposts else np.full(terrain.shape, np.inf)
     h = terrain.heights
-    ceiling = np.minimum(h + flight.max_agl, exposure_ceiling) - flight.margin
+    # ceiling = min(H + max_agl, exposure) - margin, computed in place (same operations).
+    ceiling = h + flight.max_agl
+    np.minimum(ceiling, exposure_ceiling, out=ceiling)
+    ceiling -= flight.margin
     floor = h + flight.clearance
     with np.errstate(invalid="ignore"):
         flyable = terrain.valid & (ceiling >= floor)

@@ -26,17 +26,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+from numba import njit
 from scipy import sparse
-from scipy.sparse import csgraph
 
 from tcover.exposure import Exposure
 from tcover.hidden import hidden_segments
 from tcover.instance import FlightSpec
 from tcover.terrain import Terrain
+from tcover.viewshed import dealt
 
 #: The forward half of the 16-neighbourhood, as (row, column) offsets.
 FORWARD_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (1, 2), (1, -2), (2, 1), (2, -1))
+#: Segments the exact kernel tests per call: their end points (48 bytes a segment) are the only
+#: per-segment floats the test holds, so the build's peak does not grow with the segment count.
+EDGE_CHUNK = 1 << 18
+#: Consecutive segments kept together when a chunk is dealt out to the threads
+#: (:func:`tcover.viewshed.dealt`: contiguous shares of a band of rows cost unequally).
+BALANCE_BLOCK = 64
 
 
 @dataclass(frozen=True)
@@ -118,8 +126,131 @@ def _neighbour_pairs(node_flat: np.ndarray, graph_id: np.ndarray, ny: int, nx: i
     return np.concatenate(tails), np.concatenate(heads)
 
 
-def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec) -> FlightGraph:
-    """Validate every neighbour segment of every level and assemble the graph."""
+@njit(cache=True)
+def _csr_fill(size, tail, head, length, indptr, indices, data):
+    """Fill ``indices``/``data`` of the symmetric matrix with entries ``(tail, head)`` and
+    ``(head, tail)`` = ``length`` (``indptr`` given), columns ascending within each row."""
+    fill = indptr[:-1].astype(np.int64)
+    for e in range(tail.shape[0]):
+        t, h = tail[e], head[e]
+        indices[fill[t]] = h
+        data[fill[t]] = length[e]
+        fill[t] += 1
+        indices[fill[h]] = t
+        data[fill[h]] = length[e]
+        fill[h] += 1
+    for r in range(size):  # rows hold at most 2 * 16 + 2 entries: insertion sort
+        first = indptr[r]
+        for k in range(first + 1, indptr[r + 1]):
+            c, v = indices[k], data[k]
+            m = k - 1
+            while m >= first and indices[m] > c:
+                indices[m + 1] = indices[m]
+                data[m + 1] = data[m]
+                m -= 1
+            indices[m + 1] = c
+            data[m + 1] = v
+
+
+def _symmetric_csr(size: int, tail: np.ndarray, head: np.ndarray,
+                   length: np.ndarray) -> sparse.csr_matrix:
+    """The symmetric ``size × size`` CSR matrix with ``length[e]`` at ``(tail[e], head[e])`` and
+    ``(head[e], tail[e])`` (no pair twice): the matrix ``coo_matrix(...).tocsr()`` gives, with
+    its index types and sorted columns, built in place (no COO copies, no sort of all entries)."""
+    degree = np.bincount(tail, minlength=size) + np.bincount(head, minlength=size)
+    nnz = 2 * tail.size
+    index = np.int32 if max(nnz, size) < 2**31 else np.int64
+    indptr = np.zeros(size + 1, dtype=index)
+    np.cumsum(degree, out=indptr[1:])
+    del degree
+    indices = np.empty(nnz, dtype=index)
+    data = np.empty(nnz)
+    _csr_fill(size, tail, head, length, indptr, indices, data)
+    matrix = sparse.csr_matrix((data, indices, indptr), shape=(size, size), copy=False)
+    matrix.has_sorted_indices = True
+    return matrix
+
+
+@njit(cache=True)
+def _components(indptr, indices, size):
+    """Connected components of a symmetric CSR graph, labelled in the order of their smallest
+    node (the labels of scipy's ``connected_components(..., directed=False)``) without its
+    transposed copy of the matrix."""
+    label = np.full(size, -1, dtype=np.int64)
+    stack = np.empty(size, dtype=np.int64)
+    count = 0
+    for v in range(size):
+        if label[v] >= 0:
+            continue
+        label[v] = count
+        stack[0] = v
+        top = 1
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for k in range(indptr[u], indptr[u + 1]):
+                w = indices[k]
+                if label[w] < 0:
+                    label[w] = count
+                    stack[top] = w
+                    top += 1
+        count += 1
+    return count, label
+
+
+def _hidden_edges(terrain: Terrain, exposure: Exposure, flight: FlightSpec, xyz: np.ndarray,
+                  pair_tail: np.ndarray, pair_head: np.ndarray, levels: int, n: int,
+                  chunk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every edge of the graph: the neighbour segments of every level that pass the exact test,
+    then the vertical moves between consecutive levels; ``(tail, head, length)``.
+
+    The kernel (:func:`tcover.hidden.hidden_segments`) is called on ``chunk`` segments at a
+    time, so that only one chunk's end points (48 bytes a segment) exist at once, dealt out to
+    the threads in blocks (:func:`tcover.viewshed.dealt`).  The kept edges are written into
+    arrays sized for every segment passing: untouched pages of a large ``numpy.empty`` are
+    never resident, so this holds what is kept and nothing else (no list of per-chunk pieces
+    to concatenate, no heap left fragmented by them).
+    """
+    index = pair_tail.dtype.type
+    threads = numba.get_num_threads()
+    bound = levels * pair_tail.size + (levels - 1) * n
+    tails = np.empty(bound, dtype=index)
+    heads = np.empty(bound, dtype=index)
+    lengths = np.empty(bound)
+    kept = 0
+    for level in range(levels):
+        offset = index(level * n)
+        for start in range(0, pair_tail.size, chunk):
+            tail = pair_tail[start:start + chunk] + offset
+            head = pair_head[start:start + chunk] + offset
+            order = dealt(tail.size, threads, BALANCE_BLOCK)
+            if order is not None:  # the edges' order does not matter (CSR rows are sorted)
+                tail, head = tail[order], head[order]
+            a, b = xyz[tail], xyz[head]
+            ok = hidden_segments(terrain, exposure, flight, a, b)
+            m = int(np.count_nonzero(ok))
+            tails[kept:kept + m] = tail[ok]
+            heads[kept:kept + m] = head[ok]
+            lengths[kept:kept + m] = np.linalg.norm(a[ok] - b[ok], axis=1)
+            kept += m
+            del a, b, tail, head, ok
+    # Vertical moves between consecutive levels of a node: hidden and above the floor.
+    below = np.arange(n, levels * n, dtype=index)
+    m = below.size
+    tails[kept:kept + m] = below - n
+    heads[kept:kept + m] = below
+    lengths[kept:kept + m] = np.linalg.norm(xyz[below - n] - xyz[below], axis=1)
+    kept += m
+    return tails[:kept], heads[:kept], lengths[:kept]
+
+
+def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec, *,
+                       chunk: int = EDGE_CHUNK) -> FlightGraph:
+    """Validate every neighbour segment of every level and assemble the graph.
+
+    ``chunk`` segments are tested at a time (:data:`EDGE_CHUNK`); the graph does not depend on
+    it.
+    """
     ny, nx = terrain.shape
     node_flat = np.flatnonzero(exposure.flyable)
     n = node_flat.size
@@ -130,29 +261,23 @@ def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec)
     alt = level_altitudes(exposure.floor.ravel()[node_flat], exposure.ceiling.ravel()[node_flat],
                           levels)
     xyz = np.column_stack([np.tile(xs, levels), np.tile(ys, levels), alt.ravel()])
+    del xs, ys, alt
 
-    pair_tail, pair_head = _neighbour_pairs(node_flat, graph_id, ny, nx)
-    offsets = np.arange(levels)[:, None] * n
-    tail = (pair_tail[None, :] + offsets).ravel()
-    head = (pair_head[None, :] + offsets).ravel()
-    ok = hidden_segments(terrain, exposure, flight, xyz[tail], xyz[head])
-    tested = int(ok.size)
-    tail, head = tail[ok], head[ok]
-    # Vertical moves between consecutive levels of a node: hidden and above the floor.
-    below = np.arange(n, levels * n)
-    tail = np.concatenate([tail, below - n])
-    head = np.concatenate([head, below])
+    # Node indices as int32 where the graph allows: the kept edges are most of the memory.
+    index = np.int32 if levels * n < 2**31 else np.int64
+    pair_tail, pair_head = (p.astype(index) for p in _neighbour_pairs(node_flat, graph_id, ny, nx))
+    tested = levels * int(pair_tail.size)
+    tail, head, length = _hidden_edges(terrain, exposure, flight, xyz, pair_tail, pair_head,
+                                       levels, n, max(int(chunk), 1))
+    del pair_tail, pair_head
     # A corridor of zero thickness still gets an edge (explicit zeros would vanish).
-    length = np.maximum(np.linalg.norm(xyz[tail] - xyz[head], axis=1), 1e-9)
+    np.maximum(length, 1e-9, out=length)
     size = levels * n
-    adjacency = sparse.coo_matrix(
-        (np.concatenate([length, length]), (np.concatenate([tail, head]),
-                                            np.concatenate([head, tail]))),
-        shape=(size, size)).tocsr()
-    n_components, label = csgraph.connected_components(adjacency, directed=False)
+    adjacency = _symmetric_csr(size, tail, head, length)
+    del tail, head, length
+    n_components, label = _components(adjacency.indptr, adjacency.indices, size)
     # Levels of a node are joined vertically, so the ceiling node's label is the node's.
     component = np.unique(label[:n], return_inverse=True)[1].astype(np.int64) if n else label
     return FlightGraph(node_flat=node_flat, graph_id=graph_id, levels=levels, xyz=xyz,
                        adjacency=adjacency, component=component,
                        n_components=int(component.max() + 1) if n else 0, edges_tested=tested)
-

@@ -12,10 +12,13 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
+import numba
 import numpy as np
 
 from tcover.candidates import Candidates, select_candidates
+from tcover.cluster import client_for
 from tcover.coverage import Coverage, choose_coverage, fixed_coverage
 from tcover.distances import ROW_CACHE_BYTES, DistanceOracle
 from tcover.errors import InputError
@@ -26,16 +29,16 @@ from tcover.terrain import Terrain, load_terrain, terrain_shape
 from tcover.validate import show_number
 from tcover.visibility import Visibility, compute_visibility
 
-#: Bytes per grid node for the grids of every stage (heights, masks, ceilings, normals);
-#: measured peak (tracemalloc, every node flyable), rounded up.
-BYTES_PER_NODE = 150
-#: Bytes per grid node per altitude level: the flight graph's candidate edges (16 neighbours
-#: with their end points), hidden edges and sparse matrix while it is built, which every level
-#: repeats (measured about 830 on flat open terrain, where every node is flyable).
-BYTES_PER_NODE_LEVEL = 850
-#: Bytes per outpost per grid node (its ``z_vis`` grid).
-BYTES_PER_NODE_OUTPOST = 8
-
+#: Segments the flight graph tests at a time, each holding about this many bytes while it is
+#: tested (end points, indices, mask, kept lengths; :data:`tcover.flight.EDGE_CHUNK`).
+CHUNK_SEGMENT_BYTES = 170
+#: Bytes a build holds beyond the arrays counted: numba's compiled kernels, loaded at the first
+#: build (about 50 MiB measured), interpreter objects, per-thread arenas.
+FIXED_BYTES = 64 * 2**20
+#: Allocator slack on the counted arrays: freed small and mid-sized blocks stay in the process
+#: (peak resident size / counted bytes measured at most 1.1 from 128² to 2048²,
+#: ``reports/perf.md``).
+SLACK = 1.2
 
 @dataclass
 class Problem:
@@ -132,23 +135,100 @@ def check_uavs(uavs: int) -> None:
         raise InputError("uavs", f"must be at most {MAX_UAVS}, got {show_number(uavs)}")
 
 
-def estimate_build_bytes(shape: tuple[int, int], instance: Instance) -> int:
-    """Upper estimate of the memory a build of this instance needs, in bytes.
-
-    The grids of every stage and the flight graph, which grows with ``flight.levels`` (each
-    level repeats its nodes and edges), plus the visibility bit rows and the distance cache.
-    """
+def candidate_budget(shape: tuple[int, int], instance: Instance) -> int:
+    """The most candidates a build of this instance can have: its lattice (or budget)."""
     ny, nx = shape
-    nodes = ny * nx
     stride = instance.candidates.stride
     candidates = math.ceil(ny / stride) * math.ceil(nx / stride)
     if instance.candidates.max is not None:
         candidates = min(candidates, instance.candidates.max)
-    rows = 2 if instance.sensor.cones is not None else 1
-    visibility = candidates * math.ceil(nodes / 8) * rows
-    per_node = (BYTES_PER_NODE + BYTES_PER_NODE_LEVEL * instance.flight.levels
-                + BYTES_PER_NODE_OUTPOST * len(instance.outposts))
-    return nodes * per_node + visibility + ROW_CACHE_BYTES
+    return candidates
+
+
+def build_memory(shape: tuple[int, int], instance: Instance, *, targets: int | None = None,
+                 flyable: int | None = None, threads: int | None = None) -> dict[str, int]:
+    """Bytes in use at the peak of each build stage (what every earlier stage keeps plus what
+    the stage holds at its worst moment), before allocator slack.
+
+    ``N`` grid nodes, ``V`` targets (valid nodes; default ``N``), ``F`` flyable nodes (default
+    ``V``, the worst case: every node flyable), ``L`` flight levels, ``O`` outposts, ``K``
+    candidates (:func:`candidate_budget`), ``B = K · ceil(V/8) · R`` visibility bytes (``R`` = 2
+    bit rows with cones, else 1), ``T`` numba threads, ``E = 8 L F + (L - 1) F`` flight edges
+    at most (8 forward neighbours a level, every one hidden, plus the vertical moves), ``C``
+    segments per edge-test chunk:
+
+    ====================  ===================================================================
+    stage                 bytes at its peak
+    ====================  ===================================================================
+    ``terrain``           64 N  (stored values, float64 copy, flipped copy, masks, filled)
+    ``exposure``          17 N (terrain) + (8 O + 27) N  (``z_vis`` per outpost, exposure
+                          ceiling, ceiling, floor, flyable mask and its temporaries)
+    ``flight_graph``      kept + 8 N + 8 F + 24 L F + the largest of: 272 F (neighbour pairs,
+                          int64 lists and their concatenation), 64 F + 16 E + 170 C (pairs as
+                          int32, the kept edges' arrays -- two int32 nodes and a float64
+                          length --, one chunk of segments), 40 E + 36 L F (the kept edges
+                          beside the CSR matrix being filled: 24 bytes an edge)
+    ``candidates``        kept + 64 F
+    ``visibility``        kept + 40 K + the larger of 152 V (targets: positions, normals and
+                          their tangent bases with temporaries) and 104 V + B + 32 K + 8 N +
+                          T (N + 8 V) (kept targets, the bit rows and the sweep's counts, its
+                          transposed grid and per-thread decisions; 8 V only with a range
+                          or cones)
+    ``coverage``          kept + B / R + 4 V + 48 K (a copy of the normal rows being OR-ed,
+                          unpacked masks; + 320 V with cones: 256 partial rows unpacked)
+    ====================  ===================================================================
+
+    where *kept* is what the earlier stages keep: 17 N, (8 O + 25) N, the graph ``8 N + 16 F
+    + 28 L F + 24 E`` (grid index, nodes, components, positions, CSR rows, two entries an
+    edge), 40 K, the targets ``104 V + B``.  With cones the partial views :mod:`tcover.coverage`
+    pairs up also depend on the data (how many there are), which no bound before the build
+    knows.
+    """
+    ny, nx = shape
+    n = ny * nx
+    v = n if targets is None else int(targets)
+    f = v if flyable is None else int(flyable)
+    levels = instance.flight.levels
+    outposts = len(instance.outposts)
+    k = candidate_budget(shape, instance)
+    cones = instance.sensor.cones is not None
+    rows = 2 if cones else 1
+    bits = k * math.ceil(v / 8) * rows
+    t = numba.get_num_threads() if threads is None else int(threads)
+    filtered = cones or instance.sensor.range is not None
+    from tcover.flight import EDGE_CHUNK
+
+    lf = levels * f
+    edges = 8 * lf + (levels - 1) * f
+    terrain = 17 * n
+    exposure = (8 * outposts + 25) * n
+    graph = 8 * n + 16 * f + 28 * lf + 24 * edges
+    candidates = 40 * k
+    vis = 104 * v + bits
+    peaks = {
+        "terrain": 64 * n,
+        "exposure": terrain + exposure + 2 * n,
+        "flight_graph": terrain + exposure + 8 * n + 8 * f + 24 * lf + max(
+            272 * f, 64 * f + 16 * edges + CHUNK_SEGMENT_BYTES * min(EDGE_CHUNK, 8 * f),
+            40 * edges + 36 * lf),
+        "candidates": terrain + exposure + graph + 64 * f,
+    }
+    before = terrain + exposure + graph + candidates
+    peaks["visibility"] = before + max(
+        152 * v, 104 * v + bits + 32 * k + 8 * n + t * (n + (8 * v if filtered else 0)))
+    peaks["coverage"] = (before + vis + bits // rows + 4 * v + 48 * k
+                         + (320 * v if cones else 0))
+    return peaks
+
+
+def estimate_build_bytes(shape: tuple[int, int], instance: Instance, *,
+                         targets: int | None = None, flyable: int | None = None) -> int:
+    """Upper estimate of the memory a build of this instance and its distance rows need, in
+    bytes: the largest stage peak of :func:`build_memory` (by default every node a target and
+    flyable, the worst case, known from the grid's shape alone) with allocator slack, plus the
+    distance oracle's row cache and a fixed allowance."""
+    peak = max(build_memory(shape, instance, targets=targets, flyable=flyable).values())
+    return int(SLACK * peak) + ROW_CACHE_BYTES + FIXED_BYTES
 
 
 def format_bytes(count: int) -> str:
@@ -232,7 +312,8 @@ def plan_coverage(visibility: Visibility, candidates: Candidates, graph: FlightG
 
 
 def build_problem(instance: Instance, *, uavs: int | None = None,
-                  progress: Callable[[str], None] | None = None) -> Problem:
+                  progress: Callable[[str], None] | None = None,
+                  scheduler=None) -> Problem:
     """Build every stage of the model for an instance.
 
     Parameters
@@ -243,13 +324,19 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         Number of UAVs to choose the active components for (default: the instance's).
     progress
         Called with each stage's name before it starts (for progress on stderr).
+    scheduler
+        Run the visibility stage on this Dask distributed cluster (:mod:`tcover.cluster`): the
+        scheduler's address (``tcp://host:8786``; connected to before any work, closed after)
+        or a ``distributed.Client``.  The rows are the local build's, bit for bit.
 
     Raises
     ------
     InputError
         For a terrain that cannot be loaded, positions outside it, unflyable start positions or
         launch sites, a start count that does not match ``uavs``, a build too large for memory,
-        or a fleet whose limits let no sortie reach any viewpoint.
+        a fleet whose limits let no sortie reach any viewpoint, or (``--scheduler``) a
+        scheduler that cannot be reached, Dask distributed not installed, or a cluster task
+        that failed.
     """
     uavs = instance.uavs if uavs is None else uavs
     check_uavs(uavs)
@@ -267,13 +354,17 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         return result
 
     check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
-    terrain = stage("terrain", load_terrain, instance.terrain, instance.base_dir)
-    _check_positions(instance, terrain, uavs)
-    exposure = stage("exposure", compute_exposure, terrain, instance.outposts, instance.flight)
-    graph = stage("flight_graph", build_flight_graph, terrain, exposure, instance.flight)
-    start_nodes = _start_nodes(instance, terrain, graph, uavs)
-    candidates = stage("candidates", select_candidates, graph, terrain.nx, instance.candidates)
-    visibility = stage("visibility", compute_visibility, terrain, candidates, instance.sensor)
+    with client_for(scheduler) as client:  # an unreachable scheduler is refused before work
+        terrain = stage("terrain", load_terrain, instance.terrain, instance.base_dir)
+        _check_positions(instance, terrain, uavs)
+        exposure = stage("exposure", compute_exposure, terrain, instance.outposts,
+                         instance.flight)
+        graph = stage("flight_graph", build_flight_graph, terrain, exposure, instance.flight)
+        start_nodes = _start_nodes(instance, terrain, graph, uavs)
+        candidates = stage("candidates", select_candidates, graph, terrain.nx,
+                           instance.candidates)
+        visibility = stage("visibility", partial(compute_visibility, client=client), terrain,
+                           candidates, instance.sensor)
     coverage = stage("coverage", plan_coverage, visibility, candidates, graph, start_nodes, uavs)
     fleet = instance.fleet
     distances = DistanceOracle(graph, candidates.graph_node,

@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -711,9 +712,10 @@ def _row_bits(hl, hlT, x0, y0, dx, dy, e, targ_flat, targ, normals, range2, use_
 
 @njit(cache=True, parallel=True)
 def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_cones, cos0,
-               cosmax, eps, normal_out, partial_out, stats_out, done):
+               cosmax, eps, normal_out, partial_out, stats_out, order, done):
     """Packed visibility rows of the viewpoints ``cand`` (``(K, 3)``) over the targets, equal bit
-    for bit to the walking kernel's, in parallel over the viewpoints.  ``stats_out[k]``: asked
+    for bit to the walking kernel's, in parallel over the viewpoints, taken in the order
+    ``order`` (a permutation of ``0 .. K-1``: see :func:`dealt`).  ``stats_out[k]``: asked
     pairs the sweep decided, largest horizon, sectors given up, pairs walked.  ``done[k]`` is
     set when row ``k`` is complete: an exception inside a numba ``prange`` can end a thread's
     share without reaching the caller, so the caller checks every row was finished."""
@@ -729,7 +731,8 @@ def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_c
             if i + 1 < ny:
                 h_step = max(h_step, abs(hl[i + 1, j] - hl[i, j]))
     filtered = range2 < np.inf or use_cones
-    for k in prange(cand.shape[0]):
+    for q in prange(order.shape[0]):
+        k = order[q]
         dec = np.empty(ny * nx, dtype=np.int8)
         kinds = np.empty(targ.shape[0] if filtered else 0, dtype=np.int64)
         partial_row = partial_out[k] if use_cones else normal_out[k]
@@ -737,6 +740,35 @@ def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_c
                   cos0, cosmax, eps, h_abs, h_step, normal_out[k], partial_row, dec, kinds,
                   stats_out[k])
         done[k] = True
+
+
+def dealt(count: int, threads: int | None = None, block: int = 1) -> np.ndarray | None:
+    """``0 .. count-1`` in blocks of ``block`` dealt round robin to the threads (blocks ``0, T,
+    2T, ..., 1, 1 + T, ...``), ``None`` when there is nothing to deal (one thread, one block).
+
+    numba gives each thread of a ``prange`` one contiguous share of the steps.  The parallel
+    kernels here walk work in grid order whose cost depends on the place -- a viewshed on the
+    horizon it builds, an exposure row and a flight segment on their distance to the outposts
+    and whether they are in range -- so contiguous shares are unequal: measured on two threads,
+    1.5–1.8× instead of 2× for exposure rows and viewsheds on 512² hills.  Dealt out, every share
+    samples the whole grid (1.96–2.0×).  Used by :mod:`tcover.exposure` (rows),
+    :mod:`tcover.flight` (segments, blocks of 64) and :func:`sweep_view_bits` (viewpoints).
+    """
+    threads = numba.get_num_threads() if threads is None else max(int(threads), 1)
+    block = max(int(block), 1)
+    if threads <= 1 or count <= block:
+        return None
+    blocks = -(-count // block)
+    order = np.argsort(np.arange(blocks) % threads, kind="stable")
+    if block == 1:
+        return order.astype(np.int64)
+    index = (order[:, None] * block + np.arange(block)).ravel()
+    return index[index < count]
+
+
+def _order(count: int) -> np.ndarray:
+    order = dealt(count)
+    return np.arange(count, dtype=np.int64) if order is None else order
 
 
 def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals, range2,
@@ -761,7 +793,7 @@ def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals
                    np.ascontiguousarray(target_xyz, dtype=np.float64),
                    np.ascontiguousarray(normals, dtype=np.float64), float(range2),
                    bool(use_cones), float(cos0), float(cosmax), float(eps), normal_bits,
-                   partial_bits, stats, done)
+                   partial_bits, stats, _order(points.shape[0]), done)
         if not done.all():
             raise RuntimeError(f"viewshed sweep: {int((~done).sum())} of {done.size} rows were "
                                "not completed (an error inside the parallel kernel)")

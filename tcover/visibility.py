@@ -245,15 +245,41 @@ class Targets:
     tangent_v: np.ndarray
 
 
+def target_normals(terrain: Terrain, flat: np.ndarray) -> np.ndarray:
+    """``(len(flat), 3)``: :func:`terrain_normals` at the nodes ``flat`` only, with the same
+    arithmetic (so the same bits), without the three ``(ny, nx)`` gradient grids and the
+    ``(ny, nx, 3)`` one."""
+    h = terrain.los_heights
+    ny, nx = h.shape
+    i, j = np.divmod(flat, nx)
+    # x: central differences inside, one-sided on the first and last column.
+    gx = np.empty(flat.size)
+    inner = (j > 0) & (j < nx - 1)
+    gx[inner] = (h[i[inner], j[inner] + 1] - h[i[inner], j[inner] - 1]) / (2 * terrain.dx)
+    first, last = j == 0, j == nx - 1
+    gx[first] = (h[i[first], 1] - h[i[first], 0]) / terrain.dx
+    gx[last] = (h[i[last], nx - 1] - h[i[last], nx - 2]) / terrain.dx
+    gy = np.empty(flat.size)
+    inner = (i > 0) & (i < ny - 1)
+    gy[inner] = (h[i[inner] + 1, j[inner]] - h[i[inner] - 1, j[inner]]) / (2 * terrain.dy)
+    first, last = i == 0, i == ny - 1
+    gy[first] = (h[1, j[first]] - h[0, j[first]]) / terrain.dy
+    gy[last] = (h[ny - 1, j[last]] - h[ny - 2, j[last]]) / terrain.dy
+    del i, j, inner, first, last
+    norm = np.sqrt(gx * gx + gy * gy + 1.0)
+    return np.stack([-gx / norm, -gy / norm, 1.0 / norm], axis=-1)
+
+
 def terrain_targets(terrain: Terrain) -> Targets:
-    """The targets of a terrain: its valid nodes (ascending flat index)."""
+    """The targets of a terrain: its valid nodes (ascending flat index), their positions,
+    normals (:func:`terrain_normals`) and tangent bases, computed at the targets only."""
     flat = np.flatnonzero(terrain.valid)
     xs, ys = terrain.node_xy(flat)
-    normals = terrain_normals(terrain)
+    xyz = np.column_stack([xs, ys, terrain.heights.ravel()[flat]])
+    del xs, ys
+    normals = target_normals(terrain, flat)
     u, v = tangent_basis(normals)
-    return Targets(flat=flat, xyz=np.column_stack([xs, ys, terrain.heights.ravel()[flat]]),
-                   normals=normals.reshape(-1, 3)[flat], tangent_u=u.reshape(-1, 3)[flat],
-                   tangent_v=v.reshape(-1, 3)[flat])
+    return Targets(flat=flat, xyz=xyz, normals=normals, tangent_u=u, tangent_v=v)
 
 
 #: Kernels of :func:`view_bits`: the viewshed sweep (default) and the pair-by-pair walk.
@@ -296,10 +322,21 @@ def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: Se
     return (*rows, counts) if stats else rows
 
 
-def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec) -> Visibility:
-    """Visibility rows of every candidate over every valid target (the viewshed sweep)."""
+def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec, *,
+                       client=None) -> Visibility:
+    """Visibility rows of every candidate over every valid target (the viewshed sweep).
+
+    With a Dask ``client`` (:mod:`tcover.cluster`) the rows are computed on its cluster, in
+    chunks of candidates, with the same kernel: the same rows bit for bit.
+    """
     targets = terrain_targets(terrain)
-    normal_bits, partial_bits = view_bits(terrain, candidates.xyz, targets, sensor)
+    if client is None:
+        normal_bits, partial_bits = view_bits(terrain, candidates.xyz, targets, sensor)
+    else:
+        from tcover.cluster import cluster_view_bits
+
+        normal_bits, partial_bits = cluster_view_bits(client, terrain, candidates.xyz, targets,
+                                                      sensor)
     return Visibility(target_flat=targets.flat, target_xyz=targets.xyz, normals=targets.normals,
                       tangent_u=targets.tangent_u, tangent_v=targets.tangent_v,
                       normal_bits=normal_bits, partial_bits=partial_bits, cones=sensor.cones)
