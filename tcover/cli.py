@@ -69,7 +69,8 @@ def _format_info(summary: dict, path: str) -> str:
 def cmd_info(args: argparse.Namespace) -> int:
     instance = read_instance(args.instance)
     problem = build_problem(instance, uavs=args.uavs,
-                            progress=None if args.quiet else _stderr_progress)
+                            progress=None if args.quiet else _stderr_progress,
+                            scheduler=args.scheduler)
     summary = problem.summary()
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -144,7 +145,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     solver = get_solver(args.solver)
     check_support(solver, instance)  # before the model is built
     progress = None if args.quiet else _stderr_progress
-    problem = build_problem(instance, uavs=args.uavs, progress=progress)
+    problem = build_problem(instance, uavs=args.uavs, progress=progress,
+                            scheduler=args.scheduler)
     if not args.quiet:
         print(f"tcover: solving with {solver.name}...", file=sys.stderr, flush=True)
     # Ctrl-C while solving interrupts this token: the solver stops within a second or two with
@@ -332,11 +334,62 @@ def _georef_for(terrain, origin: str | None):
     return terrain.georef
 
 
+def _export_altitude(args: argparse.Namespace, terrain, margin: float):
+    """The vertical datum of ``tcover export`` (the DEM's, or ``--vertical-datum``; ``None``
+    when unknown), refusing ``--altitude amsl`` without one, and the line saying on stderr
+    which reference the missions use."""
+    from tcover.geo import crs_vertical_datum, parse_vertical_datum
+
+    declared = parse_vertical_datum(args.vertical_datum) if args.vertical_datum else None
+    stated = crs_vertical_datum(terrain.georef.crs) if terrain.georef is not None else None
+    if declared is not None and stated is not None and declared.name != stated.name:
+        raise InputError("--vertical-datum", f"the DEM's CRS states {stated.name!r}, not "
+                         f"{declared.name!r}; drop --vertical-datum")
+    datum = stated or declared
+    if args.altitude == "amsl":
+        if datum is None:
+            where = ("local metres placed with --origin" if terrain.georef is None else
+                     f"its CRS {terrain.georef.crs_name!r} has no vertical part")
+            raise InputError("--altitude", f"amsl needs the DEM's vertical datum, which it does "
+                             f"not state ({where}); declare it with --vertical-datum (EGM96, "
+                             "NAVD88, EPSG:5773, ...) or fly --altitude relative (the default)")
+        if datum.metres != 1.0:
+            raise InputError("--altitude", f"amsl: the DEM's heights are in {datum.name!r}, "
+                             "not metres")
+    if args.altitude == "relative":
+        note = ("tcover: altitudes relative to each mission's take-off point (--altitude "
+                "relative, MAVLink frame 3): arm each vehicle on the ground where its mission "
+                "takes off" + ("" if datum else "; the DEM's vertical datum is unknown, so "
+                               "--altitude amsl is not offered"))
+    elif args.altitude == "terrain":
+        note = ("tcover: warning: --altitude terrain (MAVLink frame 10): the autopilot flies "
+                "these heights above its own terrain data, not this DEM; where the two differ "
+                f"by more than the hidden margin ({margin:g} m) the flight leaves the hidden "
+                "corridor")
+    else:
+        note = (f"tcover: altitudes above mean sea level in {datum.name} ({datum.source}; "
+                "MAVLink frame 0): the autopilot's altitude must agree with it within the "
+                f"hidden margin ({margin:g} m)")
+    return datum, note
+
+
 def cmd_export(args: argparse.Namespace) -> int:
-    from tcover.export import build_missions, check_items, item_count, mission_paths, write_missions
+    from tcover.export import (
+        build_missions,
+        check_items,
+        item_count,
+        mission_paths,
+        nofly_paths,
+        write_missions,
+    )
     from tcover.files import check_output_folder
+    from tcover.terrain import load_terrain
 
     check_output_folder(args.output)
+    if args.altitude == "terrain" and args.format == "plan" and args.firmware == "px4":
+        raise InputError("--altitude", "terrain: PX4 refuses terrain-frame mission items "
+                         "(MAV_FRAME_GLOBAL_TERRAIN_ALT); export for ArduPilot (--firmware "
+                         "ardupilot) or fly --altitude relative")
     instance = read_instance(args.instance)
     fleet = instance.fleet
     if fleet is not None and args.cruise_speed is not None:
@@ -346,6 +399,13 @@ def cmd_export(args: argparse.Namespace) -> int:
     fleet_cruise = None if fleet is None else fleet.speed.cruise
     solution = read_solution(args.solution)
     mission_paths(solution, args.format, args.output, overwrite=args.overwrite)  # before work
+    if not args.no_fence and not args.overwrite:
+        for path in nofly_paths(args.format, args.output):
+            if path.exists():
+                raise InputError(str(path), "already exists (pass --overwrite to replace it)")
+    terrain = load_terrain(instance.terrain, instance.base_dir)  # the datum, before the build
+    _georef_for(terrain, args.origin)
+    datum, altitude_line = _export_altitude(args, terrain, instance.flight.margin)
     problem = build_problem(instance, uavs=args.uavs)
     georef = _georef_for(problem.terrain, args.origin)
     if not args.no_verify:
@@ -378,15 +438,30 @@ def cmd_export(args: argparse.Namespace) -> int:
                 print(f"UAV {u + 1}: {len(old.flight)} → {len(new.flight)} flight vertices, "
                       f"{old.length:.1f} → {new.length:.1f} m")
         solution = simpler
-    missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise)
+    missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise,
+                              altitude=args.altitude, datum=datum.name if datum else None)
     if args.max_items is not None:
         check_items(missions, args.max_items, simplified=args.simplify)
+    nofly = None
+    if not args.no_fence:
+        from tcover.nofly import nofly_mask, nofly_polygons
+
+        t = problem.terrain
+        tolerance = max(t.dx, t.dy) if args.fence_tolerance is None else args.fence_tolerance
+        flights = [plan.flight for plan in solution.uavs if len(plan.flight)]  # as flown
+        nofly = nofly_polygons(t, nofly_mask(problem), tolerance, flights)
+        if nofly.conflicts:
+            print(f"tcover: warning: {nofly.conflicts} flight segment"
+                  f"{'s' if nofly.conflicts != 1 else ''} meet the no-fly polygons (they pass "
+                  "between two exposed nodes); a geofence would trip there: check them, or "
+                  "export with --no-fence", file=sys.stderr)
     plan_options = {}
     if args.format == "plan":
         plan_options = {"firmware": args.firmware, "hover_speed": args.hover_speed,
                         "cruise_speed": 15.0 if args.cruise_speed is None else args.cruise_speed}
+    print(altitude_line, file=sys.stderr)
     paths = write_missions(missions, args.format, args.output, crs_name=georef.crs_name,
-                           overwrite=args.overwrite, **plan_options)
+                           overwrite=args.overwrite, nofly=nofly, georef=georef, **plan_options)
     width = max(len(str(p)) for p in paths)
     timed = any(m.flight_time_s is not None for m in missions)
     print(f"{'file':<{width}}  {'items':>6}  {'length m':>10}" + ("  flight time" if timed else ""))
@@ -397,6 +472,16 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(line)
     if timed and solution.makespan_s is not None:
         print(f"makespan {_clock(solution.makespan_s)} (the last UAV lands)")
+    if nofly is not None:
+        files = " and ".join(str(p) for p in nofly_paths(args.format, args.output))
+        where = " and every .plan's geoFence" if args.format == "plan" else ""
+        if nofly.polygons:
+            print(f"no-fly: {len(nofly.polygons)} exclusion polygon"
+                  f"{'s' if len(nofly.polygons) != 1 else ''}, {nofly.vertices:,} vertices "
+                  f"(tolerance {nofly.tolerance:.4g} m) over {nofly.nodes:,} exposed nodes, in "
+                  f"{files}{where}")
+        else:
+            print(f"no-fly: none (no exposed ground); {files} is empty")
     return EXIT_OK
 
 
@@ -464,6 +549,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from tcover.plot import plot_map
 
     check_output_file(args.output, args.overwrite)  # before the model is built
+    if args.coverage_by_uav and not args.solution:
+        raise InputError("--coverage-by-uav", "colours what each UAV of a plan sees; give the "
+                         "solution file too")
     instance = read_instance(args.instance)
     solution = read_solution(args.solution) if args.solution else None
     if solution is not None:
@@ -475,7 +563,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
         data = plot_html(problem, solution).encode("utf-8")
     else:
-        data = plot_map(problem, solution, view=args.view)
+        data = plot_map(problem, solution, view=args.view, coverage_by_uav=args.coverage_by_uav)
     write_bytes_atomic(args.output, data, overwrite=args.overwrite)
     print(f"wrote {args.output}")
     return EXIT_OK
@@ -515,6 +603,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="number of UAVs (default: the instance's)")
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    info.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="compute the visibility rows on this Dask distributed scheduler, "
+                      "e.g. tcp://host:8786 (the dask extra)")
     info.set_defaults(func=cmd_info)
 
     solvers = sub.add_parser("solvers", help="list the registered solvers",
@@ -541,6 +632,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "(marked: status time_limit, statistics.interrupted); exit status "
                            "130 all the same")
     solve_cmd.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    solve_cmd.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                           help="compute the visibility rows on this Dask distributed "
+                           "scheduler, e.g. tcp://host:8786 (the dask extra)")
     solve_cmd.set_defaults(func=cmd_solve)
 
     verify = sub.add_parser("verify", help="check a solution against its instance",
@@ -616,7 +710,9 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Write one file per mission into a folder: per UAV "
                          "(uav1.plan, ...), or per sortie of a fleet plan (uav1-s1.plan, "
                          "uav1-s2.plan, ...): QGroundControl plans, QGC WPL 110 waypoints, "
-                         "GeoJSON or KML, in WGS 84 with absolute altitudes. The solution is "
+                         "GeoJSON or KML, in WGS 84, altitudes relative to each mission's "
+                         "take-off point unless --altitude says otherwise; and the no-fly "
+                         "area as no-fly.geojson (and the .plan's geofence). The solution is "
                          "verified first.")
     exp.add_argument("instance", help="instance file")
     exp.add_argument("solution", help="solution file")
@@ -637,6 +733,19 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--max-items", type=_positive_int, default=None, metavar="N",
                      help="refuse a mission of more than N items (exit 2), or with --simplify "
                      "simplify further until it fits")
+    exp.add_argument("--altitude", default="relative", choices=("relative", "terrain", "amsl"),
+                     help="altitude reference: relative to each mission's take-off point "
+                     "(MAVLink frame 3, the default), terrain-following above the ground "
+                     "(frame 10, ArduPilot), or above mean sea level (frame 0; needs the DEM's "
+                     "vertical datum)")
+    exp.add_argument("--vertical-datum", default=None, metavar="DATUM",
+                     help="the DEM's vertical datum when its CRS does not state it (EGM96, "
+                     "EGM2008, NAVD88, EPSG:5773, ...)")
+    exp.add_argument("--fence-tolerance", type=_non_negative_float, default=None, metavar="M",
+                     help="metres the no-fly polygons may be simplified by (default: one cell; "
+                     "0: unsimplified)")
+    exp.add_argument("--no-fence", action="store_true",
+                     help="no geofence in the .plan and no no-fly files")
     exp.add_argument("--overwrite", action="store_true")
     exp.set_defaults(func=cmd_export)
 
@@ -653,14 +762,17 @@ def build_parser() -> argparse.ArgumentParser:
     ras.set_defaults(func=cmd_exposure)
 
     plot = sub.add_parser("plot", help="a map of an instance and (optionally) its plan",
-                          description="Hillshade, exposed ground, outposts, each UAV's path and "
-                          "viewpoints, and coverage (seen, unseen, uncoverable) as a PNG.")
+                          description="Hillshade, the no-fly (exposed) area, outposts, launch "
+                          "sites, each UAV's path, viewpoints and landings, and coverage (seen, "
+                          "unseen, uncoverable; or by UAV) as a PNG, in the DEM's coordinates.")
     plot.add_argument("instance", help="instance file")
     plot.add_argument("solution", nargs="?", default=None, help="solution file (optional)")
     plot.add_argument("-o", "--output", required=True,
                       help="PNG file, or .html for an interactive 3D view (needs plotly)")
     plot.add_argument("--view", default="2d", choices=("2d", "3d"),
                       help="3d adds a perspective view beside the map")
+    plot.add_argument("--coverage-by-uav", action="store_true",
+                      help="colour the seen ground by the UAV that sees it (who sees what)")
     plot.add_argument("--overwrite", action="store_true")
     plot.set_defaults(func=cmd_plot)
 

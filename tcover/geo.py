@@ -269,3 +269,69 @@ def write_raster(path: str | os.PathLike, values: np.ndarray, terrain, *,
             dst.write(values[::-1].astype(np.float32), 1)
         write_bytes_atomic(path, memory.read(), overwrite=overwrite)
 
+
+
+# --------------------------------------------------------------------------------------------
+# Vertical datums (``tcover export --altitude amsl``)
+#
+# A DEM's heights are above *some* surface; MAVLink's frame 0 (``MAV_FRAME_GLOBAL``) reads a
+# mission's altitudes as above mean sea level.  tcover knows the DEM's vertical datum only
+# when it is stated: by the DEM's CRS (a compound CRS with a vertical part, e.g. a GeoTIFF in
+# ``EPSG:32633+5773`` "WGS 84 / UTM zone 33N + EGM96 height", or an instance's ``terrain.crs``
+# written so), or declared on the command line (``--vertical-datum EGM96``).  A 2D CRS (such
+# as plain EPSG:4326), a 3D one (its heights are ellipsoidal, not above sea level), local
+# metres placed with ``--origin``: unknown.  Heights are never converted between datums.
+
+#: Short names accepted by ``--vertical-datum``, besides anything pyproj reads as a vertical CRS.
+VERTICAL_ALIASES = {"EGM96": "EPSG:5773", "EGM2008": "EPSG:3855", "EGM08": "EPSG:3855",
+                    "NAVD88": "EPSG:5703", "MSL": "EPSG:5714"}
+
+
+@dataclass(frozen=True)
+class VerticalDatum:
+    """A vertical CRS: ``name`` (pyproj's, e.g. ``"EGM96 height"``), ``metres`` per unit of
+    its heights, and where tcover learnt it (``source``)."""
+
+    name: str
+    metres: float
+    source: str
+
+
+def _vertical(crs) -> VerticalDatum | None:
+    parts = crs.sub_crs_list if crs.is_compound else [crs]
+    for part in parts:
+        if part.is_vertical:
+            unit = part.axis_info[0].unit_conversion_factor if part.axis_info else 1.0
+            return VerticalDatum(name=part.name, metres=float(unit), source="")
+    return None
+
+
+def crs_vertical_datum(crs_text: str | None) -> VerticalDatum | None:
+    """The vertical datum a CRS states (its vertical part), or ``None``."""
+    if not crs_text:
+        return None
+    found = _vertical(_crs(crs_text, "crs"))
+    if found is None:
+        return None
+    return VerticalDatum(name=found.name, metres=found.metres, source="the DEM's CRS")
+
+
+def parse_vertical_datum(text: str, where: str = "--vertical-datum") -> VerticalDatum:
+    """A declared vertical datum: an alias (:data:`VERTICAL_ALIASES`), an EPSG code, a name
+    or WKT that pyproj reads as a vertical CRS (``"EGM96 height"``, ``"EPSG:5703"``)."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    wanted = VERTICAL_ALIASES.get(text.strip().upper().replace(" ", ""), text.strip())
+    crs = None
+    for attempt in (wanted, f"{wanted} height"):
+        try:
+            crs = CRS.from_user_input(attempt)
+            break
+        except CRSError:
+            continue
+    found = None if crs is None else _vertical(crs)
+    if found is None:
+        raise InputError(where, f"{text!r} is not a vertical datum (a vertical CRS pyproj knows: "
+                         "EGM96, EGM2008, NAVD88, EPSG:5773, ...)")
+    return VerticalDatum(name=found.name, metres=found.metres, source=where)

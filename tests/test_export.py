@@ -1,10 +1,15 @@
 """``tcover export``: QGroundControl plans, WPL waypoints, GeoJSON and KML that land where they
-should.
+should, at the altitudes of the reference asked for, with the no-fly area as geofence.
 
 The missions are planned with ``pdv`` on ``hills-utm`` and ``hills-geo``: the same 20 × 24
 generated hills terrain written by the tests as a GeoTIFF in EPSG:32633 (25 m cells) and in
-EPSG:4326 (1 arc-second cells at 46.5°N), one outpost, two UAVs; and on the local-metre
-``small-hills`` instance with ``--origin``.
+EPSG:4326 (1 arc-second cells at 46.5°N), one outpost, two UAVs; on ``hills-cmp``, the UTM one
+in the compound CRS EPSG:32633+5773 (UTM + EGM96 height: a DEM that states its vertical
+datum); and on the local-metre ``small-hills`` instance with ``--origin``.
+
+Since issue 15 the default altitude reference is ``relative`` (MAVLink frame 3, above each
+mission's take-off point); the tests that pinned frame 0 ask for ``--altitude amsl`` with a
+declared datum, or check frame 3 and the relative altitudes.
 """
 
 from __future__ import annotations
@@ -29,20 +34,23 @@ from tcover.solution import read_solution  # noqa: E402
 ROWS, COLS = 20, 24
 ARCSEC = 1 / 3600
 CRS = {"utm": ("EPSG:32633", Affine(25, 0, 500000, 0, -25, 5150000)),
-       "geo": ("EPSG:4326", Affine(ARCSEC, 0, 14.0, 0, -ARCSEC, 46.5 + ROWS * ARCSEC))}
+       "geo": ("EPSG:4326", Affine(ARCSEC, 0, 14.0, 0, -ARCSEC, 46.5 + ROWS * ARCSEC)),
+       "cmp": ("EPSG:32633+5773", Affine(25, 0, 500000, 0, -25, 5150000))}
+AMSL = ["--altitude", "amsl", "--vertical-datum", "EGM96"]
 
 
 def _mission(tmp_path, kind: str):
     """(instance path, solution path) of the named GeoTIFF instance, solved by pdv."""
     crs, transform = CRS[kind]
-    heights = generate_heights("hills", ROWS, COLS, relief=40, seed=3).astype(np.float32)
+    heights = generate_heights("hills", ROWS, COLS, relief=40, seed=3).astype(np.float32) + 900
     dem = tmp_path / f"{kind}.tif"
     with rasterio.open(dem, "w", driver="GTiff", width=COLS, height=ROWS, count=1,
-                       dtype="float32", crs=crs, transform=transform) as dst:
+                       dtype="float32", crs=rasterio.crs.CRS.from_user_input(crs),
+                       transform=transform) as dst:
         dst.write(heights, 1)
     with rasterio.open(dem) as src:
         lon, lat = Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(
-            *src.xy(ROWS // 2, COLS // 2))
+            *src.xy(ROWS // 2, COLS // 2))[:2]
     path = tmp_path / f"hills-{kind}.json"
     assert main(["make-instance", str(dem), "-o", str(path), "--uavs", "2", "--clearance", "3",
                  "--max-agl", "60", "--margin", "1", "--sensor-range", "200",
@@ -78,10 +86,19 @@ def _expected(instance, solution):
 
 
 def check_plan(data: dict) -> None:
-    """QGroundControl's required keys and types for a .plan file, strictly."""
+    """QGroundControl's required keys and types for a .plan file, strictly (the geofence as
+    QGCFencePolygon reads it: version 1, a bool inclusion, at least three [lat, lon])."""
     assert data["fileType"] == "Plan" and data["version"] == 1
     assert isinstance(data["groundStation"], str)
-    assert data["geoFence"]["polygons"] == [] and data["geoFence"]["circles"] == []
+    fence = data["geoFence"]
+    assert set(fence) == {"version", "circles", "polygons"} and fence["version"] == 2
+    assert fence["circles"] == []
+    for polygon in fence["polygons"]:
+        assert set(polygon) == {"inclusion", "polygon", "version"}
+        assert polygon["version"] == 1 and polygon["inclusion"] is False
+        assert len(polygon["polygon"]) >= 3 and polygon["polygon"][0] != polygon["polygon"][-1]
+        for lat, lon in polygon["polygon"]:
+            assert type(lat) is float and type(lon) is float and -90 <= lat <= 90
     assert data["rallyPoints"]["points"] == []
     mission = data["mission"]
     for key, kind in (("firmwareType", int), ("vehicleType", int), ("version", int),
@@ -111,8 +128,12 @@ def test_plan_files_pass_the_strict_checker_and_round_trip_coordinates(mission, 
         assert len(waypoints) == len(vertices)
         got = np.array([[i["params"][5], i["params"][4], i["params"][6]] for i in waypoints])
         assert np.abs(got[:, :2] - vertices[:, :2]).max() < 1e-7
-        assert np.allclose(got[:, 2], vertices[:, 2])
-        assert all(i["frame"] == 0 for i in waypoints)
+        # the default reference: above the take-off point's ground (MAVLink frame 3)
+        home = float(terrain.height_at(plan.flight[0, 0], plan.flight[0, 1]))
+        assert data["mission"]["plannedHomePosition"][2] == home
+        assert np.allclose(got[:, 2], vertices[:, 2] - home)
+        assert all(i["frame"] == 3 for i in waypoints)
+        assert items[0]["frame"] == items[-1]["frame"] == 3
         shots = [i for i in items if i["command"] == 2000]
         assert len(shots) == len(plan.viewpoints)
 
@@ -132,16 +153,18 @@ def test_waypoints_load_in_pymavlink_with_counts_frames_commands_and_coordinates
         assert items[0].seq == 0 and items[0].current == 1
         assert [m.command for m in items[:2]] == [16, 22] and items[-1].command == 21
         waypoints = [m for m in items[2:] if m.command == 16]
-        assert all(m.frame == 0 for m in waypoints)
+        assert items[0].frame == 0  # the home row: absolute, as QGroundControl writes it
+        assert all(m.frame == 3 for m in waypoints) and items[1].frame == items[-1].frame == 3
         got = np.array([[m.y, m.x, m.z] for m in waypoints])
         assert np.abs(got[:, :2] - vertices[:, :2]).max() < 1e-7
-        assert np.allclose(got[:, 2], vertices[:, 2])
+        # float32 in MAVLink's messages: the relative altitudes to a millimetre
+        assert np.allclose(got[:, 2], vertices[:, 2] - items[0].z, atol=1e-3)
         assert sum(m.command == 2000 and m.frame == 2 for m in items) == len(plan.viewpoints)
 
 
 def test_viewpoints_exported_and_converted_back_land_within_half_a_metre(mission, tmp_path):
     kind, instance, solution = mission
-    assert _export(instance, solution, "geojson", tmp_path / "gj") == 0
+    assert _export(instance, solution, "geojson", tmp_path / "gj", *AMSL) == 0
     inst = read_instance(instance)
     terrain = build_problem(inst).terrain
     crs, transform = CRS[kind]
@@ -176,23 +199,41 @@ def test_geojson_is_rfc7946_longitude_first_with_the_datum_stated(tmp_path):
     assert line["geometry"]["type"] == "LineString"
     lon, lat, alt = line["geometry"]["coordinates"][0]
     assert 14 < lon < 14.01 and 46.5 < lat < 46.51  # longitude first
-    assert "vertical datum" in line["properties"]["altitude"]
+    props = line["properties"]
+    assert "vertical datum" in props["altitude"] and "frame 3" in props["altitude"]
+    assert props["altitude_reference"] == "relative" and props["mavlink_frame"] == 3
+    assert props["vertical_datum"] is None and props["home_ground_m"] > 900
+    assert alt == pytest.approx(read_solution(solution).uavs[0].flight[0, 2]
+                                - props["home_ground_m"])
     assert line["properties"]["length_m"] > 0
 
 
-def test_kml_has_absolute_paths_and_viewpoints(tmp_path):
+@pytest.mark.parametrize("altitude", ["relative", "amsl"])
+def test_kml_paths_and_viewpoints_say_their_altitude_mode(tmp_path, altitude):
     instance, solution = _mission(tmp_path, "utm")
-    assert _export(instance, solution, "kml", tmp_path / "kml") == 0
+    extra = AMSL if altitude == "amsl" else []
+    assert _export(instance, solution, "kml", tmp_path / "kml", *extra) == 0
+    terrain = build_problem(read_instance(instance)).terrain
     ns = {"k": "http://www.opengis.net/kml/2.2"}
     plans = [p for p in read_solution(solution).uavs if len(p.viewpoints)]
     for k, plan in enumerate(plans):
         root = ET.parse(tmp_path / "kml" / f"uav{k + 1}.kml").getroot()
         line = root.find(".//k:LineString", ns)
-        assert line.find("k:altitudeMode", ns).text == "absolute"
+        mode = line.find("k:altitudeMode", ns).text
         coords = line.find("k:coordinates", ns).text.split()
         assert len(coords) == len(plan.flight)
-        assert float(coords[0].split(",")[2]) == plan.flight[0, 2]
+        z = float(coords[0].split(",")[2])
+        if altitude == "amsl":
+            assert mode == "absolute" and z == plan.flight[0, 2]
+            assert "EGM96" in root.find(".//k:description", ns).text
+        else:  # KML has no "above the launch point": the same flight above the ground
+            assert mode == "relativeToGround"
+            agl = plan.flight[0, 2] - float(terrain.height_at(*plan.flight[0, :2]))
+            assert z == pytest.approx(agl)
+            assert "frame 3" in root.find(".//k:description", ns).text
         assert len(root.findall(".//k:Point", ns)) == len(plan.viewpoints)
+    fence = ET.parse(tmp_path / "kml" / "no-fly.kml").getroot()
+    assert fence.findall(".//k:Polygon", ns)
 
 
 def test_a_local_instance_needs_origin(tmp_path, capsys):
@@ -213,6 +254,14 @@ def test_a_local_instance_needs_origin(tmp_path, capsys):
                                 always_xy=True)
     x, y = aeqd.transform(loader.wp(2).y, loader.wp(2).x)
     assert abs(x - first[0]) < 0.5 and abs(y - first[1]) < 0.5
+    # local metres have no vertical datum: "AMSL" there would be the DEM's tens of metres
+    capsys.readouterr()
+    assert _export(path, solution, "plan", tmp_path / "amsl", "--origin", "8.5,47.4",
+                   "--altitude", "amsl") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --altitude: amsl needs the DEM's vertical datum")
+    assert "--origin" in err and "--vertical-datum" in err and err.count("\n") == 1
+    assert not (tmp_path / "amsl").exists()
 
 
 def test_existing_files_are_kept_and_an_invalid_plan_is_not_exported(tmp_path, capsys):
@@ -258,7 +307,7 @@ def test_a_fleet_plan_exports_one_mission_per_sortie_from_the_launch_site_and_ba
     instance, _, problem, solution_path, solution = fleet
     assert _export(instance, solution_path, "plan", tmp_path / "plan", *ORIGIN) == 0
     names = sorted(p.name for p in (tmp_path / "plan").iterdir())
-    assert names == ["uav1-s1.plan", "uav1-s2.plan", "uav2-s1.plan"]
+    assert names == ["no-fly.geojson", "uav1-s1.plan", "uav1-s2.plan", "uav2-s1.plan"]
     out = capsys.readouterr().out
     lon, lat = _lonlat(*problem.graph.xyz[problem.start_nodes[0], :2])
     for u, k in ((0, 0), (0, 1), (1, 0)):
@@ -344,7 +393,7 @@ def test_max_items_refuses_naming_the_mission_or_simplifies_until_it_fits(fleet,
                    "--max-items", str(limit), "--simplify") == 0
     out = capsys.readouterr().out
     assert "uav1-s1: " in out and "flight vertices" in out
-    for path in (tmp_path / "b").iterdir():
+    for path in (tmp_path / "b").glob("*.plan"):
         items = json.loads(path.read_text())["mission"]["items"]
         assert len(items) <= limit and items[1]["command"] == 178 and items[-1]["command"] == 21
     # fewer items than take-off, speed, a waypoint and a trigger per viewpoint and landing
@@ -353,3 +402,181 @@ def test_max_items_refuses_naming_the_mission_or_simplifies_until_it_fits(fleet,
     err = capsys.readouterr().err
     assert "--max-items: uav1-s1 has" in err and "even simplified" in err
     assert not (tmp_path / "c").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Altitude references (issue 15): relative (frame 3, the default), terrain (10), amsl (0)
+
+def _plan_items(folder, name="uav1"):
+    data = json.loads((folder / f"{name}.plan").read_text())
+    check_plan(data)
+    return data, data["mission"]["items"]
+
+
+def test_each_reference_writes_its_frame_and_its_altitudes(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "utm")
+    terrain = build_problem(read_instance(instance)).terrain
+    plan = read_solution(solution).uavs[0]
+    ground = terrain.height_at(plan.flight[:, 0], plan.flight[:, 1])
+    home = float(ground[0])
+    expected = {"relative": (3, plan.flight[:, 2] - home),
+                "terrain": (10, plan.flight[:, 2] - ground),
+                "amsl": (0, plan.flight[:, 2])}
+    for altitude, (frame, alts) in expected.items():
+        extra = ["--altitude", altitude, "--firmware", "ardupilot"]
+        if altitude == "amsl":
+            extra += ["--vertical-datum", "EGM96"]
+        capsys.readouterr()
+        assert _export(instance, solution, "plan", tmp_path / altitude, *extra) == 0
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"frame {frame}" in err  # said once, on stderr
+        data, items = _plan_items(tmp_path / altitude)
+        assert data["mission"]["plannedHomePosition"][2] == home  # the DEM's ground, always
+        positions = [i for i in items if i["command"] in (16, 21, 22)]
+        assert {i["frame"] for i in positions} == {frame}
+        got = [i["params"][6] for i in items if i["command"] == 16]
+        assert np.allclose(got, alts)
+        land = items[-1]["params"][6]
+        assert land == pytest.approx({"relative": float(ground[-1]) - home, "terrain": 0.0,
+                                      "amsl": float(ground[-1])}[altitude])
+        assert items[0]["params"][6] == pytest.approx(alts[0])  # the take-off's altitude
+    # terrain-following: loud about the autopilot's own terrain data
+    assert _export(instance, solution, "waypoints", tmp_path / "t-wp", "--altitude",
+                   "terrain") == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "own terrain data" in err and "hidden margin" in err
+
+
+def test_px4_plans_are_not_terrain_following(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "utm")
+    assert _export(instance, solution, "plan", tmp_path / "x", "--altitude", "terrain") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --altitude: terrain: PX4") and err.count("\n") == 1
+    assert "--firmware ardupilot" in err and not (tmp_path / "x").exists()
+
+
+def test_amsl_needs_a_vertical_datum_the_dem_states_or_the_user_declares(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "geo")  # plain EPSG:4326: no datum
+    assert _export(instance, solution, "plan", tmp_path / "x", "--altitude", "amsl") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --altitude: amsl needs the DEM's vertical datum")
+    assert "'WGS 84' has no vertical part" in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
+    assert _export(instance, solution, "plan", tmp_path / "x", "--altitude", "amsl",
+                   "--vertical-datum", "banana") == 2
+    assert capsys.readouterr().err.startswith("tcover: error: --vertical-datum: 'banana'")
+    assert _export(instance, solution, "geojson", tmp_path / "y", "--altitude", "amsl",
+                   "--vertical-datum", "NAVD88") == 0
+    assert "NAVD88 height (--vertical-datum" in capsys.readouterr().err
+    props = json.loads((tmp_path / "y" / "uav1.geojson").read_text())["features"][0]["properties"]
+    assert props["vertical_datum"] == "NAVD88 height" and props["mavlink_frame"] == 0
+    assert props["altitude_reference"] == "amsl" and "NAVD88" in props["altitude"]
+
+
+def test_a_dem_in_a_compound_crs_states_its_datum(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "cmp")  # EPSG:32633+5773
+    assert _export(instance, solution, "waypoints", tmp_path / "wp", "--altitude", "amsl") == 0
+    assert "EGM96 height (the DEM's CRS" in capsys.readouterr().err
+    mavwp = pytest.importorskip("pymavlink.mavwp")
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(tmp_path / "wp" / "uav1.waypoints"))
+    plan = read_solution(solution).uavs[0]
+    assert loader.wp(2).frame == 0 and abs(loader.wp(2).z - plan.flight[0, 2]) < 1e-3
+    # the default stays relative, and says the datum is known
+    assert _export(instance, solution, "geojson", tmp_path / "gj") == 0
+    assert "not offered" not in capsys.readouterr().err
+    props = json.loads((tmp_path / "gj" / "uav1.geojson").read_text())["features"][0]["properties"]
+    assert props["vertical_datum"] == "EGM96 height" and props["mavlink_frame"] == 3
+    # a declaration that contradicts the DEM is refused
+    assert _export(instance, solution, "plan", tmp_path / "x", "--altitude", "amsl",
+                   "--vertical-datum", "NAVD88") == 2
+    err = capsys.readouterr().err
+    assert "--vertical-datum: the DEM's CRS states 'EGM96 height'" in err
+
+
+def test_open_sorties_are_relative_to_their_own_take_off(tmp_path):
+    """Without return a sortie takes off (battery swapped, vehicle armed again) where the
+    previous one landed: its altitudes are relative to that ground, not the launch site's."""
+    instance, _, problem, solution_path, solution = fleet_case(tmp_path, launch=None,
+                                                               **{"return": False})
+    assert _export(instance, solution_path, "plan", tmp_path / "plan", *ORIGIN) == 0
+    for k in (0, 1):
+        sortie = solution.uavs[0].sorties[k]
+        data, items = _plan_items(tmp_path / "plan", f"uav1-s{k + 1}")
+        home = float(problem.terrain.height_at(*sortie.flight[0, :2]))
+        assert data["mission"]["plannedHomePosition"][2] == home
+        got = [i["params"][6] for i in items if i["command"] == 16]
+        assert np.allclose(got, sortie.flight[:, 2] - home)
+    second = solution.uavs[0].sorties[1].flight[0, :2]
+    launch = solution.uavs[0].sorties[0].flight[0, :2]
+    assert not np.array_equal(second, launch)
+
+
+# --------------------------------------------------------------------------------------------
+# The no-fly area: the .plan's geofence and no-fly.geojson (issue 15)
+
+def test_the_geofence_holds_every_exposed_node_and_no_flight_vertex(tmp_path):
+    from matplotlib.path import Path as MplPath
+
+    from tcover.nofly import nofly_mask
+
+    instance, solution = _mission(tmp_path, "utm")
+    assert _export(instance, solution, "plan", tmp_path / "plan") == 0
+    problem = build_problem(read_instance(instance), uavs=2)
+    terrain = problem.terrain
+    mask = nofly_mask(problem)
+    assert mask.any() and problem.exposure.flyable.any()
+    data, items = _plan_items(tmp_path / "plan")
+    fence = data["geoFence"]["polygons"]
+    gj = json.loads((tmp_path / "plan" / "no-fly.geojson").read_text())
+    assert len(gj["features"]) == len(fence) > 0
+    for feature, polygon in zip(gj["features"], fence, strict=True):  # the same polygons
+        ring = feature["geometry"]["coordinates"][0]
+        assert feature["geometry"]["type"] == "Polygon" and ring[0] == ring[-1]
+        assert [[lat, lon] for lon, lat in ring[:-1]] == polygon["polygon"]
+        assert feature["properties"]["inclusion"] is False
+        assert feature["properties"]["tolerance_m"] <= 25.0  # one cell by default
+        x, y = np.array(ring).T
+        assert np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) > 0  # RFC 7946: CCW
+    paths = [MplPath([(lon, lat) for lat, lon in p["polygon"]]) for p in fence]
+
+    def inside(lonlat):
+        return np.any([p.contains_points(lonlat) for p in paths], axis=0)
+
+    ii, jj = np.nonzero(mask)  # every no-fly node, placed on the Earth
+    lon, lat = terrain.georef.to_lonlat(terrain.x0 + jj * terrain.dx, terrain.y0 + ii * terrain.dy)
+    assert inside(np.column_stack([lon, lat])).all()
+    ii, jj = np.nonzero(problem.exposure.flyable)  # and every hidden one outside
+    lon, lat = terrain.georef.to_lonlat(terrain.x0 + jj * terrain.dx, terrain.y0 + ii * terrain.dy)
+    assert not inside(np.column_stack([lon, lat])).any()
+    from tcover.nofly import flights_crossing
+
+    for k in (1, 2):  # the flight vertices, take-off and landing of every mission, and the
+        _, items = _plan_items(tmp_path / "plan", f"uav{k}")  # segments between them
+        points = np.array([(i["params"][5], i["params"][4]) for i in items
+                           if i["command"] in (16, 21, 22)])
+        assert not inside(points).any()
+        segments = (points[:-1], points[1:])
+        rings = [np.array([(lon, lat) for lat, lon in p["polygon"]]) for p in fence]
+        assert sum(flights_crossing(ring, segments) for ring in rings) == 0
+
+
+def test_no_fence_and_existing_no_fly_files(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "utm")
+    assert _export(instance, solution, "plan", tmp_path / "a", "--no-fence") == 0
+    data, _ = _plan_items(tmp_path / "a")
+    assert data["geoFence"]["polygons"] == [] and not (tmp_path / "a" / "no-fly.geojson").exists()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "no-fly.geojson").write_text("mine")
+    assert _export(instance, solution, "plan", tmp_path / "b") == 2
+    assert "no-fly.geojson: already exists" in capsys.readouterr().err
+    assert (tmp_path / "b" / "no-fly.geojson").read_text() == "mine"
+    assert not (tmp_path / "b" / "uav1.plan").exists()
+    assert _export(instance, solution, "plan", tmp_path / "c", "--fence-tolerance", "0") == 0
+    out = capsys.readouterr().out
+    assert "no-fly: " in out and "tolerance 0 m" in out and "geoFence" in out
+    raw = json.loads((tmp_path / "c" / "uav1.plan").read_text())["geoFence"]["polygons"]
+    assert _export(instance, solution, "plan", tmp_path / "d") == 0  # one cell
+    simple = json.loads((tmp_path / "d" / "uav1.plan").read_text())["geoFence"]["polygons"]
+    assert sum(map(len, (p["polygon"] for p in simple))) < sum(map(len, (p["polygon"]
+                                                                         for p in raw)))
