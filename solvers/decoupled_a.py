@@ -1,6 +1,12 @@
 """``decoupled-a``: the paper's method A — guards first, then routes (paper §I, §IV.A, §IV.D).
 
-1. A greedy guard set for all of ``S_c`` (:func:`~solvers.guards.greedy_guards`).
+1. A greedy guard set for all of ``S_c`` (:func:`~solvers.guards.greedy_guards`); with
+   ``--param guards=exact`` the smallest one instead (:func:`~solvers.guards.exact_guards`: a
+   cvxpy model solved by HiGHS, at most 60 s and half of what the deadline leaves; unproven,
+   HiGHS's incumbent if no larger than the greedy set, else the greedy set), recorded in the
+   statistics as ``guard_set`` (``exact`` or ``greedy-fallback``), ``guards_optimal`` and
+   ``guard_bound``.  The guards are ordered greedily over the set, so everything below —
+   including the fleet case's guard weights — works unchanged.
 2. An open-path multi-TSP over the guards for ``m`` UAVs minimising the sum of lengths, with
    OR-Tools routing: a dummy depot joined to every guard by zero-cost arcs gives each UAV a
    free start and end; distances are the hidden flight distances in millimetres (integers);
@@ -89,10 +95,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.guards import greedy_guards, nearest_chain
+from solvers.guards import exact_guards, greedy_guards, nearest_chain
 from tcover import deadline
 from tcover.coverage import SeenTracker, coverable_by
 from tcover.deadline import DeadlineExpired
+from tcover.errors import InputError
 from tcover.solver import Capabilities, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
@@ -864,6 +871,37 @@ class _GainTracker(SeenTracker):
         return done
 
 
+#: Guard sets: ``greedy`` (the paper's) or ``exact`` (the smallest, :func:`exact_guards`).
+GUARD_SETS = ("greedy", "exact")
+
+
+class ChoiceParam(Param):
+    """A parameter that takes one of a few names (as in ``solvers/alns.py``)."""
+
+    def __init__(self, name: str, default: str, help: str, choices: tuple[str, ...]):
+        super().__init__(name, str, default, help)
+        object.__setattr__(self, "choices", tuple(choices))
+
+    def parse(self, text: str):
+        self.check(text)
+        return text
+
+    def check(self, value) -> None:
+        if value not in self.choices:
+            raise InputError(f"--param {self.name}", f"must be one of {', '.join(self.choices)},"
+                             f" not {value!r}")
+
+
+def choose_guards(problem, targets, allowed, params, tracker=None):
+    """The guard set ``params["guards"]`` asks for: ``(guards, unseen, statistics)``; the
+    statistics are empty for ``greedy`` (the paper's plans and files stay as they were)."""
+    if params.get("guards", "greedy") == "exact":
+        guards, unseen, info = exact_guards(problem, targets, allowed, tracker)
+        return guards, unseen, info.statistics()
+    guards, unseen = greedy_guards(problem, targets, allowed, tracker)
+    return guards, unseen, {}
+
+
 class DecoupledASolver:
     """Method A of the paper: greedy guard set, then OR-Tools open-path multi-TSP."""
 
@@ -875,6 +913,8 @@ class DecoupledASolver:
     parameters = (
         Param("solutions", int, 200, "guided local search stops after this many solutions", 1),
         Param("max_seconds", float, 10.0, "and at the latest after this many seconds", 0.0),
+        ChoiceParam("guards", "greedy", "guard set: greedy (the paper's) or exact (the "
+                    "smallest, cvxpy + HiGHS, at most 60 s and half the time limit)", GUARD_SETS),
     )
 
     def available(self) -> bool:
@@ -892,9 +932,10 @@ class DecoupledASolver:
         coverage = problem.coverage_for(uavs)
         cands = problem.candidates
         allowed = np.isin(cands.component, coverage.active_components)
-        guards, unseen = greedy_guards(problem, coverage.coverable, allowed)
+        guards, unseen, guard_stats = choose_guards(problem, coverage.coverable, allowed, params)
         guard_seconds = time.perf_counter() - start
-        stats = {"guards": len(guards), "guard_seconds": guard_seconds, "unseen_left": unseen}
+        stats = {"guards": len(guards), "guard_seconds": guard_seconds, "unseen_left": unseen,
+                 **guard_stats}
         cut = unseen > 0 and clock.expired()  # the greedy stopped early
         if not guards:
             status = "time_limit" if cut else "feasible" if not unseen else "infeasible"
@@ -975,10 +1016,11 @@ class DecoupledASolver:
         cones = problem.instance.sensor.cones
         tracker = _GainTracker(problem.visibility, cands, coverage.coverable,
                                cones.partial_weight if cones is not None else 1.0)
-        guards, unseen = greedy_guards(problem, coverage.coverable, allowed, tracker)
+        guards, unseen, guard_stats = choose_guards(problem, coverage.coverable, allowed, params,
+                                                    tracker)
         weight = np.asarray(tracker.gains, dtype=np.float64)
         stats.update(guards=len(guards), guard_seconds=time.perf_counter() - start,
-                     unseen_left=unseen)
+                     unseen_left=unseen, **guard_stats)
         cut = unseen > 0 and clock.expired()  # the greedy stopped early
         short = "partial" if fleet.limited else "infeasible"
         if not guards:

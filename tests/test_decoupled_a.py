@@ -89,3 +89,83 @@ def test_chain_routes_give_one_route_per_component_when_routing_has_no_time():
     d = np.array([[0, 1, 9, 9], [1, 0, 9, 9], [9, 9, 0, 2], [9, 9, 2, 0]], float)
     routes = chain_routes(d, np.array([4, 4, 7, 7]), 3)
     assert routes == [[0, 1], [2, 3], []]
+
+
+# -- guards=exact ---------------------------------------------------------------------------------
+
+
+def _solve_verified(data, uavs=None, **params):
+    import json
+
+    from tcover.instance import parse_instance
+    from tcover.solve import solve
+    from tcover.verify import verify_solution
+
+    problem = build(data) if uavs is None else build(data, uavs=uavs)
+    solution = solve(problem, "decoupled-a", uavs=uavs, params={"solutions": 60, **params},
+                     time_limit=60)
+    report = verify_solution(parse_instance(json.dumps(data)), solution, problem)
+    assert report.valid, [v.message for v in report.violations]
+    return problem, solution
+
+
+def test_guards_parameter_is_a_checked_choice_defaulting_to_greedy():
+    from solvers.decoupled_a import DecoupledASolver
+    from tcover.errors import InputError
+    from tcover.solver import resolve_params
+
+    solver = DecoupledASolver()
+    assert resolve_params(solver)["guards"] == "greedy"
+    assert resolve_params(solver, ["guards=exact"])["guards"] == "exact"
+    assert resolve_params(solver, {"guards": "greedy"})["guards"] == "greedy"
+    for bad in (["guards=best"], {"guards": "Exact"}):
+        with pytest.raises(InputError, match="guards"):
+            resolve_params(solver, bad)
+
+
+@pytest.mark.parametrize("name", ["small-hills", "cones", "small-21-cones-starts", "demo"])
+def test_exact_guards_plan_verifies_with_no_more_guards_than_greedy(name):
+    data = instances.NAMED[name]()
+    _, greedy = _solve_verified(data)
+    _, exact = _solve_verified(data, guards="exact")
+    stats = exact.statistics
+    assert stats["guard_set"] == "exact" and stats["guards_optimal"] is True
+    assert stats["guard_bound"] == stats["guards"]
+    assert stats["guards"] <= greedy.statistics["guards"]
+    assert exact.viewpoint_count == stats["guards"]
+    assert exact.status == "feasible"
+    assert exact.coverage.seen == exact.coverage.coverable
+    # The default is the paper's greedy, and says nothing about the guard set.
+    assert "guard_set" not in greedy.statistics
+
+
+def test_default_guards_give_the_same_plan_as_before():
+    from solvers.decoupled_a import DecoupledASolver
+
+    problem = build(instances.cones())
+    a = DecoupledASolver().solve(problem, 2, {"solutions": 60, "max_seconds": 10.0}, 0, None)
+    b = DecoupledASolver().solve(problem, 2, {"solutions": 60, "max_seconds": 10.0,
+                                              "guards": "greedy"}, 0, None)
+    guards, _ = greedy_guards(problem, problem.coverage.coverable,
+                              np.isin(problem.candidates.component,
+                                      problem.coverage.active_components))
+    assert a.routes == b.routes
+    assert sorted(k for r in a.routes for k in r) == sorted(guards)
+
+
+def test_exact_guards_on_a_fleet_instance_verify():
+    from conftest import instance_dict
+
+    data = instance_dict(name="strip", terrain={"heights": np.zeros((3, 41)).tolist(),
+                                                "cell_size": 10},
+                         outposts=[], uavs=2, flight={"clearance": 5, "max_agl": 20,
+                                                      "margin": 1},
+                         sensor={"range": 60})
+    data["fleet"] = {"speed": {"cruise": 10, "climb": 2, "descent": 2, "capture": 30},
+                     "return": True, "sorties": 2, "endurance": 200}
+    _, greedy = _solve_verified(data)
+    _, exact = _solve_verified(data, guards="exact")
+    assert exact.statistics["guard_set"] == "exact"
+    assert exact.statistics["guards"] <= greedy.statistics["guards"]
+    assert exact.status in ("feasible", "partial")
+    assert (exact.status == "partial") == (greedy.status == "partial")
