@@ -451,7 +451,10 @@ def _best_move(tour, pos, i, D, m, mode, use_2opt, use_oropt, use_exchange):
                     continue
                 ok = True
                 for k in range(p0, p1 + 1):
-                    if tour[k] >= K:
+                    # A separator moves alone, and only where the separators' order is free:
+                    # moving one hands a path's end to the neighbouring UAV (a path split or
+                    # joined), which no move on viewpoints alone can do in one step.
+                    if tour[k] >= K and (s > 1 or mode == FIXED):
                         ok = False
                 if not ok:
                     continue
