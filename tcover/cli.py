@@ -7,6 +7,7 @@ and exit status 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -14,6 +15,8 @@ import shlex
 import signal
 import sys
 import threading
+import time
+import types
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,7 +28,7 @@ from tcover.instance import read_instance
 from tcover.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solution import Solution, read_solution, write_solution
-from tcover.solve import check_support, solve
+from tcover.solve import check_before_build, named_solver, solve
 from tcover.verify import Verification, check_instance_digest, verify_solution
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT = 0, 1, 2
@@ -60,10 +63,115 @@ def _format_info(summary: dict, path: str) -> str:
         + (" (cone model)" if s["cones"] else ""),
         f"uncoverable  {s['uncoverable']} targets ({s['uncoverable_inactive_components']} of them "
         "seen only from components without a UAV)",
+    ]
+    check = s.get("coverage_check")
+    if check is not None:
+        lines.append(
+            f"budget       {check['lost_to_candidates']} of them seen from flyable nodes that "
+            "are not candidates (" + ("exact" if check["lost_to_candidates_exact"] else
+                                      f"at least; {check['flyable_checked']} of "
+                                      f"{check['flyable_not_candidates']} such nodes checked")
+            + ")")
+    lines += [
         f"visibility   {s['visibility_bytes'] / 2**20:.2f} MiB of bit rows",
         "timings      " + ", ".join(f"{k.replace('_', ' ')} {v:.3f} s" for k, v in t.items()),
     ]
     return "\n".join(lines)
+
+
+#: ``info`` and ``solve`` warn when ``|S_c|`` is less than this share of the targets.
+SMALL_COVERABLE_SHARE = 0.25
+#: They warn when more than this share of the uncoverable targets is seen by flyable nodes that
+#: are not candidates (lost to the candidate budget, not to the outposts) ...
+CANDIDATE_LOSS_SHARE = 0.5
+#: ... and those targets are at least this share of all targets.
+CANDIDATE_LOSS_MIN_SHARE = 0.01
+#: Flyable nodes that are not candidates whose visibility rows are computed to find what the
+#: candidate budget loses: all of them when there are no more, else this many spread evenly
+#: over them (the count is then a lower bound).
+BUDGET_SAMPLE = 256
+
+
+def coverage_check(problem, uavs: int | None = None) -> dict:
+    """How much of the ground ``S_c`` is, and where the uncoverable targets are lost: to the
+    components without a UAV, to the candidate budget (targets some flyable node of an active
+    component sees but no candidate does: the visibility rows of the flyable nodes that are not
+    candidates, all of them or :data:`BUDGET_SAMPLE` spread over them), or to the rest (the
+    outposts, the terrain, the sensor).  Returns the figures (JSON-ready) and ``warnings``, one
+    line each (without the ``tcover: warning:`` prefix)."""
+    from tcover.coverage import coverable_by
+    from tcover.visibility import Targets, view_bits
+
+    cov = problem.coverage if uavs is None else problem.coverage_for(uavs)
+    vis, graph, cands = problem.visibility, problem.graph, problem.candidates
+    instance = problem.instance
+    targets = vis.n_targets
+    flyable = graph.n_flyable
+    is_candidate = np.zeros(flyable, dtype=bool)
+    is_candidate[cands.graph_node[cands.graph_node < flyable]] = True
+    active = np.isin(graph.component[:flyable], np.asarray(cov.active_components, dtype=np.int64))
+    pool = np.flatnonzero(active & ~is_candidate)
+    chosen = pool
+    if pool.size > BUDGET_SAMPLE:
+        chosen = pool[np.unique(np.linspace(0, pool.size - 1, BUDGET_SAMPLE).round()
+                                .astype(np.int64))]
+    lost = 0
+    if chosen.size and targets:
+        rows = Targets(flat=vis.target_flat, xyz=vis.target_xyz, normals=vis.normals,
+                       tangent_u=vis.tangent_u, tangent_v=vis.tangent_v)
+        normal, partial = view_bits(problem.terrain, graph.xyz[chosen], rows, instance.sensor)
+        sample = dataclasses.replace(vis, normal_bits=normal, partial_bits=partial)
+        points = types.SimpleNamespace(xyz=graph.xyz[chosen])
+        seen = coverable_by(sample, points, np.arange(chosen.size))  # the model's own rules
+        lost = int((seen & ~cov.coverable).sum())
+    cones = instance.sensor.cones is not None
+    exact = chosen.size == pool.size and not cones  # with cones: pairs within the sample only
+    share = cov.n_coverable / targets if targets else 1.0
+    figures = {
+        "coverable_share": round(share, 6),
+        "small_share_threshold": SMALL_COVERABLE_SHARE,
+        "uncoverable": cov.n_uncoverable,
+        "lost_to_inactive_components": cov.n_lost_to_inactive,
+        "lost_to_candidates": lost,
+        "lost_to_candidates_exact": bool(exact),
+        "flyable_not_candidates": int(pool.size),
+        "flyable_checked": int(chosen.size),
+    }
+    spec = instance.candidates
+    budget = (f"a smaller candidates.stride (now {cands.stride})"
+              + (f" or a larger candidates.max (now {spec.max})" if spec.max is not None else ""))
+    how = ("exact: every flyable node that is not a candidate checked" if exact else
+           f"at least: {chosen.size:,} of the {pool.size:,} flyable nodes that are not "
+           "candidates checked" + (", partial views paired among them only" if cones else ""))
+    warnings = []
+    if targets and share < SMALL_COVERABLE_SHARE:
+        hints = []
+        if lost:  # some flyable node sees what no candidate does
+            hints.append(budget)
+        if cones:
+            hints.append("wider viewing cones (sensor.cones theta_max_deg)")
+        if cov.n_lost_to_inactive:
+            hints.append(f"more UAVs (--uavs; {cov.n_lost_to_inactive:,} targets are seen only "
+                         "from components without one)")
+        if not hints:
+            hints.append("the outposts expose the rest: tcover exposure shows where")
+        warnings.append(f"|S_c| is only {cov.n_coverable:,} of {targets:,} targets "
+                        f"({share:.1%}, below {SMALL_COVERABLE_SHARE:.0%}): a plan that sees all "
+                        f"of S_c sees little of the ground; try {'; '.join(hints)}")
+    if (cov.n_uncoverable and lost > CANDIDATE_LOSS_SHARE * cov.n_uncoverable
+            and lost >= CANDIDATE_LOSS_MIN_SHARE * targets):
+        warnings.append(f"{lost:,} of the {cov.n_uncoverable:,} uncoverable targets "
+                        f"({lost / cov.n_uncoverable:.0%}) are seen from flyable nodes that are "
+                        f"not candidates ({how}): they are lost to the candidate budget, not to "
+                        f"the outposts; {budget} covers them"
+                        + ("" if not cones else ", as do wider viewing cones"))
+    figures["warnings"] = warnings
+    return figures
+
+
+def _warn(lines: list[str]) -> None:
+    for line in lines:
+        print(f"tcover: warning: {line}", file=sys.stderr, flush=True)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -72,6 +180,9 @@ def cmd_info(args: argparse.Namespace) -> int:
                             progress=None if args.quiet else _stderr_progress,
                             scheduler=args.scheduler)
     summary = problem.summary()
+    check = coverage_check(problem)
+    summary["coverage_check"] = check
+    _warn(check["warnings"])
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
@@ -141,23 +252,29 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     if args.output:  # refused now, not after the whole solve
         check_output_file(args.output, args.overwrite)
+    solver = named_solver(args.solver)  # a typo is refused before the instance is read
     instance = read_instance(args.instance)
-    solver = get_solver(args.solver)
-    check_support(solver, instance)  # before the model is built
+    # before the model is built: support, parameter names and values, limits
+    _, limit_warnings = check_before_build(solver, instance, args.param)
+    _warn(limit_warnings)
     progress = None if args.quiet else _stderr_progress
     problem = build_problem(instance, uavs=args.uavs, progress=progress,
                             scheduler=args.scheduler)
+    _warn(coverage_check(problem, args.uavs)["warnings"])
     if not args.quiet:
         print(f"tcover: solving with {solver.name}...", file=sys.stderr, flush=True)
     # Ctrl-C while solving interrupts this token: the solver stops within a second or two with
     # its best plan so far; nothing is written unless --save-interrupted; exit status 130.
     stop = Deadline()
-    with sigint_interrupts(stop):
-        solution = solve(problem, solver, uavs=args.uavs, params=args.param, seed=args.seed,
-                         time_limit=args.time_limit, deadline=stop,
-                         progress=None if args.quiet else
-                         (lambda stage: print(f"tcover: {stage}...", file=sys.stderr,
-                                              flush=True)))
+    reporter = None if args.quiet else SolveProgress(solver.name, problem)
+    try:
+        with sigint_interrupts(stop):
+            solution = solve(problem, solver, uavs=args.uavs, params=args.param,
+                             seed=args.seed, time_limit=args.time_limit, deadline=stop,
+                             progress=None if reporter is None else reporter.note)
+    finally:
+        if reporter is not None:
+            reporter.close()
     if stop.interrupted and not args.save_interrupted:
         print("tcover: interrupted; nothing written (--save-interrupted writes the best plan "
               "so far)", file=sys.stderr)
@@ -171,6 +288,66 @@ def cmd_solve(args: argparse.Namespace) -> int:
               "statistics.interrupted)", file=sys.stderr)
         return 130
     return EXIT_OK
+
+
+#: A solve prints at most one progress line per this many seconds (stages noted faster are
+#: merged: the latest is printed when the interval is up).
+PROGRESS_INTERVAL_S = 1.0
+#: After this many seconds without a progress line a solve says it is still working (its stage,
+#: the seconds elapsed and the distance rows computed so far).
+HEARTBEAT_S = 10.0
+
+
+class SolveProgress:
+    """Progress of a solve on stderr: each stage the solver notes (``clock.note``), at most one
+    line per :data:`PROGRESS_INTERVAL_S`, and a line every :data:`HEARTBEAT_S` of silence from
+    a watcher thread.  It only reads the clock and the oracle's counters, so the solve does the
+    same steps with it or without."""
+
+    def __init__(self, name: str, problem, stream=None, *, interval: float = PROGRESS_INTERVAL_S,
+                 heartbeat: float = HEARTBEAT_S):
+        self.name, self.problem = name, problem
+        self.stream = sys.stderr if stream is None else stream
+        self.interval, self.heartbeat = interval, heartbeat
+        self.started = time.perf_counter()
+        self.stage = f"{name}: solving"
+        self.printed = -math.inf  # when the last line went out
+        self.pending: str | None = None
+        self.lock = threading.Lock()
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._watch, name="tcover-progress", daemon=True)
+        self.thread.start()
+
+    def _line(self, text: str, now: float) -> None:
+        print(f"tcover: {text}... [{now - self.started:.1f} s]", file=self.stream, flush=True)
+        self.printed = now
+
+    def note(self, stage: str) -> None:
+        with self.lock:
+            self.stage = stage
+            now = time.perf_counter()
+            if now - self.printed >= self.interval:
+                self._line(stage, now)
+                self.pending = None
+            else:
+                self.pending = stage
+
+    def _watch(self) -> None:
+        while not self.done.wait(min(0.25, self.interval)):
+            with self.lock:
+                now = time.perf_counter()
+                if self.pending is not None and now - self.printed >= self.interval:
+                    self._line(self.pending, now)
+                    self.pending = None
+                elif now - self.printed >= self.heartbeat:
+                    rows = getattr(self.problem.distances, "dijkstra_runs", None)
+                    self._line(f"{self.stage}: still working"
+                               + ("" if rows is None else f", {rows:,} distance rows so far"),
+                               now)
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(timeout=2.0)
 
 
 def _format_verification(report: Verification, solution: Solution) -> str:
@@ -188,9 +365,41 @@ def _format_verification(report: Verification, solution: Solution) -> str:
     return "\n".join(lines)
 
 
+def _format_of(path: str) -> str | None:
+    """The ``format`` a JSON file states, or ``None`` (unreadable, not JSON, no format); only
+    regular files are opened."""
+    from tcover.files import input_problem
+    from tcover.instance import read_text
+    from tcover.validate import load_json
+
+    if input_problem(path) is not None:
+        return None
+    try:
+        data = load_json(read_text(path), str(path))
+    except InputError:
+        return None
+    value = data.get("format") if isinstance(data, dict) else None
+    return value if isinstance(value, str) else None
+
+
+def _read_pair(args: argparse.Namespace, command: str):
+    """The instance and solution of ``tcover COMMAND INSTANCE SOLUTION``; the two files given
+    the other way round are refused saying so."""
+    try:
+        instance = read_instance(args.instance)
+    except InputError:
+        first, second = _format_of(args.instance), _format_of(args.solution)
+        if (first or "").startswith("tcover-solution/") and \
+                (second or "").startswith("tcover-instance/"):
+            raise InputError(command, f"the two files are swapped: {args.instance} is a "
+                             f"solution and {args.solution} an instance; write tcover "
+                             f"{command} {args.solution} {args.instance}") from None
+        raise
+    return instance, read_solution(args.solution)
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
-    instance = read_instance(args.instance)
-    solution = read_solution(args.solution)
+    instance, solution = _read_pair(args, "verify")
     report = verify_solution(instance, solution, uavs=args.uavs,
                              check_digest=not args.any_instance)
     print(_format_verification(report, solution))
@@ -235,7 +444,7 @@ def cmd_gaps(args: argparse.Namespace) -> int:
     optima = args.optima or str(Path(args.suite) / "optima.json")
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     for name in solvers:
-        get_solver(name)
+        named_solver(name)
     rows = write_gaps(args.suite, optima, solvers, args.output, args.record,
                       time_limit=args.time_limit, overwrite=args.overwrite,
                       progress=None if args.quiet else
@@ -273,7 +482,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     check_output_folder(args.output)
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     for name in solvers:
-        get_solver(name)
+        named_solver(name)
     uavs = None if args.uavs is None else _int_list(args.uavs, "--uavs")
     grid = parse_param_grid(args.param, solvers)
     bar = None
@@ -386,18 +595,24 @@ def cmd_export(args: argparse.Namespace) -> int:
     from tcover.terrain import load_terrain
 
     check_output_folder(args.output)
+    if args.write_solution is not None:
+        if not args.simplify:
+            raise InputError("--write-solution", "writes the simplified flight; add --simplify "
+                             "(without it the solution file is already what is flown)")
+        from tcover.files import check_output_file
+
+        check_output_file(args.write_solution, args.overwrite)  # before any work
     if args.altitude == "terrain" and args.format == "plan" and args.firmware == "px4":
         raise InputError("--altitude", "terrain: PX4 refuses terrain-frame mission items "
                          "(MAV_FRAME_GLOBAL_TERRAIN_ALT); export for ArduPilot (--firmware "
                          "ardupilot) or fly --altitude relative")
-    instance = read_instance(args.instance)
+    instance, solution = _read_pair(args, "export")
     fleet = instance.fleet
     if fleet is not None and args.cruise_speed is not None:
         raise InputError("--cruise-speed", f"the instance's fleet sets the cruise speed "
                          f"(fleet.speed.cruise, {fleet.speed.cruise:g} m/s), which its flight "
                          "times assume; drop --cruise-speed")
     fleet_cruise = None if fleet is None else fleet.speed.cruise
-    solution = read_solution(args.solution)
     mission_paths(solution, args.format, args.output, overwrite=args.overwrite)  # before work
     if not args.no_fence and not args.overwrite:
         for path in nofly_paths(args.format, args.output):
@@ -438,6 +653,10 @@ def cmd_export(args: argparse.Namespace) -> int:
                 print(f"UAV {u + 1}: {len(old.flight)} → {len(new.flight)} flight vertices, "
                       f"{old.length:.1f} → {new.length:.1f} m")
         solution = simpler
+        if args.write_solution is not None:  # written with the missions, below
+            solution = dataclasses.replace(
+                solution, statistics={**solution.statistics,
+                                      "simplified": {"from": str(args.solution)}})
     missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise,
                               altitude=args.altitude, datum=datum.name if datum else None)
     if args.max_items is not None:
@@ -472,6 +691,9 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(line)
     if timed and solution.makespan_s is not None:
         print(f"makespan {_clock(solution.makespan_s)} (the last UAV lands)")
+    if args.write_solution is not None:  # what is flown is what was verified
+        write_solution(solution, args.write_solution, overwrite=args.overwrite)
+        print(f"wrote {args.write_solution}: the simplified flight as a solution (verified)")
     if nofly is not None:
         files = " and ".join(str(p) for p in nofly_paths(args.format, args.output))
         where = " and every .plan's geoFence" if args.format == "plan" else ""
@@ -517,31 +739,175 @@ def cmd_exposure(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: ``make-instance`` builds the model to state the candidates and ``|S_c|`` when the grid has
+#: at most this many nodes (a few seconds); for larger grids it says to run ``tcover info``.
+MAKE_INSTANCE_BUILD_NODES = 50_000
+
+
+def _dem_terrain(args: argparse.Namespace):
+    """The DEM of ``make-instance`` loaded as its instance will load it."""
+    from tcover.instance import parse_instance
+    from tcover.terrain import load_terrain
+
+    spec = {"file": str(Path(args.dem).resolve()),
+            **{k: v for k, v in (("cell_size", args.cell_size), ("crs", args.crs),
+                                 ("nodata", args.nodata)) if v is not None}}
+    instance = parse_instance(json.dumps({"format": "tcover-instance/1", "uavs": 1,
+                                          "terrain": spec}), base_dir=Path.cwd())
+    return load_terrain(instance.terrain, instance.base_dir)
+
+
+def _lonlat_extent(grid) -> tuple[float, float, float, float]:
+    """West, east, south, north of a georeferenced grid in WGS 84 degrees (its border
+    sampled: a projected grid's edges are curves in longitude and latitude)."""
+    t = np.linspace(0.0, 1.0, 33)
+    xs = np.concatenate([grid.x0 + t * (grid.x1 - grid.x0), np.full(33, grid.x1),
+                         grid.x0 + t * (grid.x1 - grid.x0), np.full(33, grid.x0)])
+    ys = np.concatenate([np.full(33, grid.y0), grid.y0 + t * (grid.y1 - grid.y0),
+                         np.full(33, grid.y1), grid.y0 + t * (grid.y1 - grid.y0)])
+    lon, lat = grid.georef.to_lonlat(xs, ys)
+    return float(lon.min()), float(lon.max()), float(lat.min()), float(lat.max())
+
+
+def _outside_why(grid, frame: str, u: float, v: float) -> str:
+    """Why ``(u, v)`` given in ``frame`` is outside the DEM: its extent in that frame, and a
+    hint when the two coordinates swapped would fall inside."""
+
+    def inside(a: float, b: float) -> bool:
+        with np.errstate(all="ignore"):
+            if frame == "lonlat":
+                x, y = grid.georef.from_lonlat(a, b)
+            elif grid.georef is not None:
+                x, y = grid.georef.from_source(a, b)
+            else:
+                x, y = a, b
+        x, y = float(x), float(y)
+        return math.isfinite(x) and math.isfinite(y) and grid.contains(x, y)
+
+    if frame == "lonlat":
+        w, e, s, n = _lonlat_extent(grid)
+        extent = f"lon {w:.5f}..{e:.5f}, lat {s:.5f}..{n:.5f} (WGS 84)"
+        order = "longitude first"
+    elif grid.georef is not None:
+        (a0, a1), (b0, b1) = (grid.georef.to_source(np.array([grid.x0, grid.x1]),
+                                                    np.array([grid.y0, grid.y1])))
+        (a0, a1), (b0, b1) = sorted((float(a0), float(a1))), sorted((float(b0), float(b1)))
+        if grid.georef.kind == "geographic":
+            extent = f"lon {a0:.5f}..{a1:.5f}, lat {b0:.5f}..{b1:.5f}"
+            order = "longitude first"
+        else:
+            extent = f"x {a0:.10g}..{a1:.10g}, y {b0:.10g}..{b1:.10g}"
+            order = "x (easting) first"
+        extent += f" in its CRS ({grid.georef.crs_name})"
+    else:
+        extent = f"x {grid.x0:g}..{grid.x1:g} m, y {grid.y0:g}..{grid.y1:g} m"
+        order = "x first"
+    why = f"({u}, {v}) lies outside the DEM, which spans {extent}"
+    if inside(v, u):
+        why += f"; swapped? ({v}, {u}) is inside: write the {order}"
+    return why
+
+
+def _explain_outside(exc: InputError, args: argparse.Namespace, outposts, launch) -> InputError:
+    """``make-instance``'s refusal of a position outside the DEM, restated with the DEM's
+    extent in the frame the position was given in (and a hint at swapped coordinates)."""
+    where = exc.where.split()
+    if "lies outside the DEM" not in exc.why or where[0] not in ("--outpost", "--launch"):
+        return exc
+    points = outposts if where[0] == "--outpost" else launch
+    k = int(where[1]) - 1 if len(where) > 1 else 0
+    try:
+        grid = _dem_terrain(args)
+        why = _outside_why(grid, args.frame, points[k][0], points[k][1])
+    except (InputError, IndexError, ValueError):
+        return exc
+    return InputError(exc.where, why)
+
+
+def _describe_instance(args: argparse.Namespace) -> list[str]:
+    """What ``make-instance`` built, for stderr: grid, CRS, cells, each outpost (and launch
+    site) with its ground height, candidates and ``|S_c|`` (the model is built for small
+    grids only)."""
+    from tcover.terrain import load_terrain
+
+    instance = read_instance(args.output)
+    t = load_terrain(instance.terrain, instance.base_dir)
+    crs = ("no CRS (local metres)" if t.georef is None else
+           f"CRS {t.georef.crs_name} ({t.georef.kind})")
+    lines = [f"{instance.name}: {t.ny} × {t.nx} nodes ({int(t.valid.sum()):,} valid), cells "
+             f"{t.dx:.6g} × {t.dy:.6g} m, {crs}"]
+
+    def where(x: float, y: float) -> str:
+        place = f"({x:.1f}, {y:.1f}) m"
+        if t.georef is not None:
+            lon, lat = t.georef.to_lonlat(x, y)
+            place += f" = lon {float(lon):.6f}, lat {float(lat):.6f}"
+        return f"{place}, ground {float(t.height_at(x, y)):.1f} m"
+
+    for k, o in enumerate(instance.outposts):
+        lines.append(f"outpost {k + 1} at {where(o.x, o.y)}, mast {o.mast:g} m"
+                     + ("" if o.range is None else f", range {o.range:g} m"))
+    fleet = instance.fleet
+    if fleet is not None and fleet.launch is not None:
+        for k, (x, y) in enumerate(dict.fromkeys(fleet.launch_sites(instance.uavs))):
+            lines.append(f"launch site {k + 1} at {where(x, y)}")
+    if t.ny * t.nx <= MAKE_INSTANCE_BUILD_NODES:
+        try:
+            problem = build_problem(instance)
+        except InputError as exc:
+            lines.append(f"candidates and |S_c| not computed: {exc}")
+        else:
+            cov = problem.coverage
+            lines.append(f"{problem.candidates.count:,} candidate viewpoints (stride "
+                         f"{problem.candidates.stride}); |S_c| = {cov.n_coverable:,} of "
+                         f"{problem.visibility.n_targets:,} targets "
+                         f"({cov.n_coverable / max(problem.visibility.n_targets, 1):.1%})")
+            lines += [f"warning: {w}" for w in coverage_check(problem)["warnings"]]
+    else:
+        spec = instance.candidates
+        lines.append(f"candidates: stride {spec.stride}"
+                     + ("" if spec.max is None else f", at most {spec.max}")
+                     + f"; |S_c| needs the model built: tcover info {args.output}")
+    return lines
+
+
 def cmd_make_instance(args: argparse.Namespace) -> int:
     from tcover.files import check_output_file
     from tcover.make_instance import make_instance
 
     check_output_file(args.output, args.overwrite)  # before the DEM is read
-    text = make_instance(args.dem, args.output, uavs=args.uavs,
-                         outposts=[_floats(o, "--outpost", (3, 4)) for o in args.outpost],
+    outposts = [_floats(o, "--outpost", (3, 4)) for o in args.outpost]
+    launch = [_floats(site, "--launch", (2,)) for site in args.launch]
+    try:
+        text = _make_instance_text(args, make_instance, outposts, launch)
+    except InputError as exc:
+        raise _explain_outside(exc, args, outposts, launch) from None
+    from tcover.files import write_text_atomic
+
+    write_text_atomic(args.output, text, overwrite=args.overwrite)
+    if not args.quiet:
+        for line in _describe_instance(args):
+            print(f"tcover: {line}", file=sys.stderr, flush=True)
+    print(f"wrote {args.output}")
+    return EXIT_OK
+
+
+def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launch) -> str:
+    return make_instance(args.dem, args.output, uavs=args.uavs,
+                         outposts=outposts,
                          frame=args.frame, name=args.name, cell_size=args.cell_size,
                          crs=args.crs, nodata=args.nodata,
                          flight={"clearance": args.clearance, "max_agl": args.max_agl,
                                  "margin": args.margin},
                          sensor_range=args.sensor_range, cones=args.cones,
                          candidates={"stride": args.stride, "max": args.max_candidates},
-                         launch=[_floats(site, "--launch", (2,)) for site in args.launch],
+                         launch=launch,
                          fleet={"cruise": args.cruise, "climb": args.climb,
                                 "descent": args.descent, "capture": args.capture,
                                 "return": True if args.return_ else None,
                                 "endurance": args.endurance, "max_length": args.max_length,
                                 "sorties": args.sorties, "turnaround": args.turnaround,
                                 "objective": args.objective})
-    from tcover.files import write_text_atomic
-
-    write_text_atomic(args.output, text, overwrite=args.overwrite)
-    print(f"wrote {args.output}")
-    return EXIT_OK
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -552,8 +918,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if args.coverage_by_uav and not args.solution:
         raise InputError("--coverage-by-uav", "colours what each UAV of a plan sees; give the "
                          "solution file too")
-    instance = read_instance(args.instance)
-    solution = read_solution(args.solution) if args.solution else None
+    if args.solution:
+        instance, solution = _read_pair(args, "plot")
+    else:
+        instance, solution = read_instance(args.instance), None
     if solution is not None:
         check_instance_digest(instance, solution, hint="")
     uavs = len(solution.uavs) if solution is not None and solution.uavs else None
@@ -591,8 +959,17 @@ _positive_int = _number_at_least(int, 1, "an integer")
 _non_negative_float = _number_at_least(float, 0.0, "a number")
 
 
+def _positive_float(text: str) -> float:
+    """An argparse type: a finite number above 0 (speeds, time limits)."""
+    value = _non_negative_float(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tcover", description="Hidden multi-UAV terrain coverage.")
+    parser.add_argument("--version", action="version", version=f"tcover {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     info = sub.add_parser("info", help="build an instance's model and print its figures",
@@ -623,7 +1000,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve_cmd.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                            help="a solver parameter (repeatable)")
     solve_cmd.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    solve_cmd.add_argument("--time-limit", type=_non_negative_float, default=None,
+    solve_cmd.add_argument("--time-limit", type=_positive_float, default=None,
                            metavar="SECONDS", help="stop and return the best plan so far")
     solve_cmd.add_argument("-o", "--output", default=None, help="write the solution file here")
     solve_cmd.add_argument("--overwrite", action="store_true", help="replace an existing file")
@@ -663,7 +1040,7 @@ def build_parser() -> argparse.ArgumentParser:
     optima.add_argument("suite", help="folder of instance files")
     optima.add_argument("-o", "--output", default=None,
                         help="optima file (default SUITE/optima.json)")
-    optima.add_argument("--time-limit", type=_non_negative_float, default=60.0,
+    optima.add_argument("--time-limit", type=_positive_float, default=60.0,
                         help="seconds per instance and exact solver (default 60)")
     optima.add_argument("--no-cpsat", action="store_true", help="skip the CP-SAT cross-check")
     optima.add_argument("--overwrite", action="store_true")
@@ -678,7 +1055,7 @@ def build_parser() -> argparse.ArgumentParser:
     gaps.add_argument("--solvers", default="pdv,decoupled-a,decoupled-b,milp,cpsat")
     gaps.add_argument("-o", "--output", default="reports/gaps.md")
     gaps.add_argument("--record", default=None, help="also write the gaps as JSON here")
-    gaps.add_argument("--time-limit", type=_non_negative_float, default=60.0)
+    gaps.add_argument("--time-limit", type=_positive_float, default=60.0)
     gaps.add_argument("--overwrite", action="store_true")
     gaps.add_argument("--quiet", action="store_true")
     gaps.set_defaults(func=cmd_gaps)
@@ -696,7 +1073,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
                        help="sweep a parameter of the solvers that have it (repeatable)")
     bench.add_argument("--seeds", type=_positive_int, default=1, help="seeds 0..N-1 (1)")
-    bench.add_argument("--time-limit", type=_non_negative_float, default=None,
+    bench.add_argument("--time-limit", type=_positive_float, default=None,
                        help="seconds per run (default: the solvers' own caps)")
     bench.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                        help="local processes (default: one per core)")
@@ -721,9 +1098,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--origin", default=None, metavar="LON,LAT",
                      help="for an instance without CRS: where its (0, 0) metres are")
     exp.add_argument("--firmware", default="px4", choices=("px4", "ardupilot", "generic"))
-    exp.add_argument("--cruise-speed", type=_non_negative_float, default=None,
+    exp.add_argument("--cruise-speed", type=_positive_float, default=None,
                      help="m/s (default 15) for the .plan; a fleet instance sets its own")
-    exp.add_argument("--hover-speed", type=_non_negative_float, default=5.0, help="m/s")
+    exp.add_argument("--hover-speed", type=_positive_float, default=5.0, help="m/s")
     exp.add_argument("--uavs", type=_positive_int, default=None,
                      help="UAV count the plan is verified for (default: the instance's)")
     exp.add_argument("--no-verify", action="store_true", help="export even if it does not verify")
@@ -733,6 +1110,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--max-items", type=_positive_int, default=None, metavar="N",
                      help="refuse a mission of more than N items (exit 2), or with --simplify "
                      "simplify further until it fits")
+    exp.add_argument("--write-solution", default=None, metavar="FILE",
+                     help="with --simplify: also write the simplified flight as a solution "
+                     "file (verify and plot accept it)")
     exp.add_argument("--altitude", default="relative", choices=("relative", "terrain", "amsl"),
                      help="altitude reference: relative to each mission's take-off point "
                      "(MAVLink frame 3, the default), terrain-following above the ground "
@@ -828,6 +1208,8 @@ def build_parser() -> argparse.ArgumentParser:
     fleet.add_argument("--objective", default=None, choices=("length", "makespan"),
                        help="sum of lengths (default) or the time the last UAV lands")
     make.add_argument("--overwrite", action="store_true")
+    make.add_argument("--quiet", action="store_true",
+                      help="do not describe what was built on stderr")
     make.set_defaults(func=cmd_make_instance)
 
     report = sub.add_parser("report", help="tables and figures from a bench's results",
@@ -837,6 +1219,33 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--overwrite", action="store_true")
     report.set_defaults(func=cmd_report)
     return parser
+
+
+def package_version() -> str:
+    """The installed package's version (``importlib.metadata``; the source's when tcover runs
+    uninstalled)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tcover")
+    except PackageNotFoundError:
+        from tcover import __version__
+
+        return __version__
+
+
+#: Options whose value is a list of coordinates that may begin with a minus sign.
+COORDINATE_OPTIONS = ("--outpost", "--launch", "--origin")
+
+
+def check_negative_values(argv: Sequence[str]) -> None:
+    """Refuse ``--outpost -105.6,40.3,5`` (argparse reads a value that starts with ``-`` as an
+    option and would say only "expected one argument"), explaining the ``=``."""
+    for option, value in zip(argv[:-1], argv[1:], strict=True):
+        if option in COORDINATE_OPTIONS and value.startswith("-") and len(value) > 1 \
+                and (value[1].isdigit() or value[1] == "."):
+            raise InputError(option, f"the value {value!r} starts with '-', which reads as an "
+                             f"option; write {option}={value}")
 
 
 def _on_sigterm():
@@ -853,7 +1262,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous_sigterm = _on_sigterm()
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
-        args = build_parser().parse_args(argv)
+        check_negative_values(argv)
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:  # --version, --help: printed, nothing to run
+            return exc.code if isinstance(exc.code, int) else EXIT_OK
         args.argv = argv
         status = args.func(args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below

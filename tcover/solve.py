@@ -18,6 +18,7 @@ far with status ``time_limit`` and ``statistics.interrupted: true``.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -33,7 +34,7 @@ from tcover.fleet import makespan
 from tcover.instance import Instance
 from tcover.missions import mission_plan, unreached_figures
 from tcover.problem import Problem
-from tcover.registry import get_solver
+from tcover.registry import get_solver, solver_names
 from tcover.solution import CoverageFigures, Solution, UAVPlan, polyline_length
 from tcover.solver import Solver, SolverResult, resolve_params
 
@@ -73,6 +74,72 @@ def check_support(solver: Solver, instance: Instance) -> None:
     for capability, what in needed_capabilities(instance):
         if not getattr(solver.capabilities, capability):
             raise InputError("--solver", f"{solver.name} does not support {what}")
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``"; did you mean 'pdv'?"`` for the nearest of ``choices`` (``difflib``), or ``""``."""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def named_solver(name: str) -> Solver:
+    """The registered solver ``name``; an unknown name is refused suggesting the nearest one
+    (``--solver: unknown solver 'pvd'; did you mean 'pdv'? (registered: ...)``)."""
+    names = solver_names()
+    if name not in names:
+        raise InputError("--solver", f"unknown solver {name!r}{did_you_mean(name, names)} "
+                         f"(registered: {', '.join(names) or 'none'})")
+    return get_solver(name)
+
+
+def check_param_names(solver: Solver, params: Mapping[str, Any] | Iterable[str]) -> None:
+    """Refuse a parameter the solver does not declare, suggesting the nearest name."""
+    declared = [p.name for p in solver.parameters]
+    names = (list(params) if isinstance(params, Mapping)
+             else [text.partition("=")[0].strip() for text in params])
+    for name in names:
+        if name and name not in declared:
+            raise InputError(f"--param {name}", f"{solver.name} has no such parameter"
+                             f"{did_you_mean(name, declared)} (it has "
+                             f"{', '.join(declared) or 'none'})")
+
+
+def check_before_build(solver: Solver, instance: Instance,
+                       params: Mapping[str, Any] | Iterable[str] = ()) -> tuple[dict, list[str]]:
+    """Everything about a solve that the instance alone decides, before the model is built:
+    the solver supports the instance and is installed, its parameters exist and their values
+    fit.  Returns the resolved parameters and warnings (one line each, without the
+    ``tcover: warning:`` prefix) about limits the build may break: a ``max_viewpoints``
+    parameter below the most candidates the instance's lattice can have (whether the solve is
+    refused depends on how many of them see ``S_c``, known only after the build).
+
+    Raises
+    ------
+    InputError
+        Naming ``--solver`` or ``--param NAME``.
+    """
+    check_support(solver, instance)
+    check_param_names(solver, params)
+    values = resolve_params(solver, params)
+    warnings = []
+    limit = values.get("max_viewpoints")
+    if isinstance(limit, int):
+        from tcover.problem import candidate_budget
+        from tcover.terrain import terrain_shape
+
+        shape = terrain_shape(instance.terrain, instance.base_dir)  # the header only
+        budget = candidate_budget(shape, instance)
+        if budget > limit:
+            spec = instance.candidates
+            what = (f"candidates.max {spec.max}" if spec.max is not None and spec.max == budget
+                    else f"the candidates lattice (stride {spec.stride} on the {shape[0]} × "
+                    f"{shape[1]} grid) has {budget} nodes")
+            warnings.append(
+                f"{solver.name}: {what}, more than max_viewpoints={limit}: if more than {limit} "
+                "candidates see S_c the solve is refused after the model build (set "
+                f"candidates.max to {limit} or less, a coarser candidates.stride, or --param "
+                "max_viewpoints=N)")
+    return values, warnings
 
 
 def _check_routes(problem: Problem, result: SolverResult, uavs: int, name: str) -> None:
@@ -221,7 +288,7 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
         For an unknown solver or parameter, a value out of range, or a problem the solver does
         not support.
     """
-    solver = get_solver(solver) if isinstance(solver, str) else solver
+    solver = named_solver(solver) if isinstance(solver, str) else solver
     uavs = problem.uavs if uavs is None else uavs
     if uavs < 1:
         raise InputError("--uavs", f"must be at least 1, got {uavs}")
@@ -231,6 +298,7 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
     if time_limit is not None and not (time_limit >= 0):
         raise InputError("--time-limit", f"must be a non-negative number of seconds, got {time_limit}")
     check_support(solver, problem.instance)
+    check_param_names(solver, params)
     values = resolve_params(solver, params)
     start = time.perf_counter()
     clock = Deadline(time_limit, parent=deadline, progress=progress)

@@ -373,3 +373,224 @@ def test_an_output_folder_that_cannot_be_written_is_refused_first(command, kind,
                "under a file": f"{out}: '{tmp_path / 'a-file'}' is not a folder",
                "unwritable folder": f"{out}: folder '{unwritable}' is not writable"}[kind]
     _refused(FOLDER_OUTPUT_COMMANDS[command] + [str(out)], capsys, tmp_path, message)
+
+
+# --------------------------------------------------------------------------------------------
+# Fail fast, talk while working (issue 15). tests/data/mistakes.json: command-line mistakes and
+# the exact line each gets; refused before any model is built, nothing written.
+
+MISTAKES = {k: v for k, v in json.loads((DATA / "mistakes.json").read_text(encoding="utf-8"))
+            .items() if not k.startswith("_")}
+
+
+@pytest.fixture(scope="module")
+def demo_solution(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demo") / "demo.solution.json"
+    assert main(["solve", DEMO, "--solver", "pdv", "--quiet", "-o", str(path)]) == 0
+    return path
+
+
+def _geo_dem(path):
+    """The 20 × 24 GeoTIFF of tests/test_make_instance.py's ``geo`` (EPSG:4326)."""
+    import numpy as np
+
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import Affine
+
+    from tcover.generate import generate_heights
+
+    heights = generate_heights("hills", 20, 24, relief=40, seed=3).astype(np.float32)
+    with rasterio.open(path, "w", driver="GTiff", width=24, height=20, count=1,
+                       dtype="float32", crs="EPSG:4326",
+                       transform=Affine(1 / 3600, 0, 14.0, 0, -1 / 3600, 46.51)) as dst:
+        dst.write(heights, 1)
+    return path
+
+
+@pytest.mark.parametrize("name", sorted(MISTAKES))
+def test_command_line_mistakes_get_their_one_line_before_any_build(name, tmp_path, capsys,
+                                                                    demo_solution, no_building):
+    from tcover.registry import solver_names
+
+    case = MISTAKES[name]
+    inputs = tmp_path / "inputs"
+    inputs.mkdir()
+    values = {"{DEMO}": DEMO, "{SOLUTION}": str(demo_solution),
+              "{OUT}": str(tmp_path / "out"), "{SOLVERS}": ", ".join(solver_names())}
+    if any("{GEO}" in a for a in case["argv"]):
+        values["{GEO}"] = str(_geo_dem(inputs / "geo.tif"))
+
+    def fill(text):
+        for key, value in values.items():
+            text = text.replace(key, value)
+        return text
+
+    capsys.readouterr()
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    assert main([fill(a) for a in case["argv"]]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == fill(case["line"]) + "\n"
+    assert captured.out == ""
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == before
+
+
+def test_version_prints_the_installed_version(capsys):
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"tcover {version('tcover')}\n"
+    result = subprocess.run([sys.executable, "-m", "tcover.cli", "--version"],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0 and result.stdout.strip() == f"tcover {version('tcover')}"
+
+
+def test_solver_limits_are_warned_before_the_model_is_built(capsys, monkeypatch):
+    class Built(Exception):
+        pass
+
+    def build(*args, **kwargs):
+        print("BUILD", file=sys.stderr)
+        raise Built
+
+    monkeypatch.setattr("tcover.cli.build_problem", build)
+    with pytest.raises(Built):
+        main(["solve", DEMO, "--solver", "milp", "--quiet"])
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "tcover: warning: milp: the candidates lattice (stride 1 on the 48 × 48 grid) has 2304 "
+        "nodes, more than max_viewpoints=400: if more than 400 candidates see S_c the solve is "
+        "refused after the model build (set candidates.max to 400 or less, a coarser "
+        "candidates.stride, or --param max_viewpoints=N)", "BUILD"]
+    with pytest.raises(Built):  # within the limit: nothing to say
+        main(["solve", DEMO, "--solver", "milp", "--quiet", "--param", "max_viewpoints=3000"])
+    assert capsys.readouterr().err == "BUILD\n"
+
+
+def _variant(tmp_path, name, **changes):
+    """The demo instance with some sections replaced."""
+    data = json.loads(Path(DEMO).read_text())
+    data.update(changes)
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(data))
+    return str(path)
+
+
+def test_info_and_solve_warn_when_s_c_is_a_small_share_of_the_targets(tmp_path, capsys):
+    sparse = _variant(tmp_path, "sparse", candidates={"stride": 12},
+                      sensor={"range": 600, "cones": {}})
+    assert main(["info", sparse, "--json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    check = json.loads(captured.out)["coverage_check"]
+    assert check["coverable_share"] < 0.25 and check["small_share_threshold"] == 0.25
+    assert check["lost_to_candidates"] > 0 and not check["lost_to_candidates_exact"]
+    warnings = [line for line in captured.err.splitlines()]
+    assert warnings == [f"tcover: warning: {w}" for w in check["warnings"]]
+    small = warnings[0]
+    assert small.startswith("tcover: warning: |S_c| is only ") and "below 25%" in small
+    assert "a smaller candidates.stride (now 12)" in small
+    assert "wider viewing cones (sensor.cones theta_max_deg)" in small
+    assert main(["solve", sparse, "--solver", "pdv", "--quiet"]) == 0  # the same lines
+    assert capsys.readouterr().err.splitlines() == warnings
+
+
+def test_uncoverable_targets_lost_to_the_candidate_budget_are_counted_exactly(
+        tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("tcover.cli.BUDGET_SAMPLE", 10**6)  # every flyable node: exact
+    coarse = _variant(tmp_path, "coarse", candidates={"stride": 12})
+    assert main(["info", coarse, "--json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)
+    check = info["coverage_check"]
+    assert check["lost_to_candidates_exact"]
+    assert check["flyable_checked"] == check["flyable_not_candidates"] > 0
+    lost = check["lost_to_candidates"]
+    assert 0.5 * info["uncoverable"] < lost <= info["uncoverable"]
+    line = (f"tcover: warning: {lost:,} of the {info['uncoverable']:,} uncoverable targets "
+            f"({lost / info['uncoverable']:.0%}) are seen from flyable nodes that are not "
+            "candidates (exact: every flyable node that is not a candidate checked): they are "
+            "lost to the candidate budget, not to the outposts; a smaller candidates.stride "
+            "(now 12) covers them")
+    assert captured.err.splitlines() == [line]
+    # Exactly those: with every flyable node a candidate they become coverable.
+    from tcover.instance import read_instance
+    from tcover.problem import build_problem
+
+    dense = build_problem(read_instance(_variant(tmp_path, "dense",
+                                                 candidates={"stride": 1})))
+    sparse = build_problem(read_instance(coarse))
+    assert dense.coverage.active_components == sparse.coverage.active_components
+    gained = dense.coverage.coverable & ~sparse.coverage.coverable
+    assert int(gained.sum()) == lost
+    # The demo itself: every flyable node is a candidate, nothing lost, no warning.
+    assert main(["info", DEMO, "--json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    check = json.loads(captured.out)["coverage_check"]
+    assert check["lost_to_candidates"] == 0 and check["lost_to_candidates_exact"]
+    assert check["warnings"] == [] and captured.err == ""
+    assert main(["info", DEMO, "--quiet"]) == 0
+    assert "budget       0 of them seen from flyable nodes that are not candidates (exact)" \
+        in capsys.readouterr().out
+
+
+def test_progress_is_at_most_one_line_a_second_and_says_it_is_still_working():
+    import io
+
+    from tcover.cli import SolveProgress
+
+    stream = io.StringIO()
+    problem = type("P", (), {"distances": type("D", (), {"dijkstra_runs": 7})()})()
+    progress = SolveProgress("pdv", problem, stream, interval=0.3, heartbeat=0.6)
+    try:
+        start = time.perf_counter()
+        for k in range(50):  # a burst: the first line at once, the latest one later
+            progress.note(f"pdv: {k} viewpoints placed")
+        assert stream.getvalue().splitlines()[0].startswith("tcover: pdv: 0 viewpoints placed")
+        time.sleep(1.5)
+        elapsed = time.perf_counter() - start
+    finally:
+        progress.close()
+    lines = stream.getvalue().splitlines()
+    assert 3 <= len(lines) <= elapsed / 0.3 + 1
+    assert lines[1].startswith("tcover: pdv: 49 viewpoints placed...")
+    assert "pdv: 49 viewpoints placed: still working, 7 distance rows so far..." in lines[-1]
+    assert all(line.endswith(" s]") for line in lines)
+
+
+def test_progress_does_not_change_the_plan_and_quiet_silences_it(tmp_path, capsys):
+    from tcover.solution import read_solution
+
+    loud, quiet = tmp_path / "loud.json", tmp_path / "quiet.json"
+    assert main(["solve", DEMO, "--solver", "decoupled-a", "-o", str(loud)]) == 0
+    err = capsys.readouterr().err
+    assert "tcover: solving with decoupled-a..." in err
+    assert "tcover: decoupled-a: distance rows of 23 guards... [" in err
+    assert main(["solve", DEMO, "--solver", "decoupled-a", "--quiet", "-o", str(quiet)]) == 0
+    assert capsys.readouterr().err == ""
+    a, b = read_solution(loud), read_solution(quiet)
+    assert [p.flight.tolist() for p in a.uavs] == [p.flight.tolist() for p in b.uavs]
+    assert a.total_length == b.total_length
+
+
+def test_export_simplify_writes_the_flown_flight_as_a_solution(tmp_path, capsys, demo_solution):
+    from tcover.solution import read_solution
+
+    kept = tmp_path / "simplified.solution.json"
+    assert main(["export", DEMO, str(demo_solution), "--format", "geojson", "-o",
+                 str(tmp_path / "out"), "--origin=14,46", "--simplify", "--write-solution",
+                 str(kept)]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {kept}: the simplified flight as a solution (verified)" in out
+    original, simpler = read_solution(demo_solution), read_solution(kept)
+    assert sum(len(p.flight) for p in simpler.uavs) < sum(len(p.flight) for p in original.uavs)
+    assert simpler.statistics["simplified"] == {"from": str(demo_solution)}
+    assert simpler.total_length <= original.total_length
+    assert main(["verify", DEMO, str(kept)]) == 0
+    assert capsys.readouterr().out.startswith("valid: ")
+    assert main(["plot", DEMO, str(kept), "-o", str(tmp_path / "map.png")]) == 0
+    assert (tmp_path / "map.png").stat().st_size > 0
+    # An existing file is kept unless --overwrite, and refused before any work.
+    assert main(["export", DEMO, str(demo_solution), "--format", "geojson", "-o",
+                 str(tmp_path / "again"), "--origin=14,46", "--simplify",
+                 "--write-solution", str(kept)]) == 2
+    assert capsys.readouterr().err == (f"tcover: error: {kept}: already exists (pass "
+                                       "--overwrite to replace it)\n")

@@ -54,7 +54,7 @@ def _mission(tmp_path, kind: str):
     path = tmp_path / f"hills-{kind}.json"
     assert main(["make-instance", str(dem), "-o", str(path), "--uavs", "2", "--clearance", "3",
                  "--max-agl", "60", "--margin", "1", "--sensor-range", "200",
-                 f"--outpost={lon},{lat},3"]) == 0
+                 f"--outpost={lon},{lat},3", "--quiet"]) == 0
     solution = tmp_path / f"hills-{kind}.solution.json"
     assert main(["solve", str(path), "--solver", "pdv", "-o", str(solution), "--quiet"]) == 0
     return path, solution

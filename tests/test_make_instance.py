@@ -235,3 +235,65 @@ def test_bad_fleet_options_are_refused_naming_the_key(geo, tmp_path, capsys, arg
     assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "3", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_make_instance_says_what_it_built(utm, tmp_path, capsys):
+    from tcover.problem import build_problem
+
+    out = tmp_path / "utm.json"
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", "--frame", "crs",
+                 "--outpost=500200,5149800,5", "--launch=500100,5149600"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == f"wrote {out}\n"
+    instance = read_instance(out)
+    terrain = load_terrain(instance.terrain, out.parent)
+    problem = build_problem(instance)
+    lon, lat = terrain.georef.to_lonlat(500200.0, 5149800.0)
+    ground = float(terrain.height_at(500200.0, 5149800.0))
+    lines = captured.err.splitlines()
+    assert lines[0] == ("tcover: utm: 20 × 24 nodes (480 valid), cells 25 × 25 m, CRS WGS 84 "
+                        "/ UTM zone 33N (projected)")
+    assert lines[1] == (f"tcover: outpost 1 at (500200.0, 5149800.0) m = lon {float(lon):.6f}, "
+                        f"lat {float(lat):.6f}, ground {ground:.1f} m, mast 5 m")
+    assert lines[2].startswith("tcover: launch site 1 at (500100.0, 5149600.0) m = lon ")
+    cov = problem.coverage
+    assert lines[3] == (f"tcover: {problem.candidates.count:,} candidate viewpoints (stride 1); "
+                        f"|S_c| = {cov.n_coverable:,} of 480 targets "
+                        f"({cov.n_coverable / 480:.1%})")
+    # --quiet: only the file written
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", "--frame", "crs",
+                 "--outpost=500200,5149800,5", "--overwrite", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and captured.out == f"wrote {out}\n"
+
+
+def test_make_instance_on_a_large_grid_says_how_to_get_s_c(geo, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("tcover.cli.MAKE_INSTANCE_BUILD_NODES", 100)  # 20 × 24 is "large"
+    monkeypatch.setattr("tcover.cli.build_problem", lambda *a, **k: pytest.fail("built"))
+    out = tmp_path / "geo.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1", "--stride", "3",
+                 "--max-candidates", "50", "--outpost=14.003,46.505,5"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("tcover: geo: 20 × 24 nodes (480 valid), cells ")
+    assert lines[0].endswith(" m, CRS WGS 84 (geographic)")
+    assert lines[1].startswith("tcover: outpost 1 at (") and "lon 14.003000, lat 46.505000" \
+        in lines[1]
+    assert lines[2] == (f"tcover: candidates: stride 3, at most 50; |S_c| needs the model built: "
+                        f"tcover info {out}")
+
+
+def test_outside_a_projected_dem_gives_its_extent_in_lonlat_and_in_its_crs(utm, tmp_path,
+                                                                           capsys):
+    out = tmp_path / "bad.json"
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1",
+                 "--outpost=15.0,46.4,5"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --outpost 1: (15.0, 46.4) lies outside the DEM, "
+                          "which spans lon 15.0001") and "(WGS 84)\n" in err
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", "--frame", "crs",
+                 "--outpost=5149800,500200,5"]) == 2
+    assert capsys.readouterr().err == (
+        "tcover: error: --outpost 1: (5149800.0, 500200.0) lies outside the DEM, which spans "
+        "x 500012.5..500587.5, y 5149512.5..5149987.5 in its CRS (WGS 84 / UTM zone 33N); "
+        "swapped? (500200.0, 5149800.0) is inside: write the x (easting) first\n")
+    assert not out.exists()
