@@ -23,7 +23,7 @@ from tcover.verify import verify_solution
 SMALL = ROOT / "instances" / "small"
 OPTIMA = read_optima(SMALL / "optima.json")
 RECORD = json.loads((SMALL / "gaps.json").read_text())
-HEURISTICS = ("pdv", "decoupled-a", "decoupled-b")
+HEURISTICS = ("pdv", "decoupled-a", "decoupled-b", "alns")
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +69,9 @@ def test_heuristic_gaps_do_not_regress(solver, problems):
         gaps.append((report.total_length - optimum) / optimum)
     recorded = RECORD["solvers"][solver]["mean_gap"]
     assert statistics.mean(gaps) <= recorded + 0.01, (statistics.mean(gaps), recorded)
+    if solver == "alns":  # tcover's own search is held at the certified optimum everywhere
+        worst = max(zip(gaps, problems), key=lambda pair: pair[0])
+        assert worst[0] <= 1e-4, worst
 
 
 def test_the_milp_still_proves_every_optimum(problems):
