@@ -36,6 +36,39 @@ seen (bit operations on the rows of the changed bytes only), and the insertion c
 changed path are updated from its two new edges, recomputing the minimum only for candidates
 whose best edge was the one broken.
 
+Bounded rows (issue 14; the oracle's default ``rows="bounded"``, not with a ``fleet``)
+    The plan is the one full rows give, to the last digit — the same picks, slots, costs and
+    trace — for a fraction of the distance searches.  How:
+
+    * **Rows that stop early.**  A stop's row comes from
+      :meth:`~tcover.distances.DistanceOracle.site_row_within`: exact (bit for bit the full
+      row's value) for every candidate within its reach, elsewhere only known to be farther.
+      :class:`Route` keeps, per stop, the row with a *lower bound* where the distance is not
+      known — the larger of the reach and the straight 3D distance
+      (:meth:`~tcover.distances.DistanceOracle.straight_bound`) — and where it is exact.  The
+      insertion costs are computed by the same formulas from these rows; every operation in
+      them is monotone, rounding included, so they are lower bounds of the full-rows costs,
+      and bit for bit those costs wherever every operand is exact.  The length of every edge
+      of a path is always exact: a new stop's row is made to know the stop after it (an A*
+      point search, :meth:`~tcover.distances.DistanceOracle.site_distances`, when that is
+      beyond its reach).
+    * **Proven picks.**  Among the pairs whose cheapest slot is exact, the best is taken as the
+      full rows rank it (free first, ``V^alpha / dd^(1-alpha)``, lower candidate, lower UAV).
+      A pair known only by a lower bound of ``dd`` has an upper bound of its metric (times
+      ``1 + METRIC_SLACK`` for the rounding of ``pow``); the pick stands only when no such
+      bound can beat it under the same tie rule.  Otherwise the rows of the stops whose slots
+      keep such a threat undecided are widened (at least ``ROW_GROWTH``, at most ``ROW_LEAP``
+      times their reach, or just the threats' exact distances by A* when that is cheaper) and
+      the choice is made again.  Every row only ever gets farther, so this ends — at worst on
+      full rows.  With ``alpha = 1`` distance plays no part: only the pick's own cost must be
+      exact (it goes into the trace and chooses the slot).
+    * **Independent of the cache.**  What the oracle already holds (full rows, wider rows,
+      A* values of an earlier run or solver) only makes more pairs exact sooner: the pick is
+      the one the proof allows, which is the full rows' pick, whatever was known.
+      ``tests/test_rows.py`` checks this with caches warmed at random.
+    * The spread-out phase (more UAVs than components) ranks ``dd^(1-beta) V^beta``, which
+      favours far candidates: it takes full rows of its start points.
+
 Missions (an instance with a ``fleet`` section, DESIGN.md §9; an extension of Listing 1)
     Without ``fleet`` nothing below applies: the code path is the paper's, and its plans are
     the same to the last digit.  With one, each UAV builds its *sorties* one after the other
@@ -108,6 +141,21 @@ from tcover.solver import Capabilities, Param, SolverResult
 
 #: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
 FREE = 1e-9
+#: Bounded rows: relative slack on the upper bound of the metric of a candidate whose ``dd`` is
+#: known only from below (``pow`` and the division round: 1e-12 is thousands of ulps).
+METRIC_SLACK = 1e-12
+#: Bounded rows: a new stop's row first reaches this many times the median straight distance
+#: from a candidate to its nearest neighbour (and at least its next stop).
+FIRST_REACH = 3.0
+#: Bounded rows: a row that must reach farther is searched to at least ``ROW_GROWTH`` and at
+#: most ``ROW_LEAP`` times its reach (beyond what the bound asks for, a winner is found sooner).
+ROW_GROWTH = 2.0
+ROW_LEAP = 4.0
+#: Bounded rows: an A* search to a candidate at straight distance ``s`` settles about this
+#: times ``s^2`` nodes per the density of a row of reach ``s`` (measured on the real DEMs); the
+#: exact distances to a stop's few threats are searched that way when it costs less than
+#: widening the row.
+POINT_COST = 0.3
 
 
 @dataclass
@@ -117,6 +165,12 @@ class Route:
     ``slot`` ``s`` inserts before stop ``s`` (``0``: at the front, ``len``: at the end); the
     cheapest slot wins, the front-most among equal costs.  With a fixed head (a start position)
     nothing goes in front of it.
+
+    Bounded rows (``known`` given): a stop's row holds the exact distance where ``known`` and
+    a lower bound elsewhere; the costs computed from them by the same formulas are then lower
+    bounds (every operation is monotone, rounding included) and exact where every operand is;
+    ``best_known`` says where the cheapest slot and its cost are the exact ones.  The length of
+    every edge of the path (the earlier stop's row at the later stop) must be exact.
     """
 
     stops: list[int]  # candidate indices; -1 for a fixed start node
@@ -125,42 +179,102 @@ class Route:
     best: np.ndarray
     best_slot: np.ndarray
     fixed_head: bool
+    known: list[np.ndarray] | None = None  # per stop, where its row is exact (None: all)
+    slot_known: list[np.ndarray] | None = None  # per slot, where its cost is exact
+    best_known: np.ndarray | None = None  # where best and best_slot are exact
 
     @classmethod
-    def start(cls, stop: int, row: np.ndarray, fixed_head: bool) -> Route:
+    def start(cls, stop: int, row: np.ndarray, fixed_head: bool,
+              known: np.ndarray | None = None) -> Route:
         front = np.full_like(row, np.inf) if fixed_head else row.copy()
         options = [front, row.copy()]
         best = np.minimum(front, row)
         best_slot = np.where(front <= row, 0, 1)
-        return cls([stop], [row], options, best, best_slot, fixed_head)
+        route = cls([stop], [row], options, best, best_slot, fixed_head)
+        if known is not None:
+            head = np.ones_like(known) if fixed_head else known.copy()
+            route.known = [known]
+            route.slot_known = [head, known.copy()]
+            route.best_known = np.where(best_slot == 0, head, known)
+        return route
 
     def _edge(self, a: int, b: int) -> np.ndarray:
         """Cost of inserting each candidate between stops ``a`` and ``b`` (positions)."""
         ra, rb = self.rows[a], self.rows[b]
         return np.maximum(ra + rb - ra[self.stops[b]], 0.0)
 
-    def insert(self, k: int, row: np.ndarray) -> None:
+    def _slot_cost(self, s: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """The cost of slot ``s`` for every candidate and where it is exact."""
+        n = len(self.stops)
+        known = self.known
+        if s == 0:
+            if self.fixed_head:
+                cost = np.full_like(self.rows[0], np.inf)
+                return cost, None if known is None else np.ones_like(known[0])
+            return self.rows[0].copy(), None if known is None else known[0].copy()
+        if s == n:
+            return self.rows[-1].copy(), None if known is None else known[-1].copy()
+        return self._edge(s - 1, s), None if known is None else known[s - 1] & known[s]
+
+    def _reselect(self, idx: np.ndarray) -> None:
+        """Cheapest slot (the front-most among equal costs) of candidates ``idx``, anew."""
+        table = np.stack([o[idx] for o in self.options])
+        i = table.argmin(axis=0)
+        self.best_slot[idx] = i
+        self.best[idx] = table.min(axis=0)
+        if self.known is not None:
+            self.best_known[idx] = np.stack([k[idx] for k in self.slot_known])[
+                i, np.arange(idx.size)]
+
+    def _improve(self, slot: int, cost: np.ndarray, known, skip: np.ndarray | None) -> None:
+        """Candidates for which slot ``slot`` is now the cheapest (front-most among equal)."""
+        better = (cost < self.best) | ((cost == self.best) & (slot < self.best_slot))
+        if skip is not None:
+            better &= ~skip
+        self.best[better] = cost[better]
+        self.best_slot[better] = slot
+        if known is not None:
+            self.best_known[better] = known[better]
+
+    def insert(self, k: int, row: np.ndarray, known: np.ndarray | None = None) -> None:
         """Insert candidate ``k`` at its cheapest slot; update the costs incrementally."""
         s = int(self.best_slot[k])
         broken = self.best_slot == s
         self.stops.insert(s, k)
         self.rows.insert(s, row)
+        if self.known is not None:
+            self.known.insert(s, known)
         # The broken slot s becomes two: before k (slot s) and after k (slot s + 1).
-        before = row.copy() if s == 0 else self._edge(s - 1, s)
-        after = row.copy() if s == len(self.stops) - 1 else self._edge(s, s + 1)
+        before, known_before = self._slot_cost(s)
+        after, known_after = self._slot_cost(s + 1)
         self.options[s:s + 1] = [before, after]
+        if self.known is not None:
+            self.slot_known[s:s + 1] = [known_before, known_after]
         self.best_slot[self.best_slot > s] += 1
-        for slot, cost in ((s, before), (s + 1, after)):
-            # Cheapest slot, the front-most among equal costs (as a scan from the front).
-            better = ((cost < self.best) | ((cost == self.best) & (slot < self.best_slot))) & ~broken
-            self.best[better] = cost[better]
-            self.best_slot[better] = slot
+        # Cheapest slot, the front-most among equal costs (as a scan from the front).
+        self._improve(s, before, known_before, broken)
+        self._improve(s + 1, after, known_after, broken)
         # Candidates whose best slot was the broken one: their minimum over every slot.
         stale = np.flatnonzero(broken)
         if stale.size:
-            table = np.stack([o[stale] for o in self.options])
-            self.best_slot[stale] = table.argmin(axis=0)
-            self.best[stale] = table.min(axis=0)
+            self._reselect(stale)
+
+    def refresh(self, p: int, row: np.ndarray, known: np.ndarray) -> None:
+        """Stop ``p``'s row is known farther (bounded rows only): its two slots anew.
+
+        The new bounds are no lower than the old ones, so only candidates whose cheapest slot
+        was one of the two need the minimum over every slot again; the others are checked for
+        an improvement all the same."""
+        self.rows[p] = row
+        self.known[p] = known
+        affected = (self.best_slot == p) | (self.best_slot == p + 1)
+        for s in (p, p + 1):
+            self.options[s], self.slot_known[s] = self._slot_cost(s)
+        for s in (p, p + 1):
+            self._improve(s, self.options[s], self.slot_known[s], affected)
+        stale = np.flatnonzero(affected)
+        if stale.size:
+            self._reselect(stale)
 
     @property
     def visits(self) -> list[int]:
@@ -210,6 +324,16 @@ class _PDVRun:
         self.timed_out = False
         self.rows_requested = 0
         self.spread_points: list[int] = []
+        oracle = problem.distances
+        # Bounded rows (module docstring): the oracle's ``rows`` says; the fleet keeps full ones.
+        self.bounded = getattr(oracle, "rows", "full") == "bounded"
+        self.rounds = 0  # certifications that had to widen rows
+        self.point_queries = 0
+        if self.bounded:
+            self.reach: dict[int, float] = {}  # graph node → how far its row reaches
+            self.site_comp = oracle.site_component()
+            self._all_known = np.ones(problem.candidates.count, dtype=bool)
+            self._all_known.flags.writeable = False
 
     def _late(self) -> bool:
         self.timed_out = self.deadline.expired()
@@ -262,9 +386,211 @@ class _PDVRun:
                 best = (key, k, r)
         return None if best is None else (best[1], best[2])
 
+    # -- bounded rows (module docstring) ----------------------------------------------------
+
+    def _first_reach(self) -> float:
+        """How far a new stop's row reaches first: :data:`FIRST_REACH` times the median
+        straight distance from a candidate to its nearest neighbour (computed once)."""
+        if not hasattr(self, "_reach0"):
+            from scipy.spatial import cKDTree
+
+            xyz = self.problem.graph.xyz[self.problem.candidates.graph_node]
+            if len(xyz) < 2:
+                self._reach0 = 1.0
+            else:
+                gap = cKDTree(xyz).query(xyz, k=2)[0][:, 1]
+                self._reach0 = max(FIRST_REACH * float(np.median(gap)), 1.0)
+        return self._reach0
+
+    def _stop_row(self, node: int, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """A stop's bounded row as :class:`Route` takes it: the exact distance to every
+        candidate within the row's reach (and ``inf`` to other components), elsewhere the
+        larger of the reach and the straight distance (both lower bounds); and where it is
+        exact."""
+        oracle = self.problem.distances
+        node = int(node)
+        row, reach = oracle.site_row_within(node, radius, grow=ROW_GROWTH)
+        self.reach[node] = reach
+        if not np.isfinite(reach):
+            return row, self._all_known
+        known = (row < np.inf) | (self.site_comp != self.problem.graph.component_of(node))
+        return np.where(known, row, np.maximum(reach, oracle.straight_bound(node))), known
+
+    def _next_stop_row(self, k: int, route: Route) -> tuple[np.ndarray, np.ndarray]:
+        """The bounded row of candidate ``k`` about to be inserted at its cheapest slot: it
+        must hold the new edge to the stop after it exactly."""
+        s = int(route.best_slot[k])
+        node = int(self.problem.candidates.graph_node[k])
+        self.rows_requested += 1
+        if s == len(route.stops):  # at the end: no edge out of k
+            return self._stop_row(node, self._first_reach())
+        after = route.stops[s]  # a candidate (a fixed head is never after anything)
+        row, known = self._stop_row(node, self._first_reach())
+        if not known[after]:  # a far edge: its exact length by an A* search
+            self.point_queries += 1
+            self.problem.distances.site_distances(node, [after])
+            row, known = self._stop_row(node, self.reach[node])
+        return row, known
+
+    def _choose_bounded(self, routes: list[Route | None]):
+        """:meth:`_choose` of the allocation on bounded rows: the same pick, proven.
+
+        Pairs whose ``dd`` is exact are ranked as :meth:`_choose` ranks them; a pair known only
+        by a lower bound of its ``dd`` has an upper bound of its metric (and may be free only
+        if the bound is).  The best exact pair is the pick when every other pair's bound falls
+        short of it under the tie rule; otherwise the rows that could change that are widened
+        (:meth:`_widen`) and the choice made again.  With ``alpha = 1`` the metric is ``V``
+        whatever ``dd`` is: only the pick's own ``dd`` must be made exact."""
+        free_first = self.alpha < 1
+        flat = self.alpha == 1.0
+        while True:
+            gain = self._gains()
+            positive = gain > 0
+            winner = None  # (key, k, r) of the best pair whose key is exact
+            open_pairs = []  # (r, candidates) whose key is not exact
+            for r, route in enumerate(routes):
+                if route is None:
+                    continue
+                cost = route.best
+                ok = positive & np.isfinite(cost)
+                if not ok.any():
+                    continue
+                exact = ok if flat else ok & route.best_known
+                if not flat and not exact.all() and (ok & ~exact).any():
+                    open_pairs.append((r, np.flatnonzero(ok & ~exact)))
+                if not exact.any():
+                    continue
+                free = exact & (cost <= FREE) if free_first else np.zeros_like(exact)
+                if free.any():
+                    value = np.where(free, gain, -np.inf)
+                    k = int(np.argmax(value))
+                    key = (1, float(value[k]))
+                else:
+                    score = np.full(gain.shape, -np.inf)
+                    score[exact] = self._pdv(gain[exact], cost[exact])
+                    k = int(np.argmax(score))
+                    key = (0, float(score[k]))
+                if winner is None or key > winner[0] or (key == winner[0] and k < winner[1]):
+                    winner = (key, k, r)
+            threats = []  # (r, candidates, thresholds): pairs that may still beat the winner
+            for r, idx in open_pairs:
+                lower = routes[r].best[idx]
+                tier = (lower <= FREE) if free_first else np.zeros(idx.size, dtype=bool)
+                if winner is None:
+                    threats.append((r, idx, np.full(idx.size, np.inf)))
+                    continue
+                (wtier, wvalue), wk, wr = winner
+                with np.errstate(divide="ignore"):
+                    upper = np.where(tier, gain[idx],
+                                     self._pdv(gain[idx], lower) * (1 + METRIC_SLACK))
+                before = (idx < wk) | ((idx == wk) & (r < wr))
+                beats = (tier > wtier) | ((tier == wtier) & (
+                    (upper > wvalue) | ((upper == wvalue) & before)))
+                if not beats.any():
+                    continue
+                idx = idx[beats]
+                if wtier == 1:  # only a free insertion beats a free one: dd must exceed FREE
+                    limit = np.full(idx.size, FREE)
+                else:  # the dd at which the metric falls to the winner's
+                    limit = (gain[idx] ** self.alpha / wvalue) ** (1 / (1 - self.alpha))
+                    limit = np.maximum(limit * (1 + 1e-9), FREE)
+                threats.append((r, idx, limit))
+            if not threats:
+                if winner is None:
+                    return None
+                _, k, r = winner
+                if routes[r].best_known[k]:
+                    return k, r
+                threats = [(r, np.array([k]), np.array([np.inf]))]  # flat: k's own dd
+            self.rounds += 1
+            self._widen(routes, threats)
+
+    def _widen(self, routes: list[Route | None], threats) -> None:
+        """Make the rows of the stops whose slots keep a threat undecided know more.
+
+        A threat ``e`` on route ``r`` with threshold ``t`` (it loses once its ``dd`` exceeds
+        ``t``) is undecided at every slot whose bound is at most ``min(t, c)``, ``c`` its
+        cheapest exact slot (a slot bounded above that cannot be the cheapest), and at the
+        slot of its cheapest bound.  Each such slot's stops that do not know ``e`` need to:
+        either the exact ``d(stop, e)`` (an A* search, when the few threats of a stop cost
+        less that way) or a row reaching far enough for the bound to pass ``t`` — an end stop
+        ``t``; the two stops of an edge ``(a, b)`` of length ``l`` ``(t + l) / 2`` each, or
+        ``t + l - d(b, e)`` when ``d(b, e)`` is known — at least :data:`ROW_GROWTH` and at
+        most :data:`ROW_LEAP` times the reach it has."""
+        asks: dict[int, tuple[float, set]] = {}  # graph node → (radius, threat candidates)
+        for r, idx, limit in threats:
+            route = routes[r]
+            n = len(route.stops)
+            options = np.stack(route.options)[:, idx]
+            sk = np.stack(route.slot_known)[:, idx]
+            bound = np.minimum(limit, np.where(sk, options, np.inf).min(axis=0))
+            need = options <= bound
+            need[route.best_slot[idx], np.arange(idx.size)] = True  # the cheapest bound's slot
+            need &= ~sk
+            t = np.where(np.isfinite(bound), bound, 0.0)[None, :]  # 0: just widen
+            kn = np.stack(route.known)[:, idx]
+            ask = np.zeros((n, idx.size), dtype=bool)
+            want = np.full((n, idx.size), -np.inf)
+            if not route.fixed_head:
+                ask[0] |= need[0]
+                want[0] = np.where(need[0], t[0], want[0])
+            ask[n - 1] |= need[n]
+            want[n - 1] = np.where(need[n], np.maximum(want[n - 1], t[0]), want[n - 1])
+            if n > 1:
+                rows = np.stack(route.rows)[:, idx]
+                length = np.array([route.rows[q][route.stops[q + 1]]
+                                   for q in range(n - 1)])[:, None]
+                half = (t + length) / 2
+                edge = need[1:n]
+                before = edge & ~kn[:-1]  # the stop before each edge does not know e
+                after = edge & ~kn[1:]
+                ta = np.where(kn[1:], t + length - rows[1:], half)
+                tb = np.where(kn[:-1], t + length - rows[:-1], half)
+                ask[:-1] |= before
+                ask[1:] |= after
+                want[:-1] = np.where(before, np.maximum(want[:-1], ta), want[:-1])
+                want[1:] = np.where(after, np.maximum(want[1:], tb), want[1:])
+            for q in np.flatnonzero(ask.any(axis=1)):
+                node = self._stop_node(route, r, int(q))
+                radius, cands = asks.get(node, (0.0, set()))
+                cands.update(idx[ask[q]].tolist())
+                asks[node] = (max(radius, float(want[q][ask[q]].max())), cands)
+        oracle = self.problem.distances
+        nodes = self.problem.candidates.graph_node
+        xyz = self.problem.graph.xyz
+        grown: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for node, (target, cands) in asks.items():
+            reach = self.reach[node]
+            radius = min(max(target * (1 + 1e-9), ROW_GROWTH * reach), ROW_LEAP * reach)
+            cands = np.array(sorted(cands), dtype=np.int64)
+            straight = np.linalg.norm(xyz[nodes[cands]] - xyz[node], axis=1)
+            if POINT_COST * float((straight**2).sum()) < radius**2 - reach**2:
+                self.point_queries += cands.size
+                oracle.site_distances(node, cands)
+                grown[node] = self._stop_row(node, reach)
+            else:
+                grown[node] = self._stop_row(node, radius)
+        for r, route in enumerate(routes):
+            if route is None:
+                continue
+            for p in range(len(route.stops)):
+                node = self._stop_node(route, r, p)
+                if node in grown:
+                    route.refresh(p, *grown[node])
+
+    def _stop_node(self, route: Route, r: int, p: int) -> int:
+        stop = route.stops[p]
+        if stop < 0:
+            return int(self.problem.start_nodes[r])
+        return int(self.problem.candidates.graph_node[stop])
+
     def _visit(self, k: int, r: int, route: Route, kind: str) -> None:
         gain, cost = float(self.seen.gain[k]), float(route.best[k])
-        route.insert(k, self._row(self.problem.candidates.graph_node[k]))
+        node = self.problem.candidates.graph_node[k]
+        if route.known is None:
+            route.insert(k, self._row(node))
+        else:
+            route.insert(k, *self._next_stop_row(k, route))
         self.chosen[k] = True
         self.seen.see(k)
         self.trace.append([kind, k, r, gain, cost])
@@ -282,13 +608,21 @@ class _PDVRun:
                 if not (gain > 0).any():
                     continue
                 k = int(np.argmax(gain))
-                row = self._row(cands.graph_node[k])  # first: a cut here changes nothing
+                # first: a cut here changes nothing
+                path = self._start_route(k, cands.graph_node[k], False)
                 self.trace.append(["spread", k, len(starts), float(gain[k]), None])
-                paths[c] = Route.start(k, row, fixed_head=False)
+                paths[c] = path
                 self.chosen[k] = True
                 self.seen.see(k)
                 starts.append(k)
             comps = list(paths)
+            if len(starts) < self.uavs and comps and self.bounded:
+                # dd^(1-b) V^b favours far candidates, which bounded rows cannot rank: the
+                # spread-out ranks on full rows, one per start (as many as UAVs).
+                for c in comps:
+                    k = paths[c].stops[0]
+                    row = self.problem.distances.site_row(cands.graph_node[k])
+                    paths[c] = Route.start(k, row, fixed_head=False)
             while len(starts) < self.uavs and comps and not self._late():
                 picked = self._choose([paths[c] for c in comps], self._spread_out,
                                       free_first=False)
@@ -301,17 +635,23 @@ class _PDVRun:
             self.timed_out = True
         self.spread_points = list(starts)
         # Every start's row is cached by now: this computes nothing.
-        routes: list[Route | None] = [Route.start(k, self._row(cands.graph_node[k]), False)
+        routes: list[Route | None] = [self._start_route(k, cands.graph_node[k], False)
                                       for k in starts]
         return routes + [None] * (self.uavs - len(routes))
 
     def _fixed_starts(self) -> list[Route | None]:
         try:
-            return [Route.start(-1, self._row(node), fixed_head=True)
-                    for node in self.problem.start_nodes]
+            return [self._start_route(-1, node, True) for node in self.problem.start_nodes]
         except DeadlineExpired:  # not even the starts' rows: nothing is planned
             self.timed_out = True
             return [None] * self.uavs
+
+    def _start_route(self, stop: int, node: int, fixed_head: bool) -> Route:
+        if not self.bounded:
+            return Route.start(stop, self._row(node), fixed_head)
+        self.rows_requested += 1
+        row, known = self._stop_row(node, self._first_reach())
+        return Route.start(stop, row, fixed_head, known)
 
     def run(self) -> SolverResult:
         with deadline.active(self.deadline):  # the oracle checks this run's own limit
@@ -327,7 +667,10 @@ class _PDVRun:
         spread_s = time.perf_counter() - start
         try:
             while self.seen.remaining and not self._late():
-                picked = self._choose(routes, self._pdv, free_first=self.alpha < 1)
+                if self.bounded:
+                    picked = self._choose_bounded(routes)
+                else:
+                    picked = self._choose(routes, self._pdv, free_first=self.alpha < 1)
                 if picked is None:
                     break
                 k, r = picked
@@ -529,6 +872,7 @@ class _FleetRun(_PDVRun):
 
     def __init__(self, problem, uavs, params, time_limit):
         super().__init__(problem, uavs, params, time_limit)
+        self.bounded = False  # sorties rank on full rows and their shortest-path trees
         from tcover.missions import ground_height
 
         fleet = problem.instance.fleet

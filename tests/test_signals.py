@@ -169,10 +169,27 @@ def test_save_interrupted_writes_the_best_plan_so_far_marked(solver, where, tmp_
 
 
 def test_ctrl_c_stops_pdv_on_a_real_dem(tmp_path):
+    """pdv on rmnp takes about 0.5 s on bounded distance rows: in the child each of its
+    searches (a few hundred bounded rows and A* point searches) is slowed by 30 ms, so that it
+    lasts about 10 s and a Ctrl-C after 1 s lands inside the greedy; the geometry stays fast."""
+    slow_searches = "\n".join([
+        "import sys, time",
+        "from tcover.distances import DistanceOracle",
+        "def slowed(real):",
+        "    def method(self, *args, **kwargs):",
+        "        time.sleep(0.03)",
+        "        return real(self, *args, **kwargs)",
+        "    return method",
+        "DistanceOracle.site_row_within = slowed(DistanceOracle.site_row_within)",
+        "DistanceOracle.site_distances = slowed(DistanceOracle.site_distances)",
+        "from tcover.cli import main",
+        "sys.argv[0] = 'tcover'",
+        "sys.exit(main())"])
     out = tmp_path / "plan.json"
-    run = Solve(RMNP, "--solver", "pdv", "-o", out, "--save-interrupted")
+    run = Solve(RMNP, "--solver", "pdv", "-o", out, "--save-interrupted",
+                prefix=("-c", slow_searches))
     run.wait_for("solving with pdv")
-    time.sleep(1.0)  # pdv needs about 3.5 s here
+    time.sleep(1.0)  # pdv needs about 10 s here (slowed)
     status, seconds, _ = run.signal_and_wait(signal.SIGINT)
     assert status == 130 and seconds < PROMPT
     plan = json.loads(out.read_text())

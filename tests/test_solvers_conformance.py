@@ -140,26 +140,42 @@ def test_an_interrupt_stops_the_solver_with_a_marked_hidden_plan(solver, demo_st
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_a_limit_inside_the_distance_rows_still_gives_a_hidden_plan(solver, monkeypatch):
-    """On a real DEM a short limit strikes while the distance rows are computed (a row costs
-    about 0.1 s on jacksboro): here every row is slowed down to that, and the whole solve,
-    geometry included, must still end near the limit with a plan that is hidden and honest."""
+    """On a real DEM a short limit strikes while the distance rows are computed (a full row
+    costs about 0.1 s on jacksboro, and pdv's bounded searches add up to seconds): here every
+    search made inside the solve — full rows, bounded rows, A* point searches — is slowed down
+    to 0.08 s, and the whole solve, geometry included, must still end near the limit with a
+    plan that is hidden and honest.  The geometry of the plan is made after the solve's
+    deadline is gone (:func:`tcover.solve.solve`) and its searches stay fast."""
+    from tcover import deadline
     data = instances.demo()
     data["candidates"] = {"stride": 2}
     problem = build(data, uavs=2)
-    real = distances.csgraph.dijkstra
+    real_dijkstra = distances.csgraph.dijkstra
+    real_astar = distances.astar_distance
+    slowed = []
+
+    def slow(count: int) -> None:
+        if deadline.current().limited:  # inside the solve (its limit), not its geometry
+            slowed.append(count)
+            time.sleep(0.08 * count)
 
     class SlowRows:
         @staticmethod
         def dijkstra(*args, indices, limit=None, **kwargs):
-            if limit is None:  # full rows; the bounded searches of the geometry stay fast
-                time.sleep(0.08 * np.size(indices))
-            return real(*args, indices=indices, limit=np.inf if limit is None else limit,
-                        **kwargs)
+            slow(int(np.size(indices)))
+            return real_dijkstra(*args, indices=indices,
+                                 limit=np.inf if limit is None else limit, **kwargs)
+
+    def slow_astar(*args):
+        slow(1)
+        return real_astar(*args)
 
     monkeypatch.setattr(distances, "csgraph", SlowRows)
+    monkeypatch.setattr(distances, "astar_distance", slow_astar)
     start = time.perf_counter()
     solution = solve(problem, solver, seed=0, time_limit=0.6)
     elapsed = time.perf_counter() - start
+    assert slowed  # the limit struck among slowed searches, not elsewhere
     assert elapsed < 0.6 + 1.0
     assert solution.status == "time_limit"
     report = verify_solution(problem.instance, solution, problem)
