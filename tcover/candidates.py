@@ -67,10 +67,14 @@ def _lattice(graph: FlightGraph, nx: int, stride: int) -> np.ndarray:
 def select_candidates(graph: FlightGraph, nx: int, spec: CandidateSpec) -> Candidates:
     """Choose the candidate viewpoints of a flight graph on a grid ``nx`` columns wide."""
     stride = spec.stride
+    # Beyond the grid's longer side the lattice is node (0, 0) alone and stops shrinking; more
+    # components than ``max`` would otherwise keep the loop going for ever.
+    side = max(nx, int(graph.node_flat.max()) // nx + 1 if graph.node_flat.size else 1)
     while True:
         chosen = _lattice(graph, nx, stride)
         reps = _component_representatives(graph, chosen)
-        if spec.max is None or chosen.size + reps.size <= spec.max or chosen.size == 0:
+        if (spec.max is None or chosen.size + reps.size <= spec.max or chosen.size == 0
+                or stride > side):
             break
         stride += 1
     if spec.max is not None and chosen.size + reps.size > spec.max:

@@ -58,3 +58,18 @@ def test_a_grid_too_large_for_memory_is_refused_before_anything_is_allocated():
     big = parse_instance(json.dumps(instance_dict(candidates={"stride": 1})))
     capped = parse_instance(json.dumps(instance_dict(candidates={"max": 10})))
     assert estimate_build_bytes((2000, 2000), capped) < estimate_build_bytes((2000, 2000), big)
+
+
+def test_a_budget_below_the_component_count_ends_with_at_most_that_many_candidates():
+    """More hidden components than ``candidates.max``: the stride stops growing once the lattice
+    is a single node (it used to grow for ever), and the budget still holds."""
+    data = instance_dict(
+        name="many-components",
+        terrain={"generator": {"family": "valleys", "seed": 0, "rows": 20, "cols": 23,
+                               "relief": 60}, "cell_size": [10, 12]},
+        outposts=[{"x": 40, "y": 50, "mast": 5}], uavs=2,
+        flight={"clearance": 5, "max_agl": 80, "margin": 1, "levels": 2},
+        candidates={"max": 3})
+    problem = build(data)
+    assert problem.graph.n_components > 3  # the case that looped
+    assert 1 <= problem.candidates.count <= 3
