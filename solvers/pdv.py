@@ -657,6 +657,12 @@ class _PDVRun:
         with deadline.active(self.deadline):  # the oracle checks this run's own limit
             return self._run()
 
+    def _progress(self) -> None:
+        """Tell whoever listens (the CLI's throttled progress line) how far the greedy got."""
+        placed = len(self.trace)  # spread points and allocations
+        self.deadline.note(f"pdv: {placed} viewpoints placed, {self.seen.remaining} targets "
+                           "still unseen")
+
     def _run(self) -> SolverResult:
         start = time.perf_counter()
         seconds_before = self.problem.distances.seconds
@@ -675,6 +681,7 @@ class _PDVRun:
                     break
                 k, r = picked
                 self._visit(k, r, routes[r], "allocate")
+                self._progress()
         except DeadlineExpired:
             self.timed_out = True
         status = "time_limit" if self.timed_out and self.seen.remaining else "feasible"
@@ -1032,6 +1039,7 @@ class _FleetRun(_PDVRun):
                 self.chosen[k] = True
                 self.seen.see(k)
                 self.trace.append(["allocate", k, u, len(plans[u].sorties) - 1, gain, dlen, dt])
+                self._progress()
         except DeadlineExpired:
             self.timed_out = True
         if self.timed_out and self.seen.remaining:
