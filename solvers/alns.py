@@ -40,10 +40,11 @@ from typing import Any
 
 import numpy as np
 
+from solvers.alns_search.missions import Missions
 from solvers.alns_search.model import SearchModel
 from solvers.alns_search.operators import exchange_descent
 from solvers.alns_search.plan import Plan
-from solvers.alns_search.search import Settings, search
+from solvers.alns_search.search import Settings, search, search_missions
 from solvers.decoupled_a import DecoupledASolver
 from solvers.pdv import PDVSolver
 from tcover import deadline
@@ -79,7 +80,7 @@ class ALNSSolver:
     description = ("adaptive large neighbourhood search from the paper's plans: ruin and "
                    "recreate of viewpoint sets, set exchanges, 2-opt/or-opt over one giant tour")
     capabilities = Capabilities(cones=True, starts=True, exact=False, launch=True, returns=True,
-                                sorties=True)
+                                endurance=True, sorties=True, makespan=True)
     parameters = (
         ChoiceParam("init", "best", "initial plan: pdv, decoupled-a or best (both)", INITS),
         Param("init_solutions", int, 50, "decoupled-a's routing stops after this many "
@@ -142,6 +143,9 @@ class _Run:
         return out
 
     def run(self) -> SolverResult:
+        fleet = self.problem.instance.fleet
+        if fleet is not None and (fleet.limited or fleet.objective == "makespan"):
+            return _MissionRun(self).run()
         start = time.perf_counter()
         inits = self._initial_results()
         init_seconds = time.perf_counter() - start
@@ -219,3 +223,189 @@ class _Run:
         status = result.status if result.status != "feasible" or not self.clock.expired() \
             else "time_limit"
         return SolverResult(result.routes, status, statistics=self.stats)
+
+
+class _MissionRun:
+    """The search for a fleet that limits its sorties (``endurance``, ``max_length``) or asks
+    for the ``makespan`` (:mod:`solvers.alns_search.missions`).
+
+    1. The initial plans (``pdv``, ``decoupled-a``; both fly every mission rule) are judged
+       *coverage first*: the one that sees most of ``S_c``, then the better mission key —
+       ``(makespan, length)`` for ``makespan``, ``(length, makespan)`` for ``length`` — of
+       its own sorties as the library flies them.  It is the plan to beat: the answer is
+       never worse.
+    2. When the limits keep it from seeing all of ``S_c``, the search covers what it sees
+       (the model's targets narrowed to them) and the answer is ``partial``, as ``pdv``'s.
+    3. Its routes (and the other initial plans that see as much) are polished on the giant
+       tour as without a fleet, each step kept only if the split into sorties still fits and
+       is no worse; then :func:`~solvers.alns_search.search.search_missions`.
+    4. Every plan returned has been flown by :func:`tcover.missions.mission_plan` and kept
+       the limits there.
+    """
+
+    def __init__(self, run: _Run):
+        self.run_ = run
+        self.problem, self.uavs, self.params = run.problem, run.uavs, run.params
+        self.clock, self.seed, self.stats = run.clock, run.seed, run.stats
+
+    def _seen(self, routes) -> np.ndarray:
+        from tcover.coverage import coverable_by
+
+        coverage = self.problem.coverage_for(self.uavs)
+        visited = np.unique(np.concatenate([np.asarray(r, dtype=np.int64) for r in routes]
+                                           or [np.zeros(0, dtype=np.int64)]))
+        return coverable_by(self.problem.visibility, self.problem.candidates,
+                            visited) & coverage.coverable
+
+    def _result(self, sorties, capped: bool, complete: bool, stats) -> SolverResult:
+        status = "time_limit" if capped else ("feasible" if complete else "partial")
+        return SolverResult.of_sorties(sorties, status, statistics=stats)
+
+    def run(self) -> SolverResult:
+        start = time.perf_counter()
+        inits = self.run_._initial_results()
+        init_seconds = time.perf_counter() - start
+        stats = self.stats
+        stats.update(init_seconds=init_seconds, init_status={k: r.status for k, r in inits.items()},
+                     objective=self.problem.instance.fleet.objective)
+        if not inits:
+            return SolverResult([[] for _ in range(self.uavs)], "time_limit", statistics=stats)
+        coverable = int(self.problem.coverage_for(self.uavs).coverable.sum())
+        judged = {}
+        try:
+            probe = Missions(self.problem, SearchModel.from_problem(self.problem, self.uavs))
+            for name, result in inits.items():
+                own = result.sorties if result.sorties is not None else \
+                    [[r] for r in result.routes]
+                seen = self._seen(result.routes)
+                key = probe.exact_key(own)
+                if key is not None:
+                    judged[name] = (int(seen.sum()), key, own, seen)
+        except DeadlineExpired:
+            return self.run_._fallback(inits, "the deadline, judging the initial plans")
+        if not judged:
+            return self.run_._fallback(inits, "no initial plan within the limits")
+        order = list(INITS)
+        ref = min(judged, key=lambda k: (-judged[k][0], judged[k][1], order.index(k)))
+        n_seen, best_key, best_sorties, seen = judged[ref]
+        complete = n_seen == coverable
+        stats.update(init_keys={k: list(v[1]) for k, v in judged.items()},
+                     init_seen={k: v[0] for k, v in judged.items()}, init=ref)
+        # The plan to beat, as problem candidates per UAV per sortie.
+        incumbent = (best_key, [[list(map(int, s)) for s in uav] for uav in best_sorties])
+        try:
+            model = SearchModel.from_problem(self.problem, self.uavs,
+                                             keep=None if complete else seen)
+            missions = Missions(self.problem, model)
+            starts = []
+            for name in sorted(judged, key=lambda k: (-judged[k][0], judged[k][1],
+                                                       order.index(k))):
+                if judged[name][0] < n_seen:
+                    continue
+                plan = Plan(model, [model.local(r) for r in inits[name].routes])
+                if not plan.feasible():
+                    continue
+                got = missions.evaluate(plan.routes())
+                if got is None:
+                    continue
+                key = got[0]
+                for step in ("drop", "improve"):
+                    snap = plan.snapshot()
+                    if step == "drop":
+                        plan.drop_redundant()
+                    else:
+                        plan.activate_all()
+                        plan.improve()
+                    after = missions.evaluate(plan.routes())
+                    if after is None or _lex_better(key, after[0]):
+                        plan.restore(snap)
+                    else:
+                        key = after[0]
+                starts.append((key, order.index(name), name, plan))
+        except DeadlineExpired:
+            starts = []
+            missions = None
+        plan = None
+        if starts:
+            key, _, name, plan = min(starts, key=lambda s: (s[0], s[1]))
+            stats["search_start"] = name
+        result = None
+        if plan is not None:
+            try:
+                search_clock = self.clock.within(self.params["max_seconds"])
+                snap = plan.snapshot()
+                try:
+                    stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
+                                                               deadline=search_clock)
+                    after = missions.evaluate(plan.routes())
+                    if after is None or _lex_better(key, after[0]):
+                        plan.restore(snap)
+                    else:
+                        key = after[0]
+                except DeadlineExpired:
+                    plan.restore(snap)
+                confirmed = self._exact(missions, plan)
+                if confirmed is not None:
+                    self.clock.note("alns: search")
+                    result = search_missions(plan, missions, self._settings(),
+                                             np.random.default_rng(self.seed), search_clock,
+                                             confirmed, lambda p: self._exact(missions, p),
+                                             started=start)
+            except DeadlineExpired:
+                result = None
+            if result is not None:
+                final = self._exact(missions, plan)  # the search's best, flown once more
+                if final is not None and _lex_better(final, incumbent[0]):
+                    incumbent = (final, self._sorties(missions, plan))
+                    stats["improved_on_init"] = True
+        stats["improved_on_init"] = stats.get("improved_on_init", False)
+        if result is not None:
+            stats.update(iterations=result.iterations, stopped_by=result.stopped_by,
+                         accepted=result.accepted, operators=result.operators,
+                         exchanges=result.exchanges, trajectory=result.trajectory,
+                         trajectory_seconds=result.trajectory_seconds,
+                         search_seconds=result.seconds - init_seconds,
+                         rejected_by_limits=result.rejected_limits,
+                         balance_moves=result.balanced)
+        else:
+            stats.update(iterations=0, stopped_by="time_limit" if self.clock.expired()
+                         else "no search")
+        if missions is not None:
+            stats.update(exact_checks=missions.exact_checks,
+                         exact_failures=missions.exact_failures,
+                         distance_rows=model.rows.count - 2 * model.m)
+        key, sorties = incumbent
+        stats.update(key=list(key), length=key[1] if missions is not None and
+                     missions.by_time else key[0])
+        flat = [[k for s in uav for k in s] for uav in sorties]
+        complete = bool(self._seen(flat).sum() == coverable)
+        capped = stats["stopped_by"] == "time_limit" or self.clock.expired()
+        if capped:
+            stats["stopped_by"] = "time_limit"
+        return self._result(sorties, capped, complete, stats)
+
+    def _settings(self) -> Settings:
+        p = self.params
+        return Settings(iterations=int(p["iterations"]), ruin=float(p["ruin"]),
+                        ruin_max=int(p["ruin_max"]), ruin_min=int(p["ruin_min"]), k=int(p["k"]),
+                        noise=float(p["noise"]), accept=p["accept"],
+                        start_worse=float(p["start_worse"]), end_worse=float(p["end_worse"]),
+                        decay=float(p["decay"]), restart=int(p["restart"]))
+
+    @staticmethod
+    def _sorties(missions: Missions, plan: Plan) -> list[list[list[int]]]:
+        got = missions.evaluate(plan.routes())
+        if got is None:
+            return None
+        orig = missions.model.orig
+        return [[[int(orig[k]) for k in s] for s in uav] for uav in got[1]]
+
+    def _exact(self, missions: Missions, plan: Plan):
+        sorties = self._sorties(missions, plan)
+        return None if sorties is None else missions.exact_key(sorties)
+
+
+def _lex_better(a, b) -> bool:
+    from solvers.alns_search.search import _lex_less
+
+    return _lex_less(tuple(a), tuple(b))

@@ -531,10 +531,13 @@ def test_fleet_plans_verify_and_are_no_longer_than_pdv(fleet):
                 assert np.allclose(sortie.flight[0], sortie.flight[-1])
 
 
-def test_limits_and_the_makespan_objective_are_refused():
-    problem = build(fleet_demo(endurance=600))
-    with pytest.raises(InputError, match="does not support"):
-        solve(problem, "alns")
-    problem = build(fleet_demo(objective="makespan"))
-    with pytest.raises(InputError, match="does not support"):
-        solve(problem, "alns")
+def test_limits_and_the_makespan_objective_are_supported():
+    """The mission rules alns splits routes for (tests/test_alns_fleet.py has the cases)."""
+    for fleet in ({"launch": [940, 220], "return": True, "endurance": 400, "sorties": 4},
+                  {"objective": "makespan"}):
+        problem = build(fleet_demo(**fleet))
+        solution = solve(problem, "alns", seed=1, params={"iterations": 50})
+        report = verify_solution(problem.instance, solution, problem)
+        assert report.valid, [v.message for v in report.violations]
+        assert solution.total_length <= solve(problem, "pdv").total_length + 1e-6 or \
+            solution.makespan_s <= solve(problem, "pdv").makespan_s + 1e-6

@@ -251,14 +251,17 @@ class SearchModel:
                    np.zeros(k, dtype=np.int64))
 
     @classmethod
-    def from_problem(cls, problem, uavs: int) -> SearchModel:
+    def from_problem(cls, problem, uavs: int, keep: np.ndarray | None = None) -> SearchModel:
         """The model of a built problem for ``uavs`` UAVs (start rows are computed here, so
-        this may raise :class:`~tcover.deadline.DeadlineExpired`)."""
+        this may raise :class:`~tcover.deadline.DeadlineExpired`).  ``keep`` (bool per target
+        of the problem) narrows the targets to cover to those of ``S_c`` it marks (a plan the
+        fleet's limits keep from seeing all of ``S_c`` is improved on what it sees)."""
         coverage = problem.coverage_for(uavs)
         cands, vis = problem.candidates, problem.visibility
         orig = np.flatnonzero(np.isin(cands.component, coverage.active_components))
         target_of = np.full(vis.n_targets, -1, dtype=np.int64)
-        wanted = np.flatnonzero(coverage.coverable)
+        wanted = np.flatnonzero(coverage.coverable if keep is None
+                                else coverage.coverable & np.asarray(keep, dtype=bool))
         target_of[wanted] = np.arange(wanted.size)
         n_total = vis.n_targets
         normal, partial = [], []

@@ -32,11 +32,11 @@ from solvers.alns_search.accept import (
     RouletteWheel,
     SimulatedAnnealing,
 )
+from solvers.alns_search.missions import balance
 from solvers.alns_search.operators import destroy_operators, exchange_descent, repair_operators
 from solvers.alns_search.plan import Infeasible, Plan
 from solvers.alns_search.routing import EPS
 from tcover.deadline import Deadline, DeadlineExpired
-
 
 #: Share of the iterations that first move an anchor along its closed tour (anchored plans).
 REBASE = 0.1
@@ -161,6 +161,160 @@ def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Dead
         stats["destroy"][destroy[d].name][outcome] += 1
         stats["repair"][repair[r].name][outcome] += 1
         if settings.restart and it - last_best >= settings.restart and current > best + EPS:
+            plan.restore(best_snap)
+            current = best
+            last_best = it
+        out.iterations = it
+    plan.restore(best_snap)
+    out.best = best
+    out.seconds = time.perf_counter() - started
+    out.operators = {
+        kind: {name: {"used": sum(c), "best": c[BEST], "better": c[BETTER],
+                      "accepted": c[ACCEPTED], "rejected": c[REJECTED]}
+               for name, c in table.items()}
+        for kind, table in stats.items()}
+    out.operators["weights"] = {
+        "destroy": {op.name: round(float(w), 6) for op, w in zip(destroy, wheel.destroy,
+                                                                 strict=True)},
+        "repair": {op.name: round(float(w), 6) for op, w in zip(repair, wheel.repair,
+                                                                strict=True)}}
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Missions: sorties within the limits, the makespan (solvers.alns_search.missions)
+
+#: Weight of the second part of a mission key in the acceptance's one number.
+TIE = 1e-6
+
+
+def _lex_less(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """``a`` better than ``b``: (primary, secondary) lexicographically, primaries within
+    :data:`EPS` (relative to their size) counting as equal."""
+    tol = EPS * max(1.0, abs(b[0]))
+    if a[0] < b[0] - tol:
+        return True
+    return abs(a[0] - b[0]) <= tol and a[1] < b[1] - EPS * max(1.0, abs(b[1]))
+
+
+def _scalar(key: tuple[float, float]) -> float:
+    return key[0] + TIE * key[1]
+
+
+def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Generator,
+                    clock: Deadline, best_key: tuple[float, float], exact,
+                    started: float | None = None) -> SearchResult:
+    """:func:`search` for a fleet that limits its sorties or asks for the makespan: the same
+    destroy, repair and local search on the giant tour, but each result is judged by its
+    split into sorties (:meth:`~solvers.alns_search.missions.Missions.evaluate`) — a plan with
+    a route no split fits is rejected, acceptance and the best plan compare the missions'
+    keys (``(makespan, length)`` or ``(length, makespan)``) — and a new best plan counts only
+    once ``exact(plan)`` (the library's own sortie times) confirms it keeps the limits.
+
+    ``plan`` fits (its key is ``best_key``, confirmed); on return it holds the best plan.
+    """
+    started = time.perf_counter() if started is None else started
+    out = SearchResult()
+    out.rejected_limits = 0
+    out.balanced = 0
+    destroy = destroy_operators(settings.k)
+    repair = repair_operators(settings.noise)
+    wheel = RouletteWheel(len(destroy), len(repair), decay=settings.decay)
+    stats = {"destroy": {op.name: [0, 0, 0, 0] for op in destroy},
+             "repair": {op.name: [0, 0, 0, 0] for op in repair}}
+    best_snap = plan.snapshot()
+    best = current = best_key
+    accept = _acceptance(settings, _scalar(current))
+    out.trajectory.append([0, list(best)])
+    out.trajectory_seconds.append(time.perf_counter() - started)
+    last_best, last_exchange = 0, -settings.exchange_gap
+
+    def judged():
+        got = missions.evaluate(plan.routes())
+        return None if got is None else got[0]
+
+    for it in range(1, settings.iterations + 1):
+        if clock.expired():
+            out.stopped_by = "time_limit"
+            break
+        n_views = int((plan.tour < plan.model.n).sum())
+        if n_views == 0:
+            break
+        q_max = min(n_views, settings.ruin_max,
+                    max(settings.ruin_min, int(round(settings.ruin * n_views))))
+        q = int(rng.integers(1, q_max + 1))
+        d, r = wheel.select(rng)
+        snap = plan.snapshot()  # before a rebase: the base decides the sorties
+        if plan.model.anchored and rng.random() < REBASE:
+            plan.rebase(rng)
+        try:
+            uncovered = destroy[d](plan, rng, q)
+            banned = plan.removed if rng.random() < destroy[d].ban else None
+            repair[r](plan, uncovered, rng, banned)
+            mid = plan.snapshot()
+            plan.finish()
+            if missions.by_time:
+                out.balanced += balance(plan, missions)
+            cost = judged()
+            if cost is None:  # the local search's order fits no split: the repair's may
+                plan.restore(mid)
+                plan.drop_redundant()
+                cost = judged()
+        except Infeasible:
+            cost = None
+        except DeadlineExpired:
+            plan.restore(snap)
+            out.stopped_by = "time_limit"
+            break
+        if cost is None:
+            out.rejected_limits += 1
+            outcome = REJECTED
+        elif _lex_less(cost, best):
+            outcome = BEST
+        elif _lex_less(cost, current):
+            outcome = BETTER
+        elif accept(rng, _scalar(best), _scalar(current), _scalar(cost), it):
+            outcome = ACCEPTED
+        else:
+            outcome = REJECTED
+        if outcome == BEST:
+            try:
+                confirmed = exact(plan)
+            except DeadlineExpired:
+                plan.restore(snap)
+                out.stopped_by = "time_limit"
+                break
+            if confirmed is None:  # a figure was not the library's: never returned
+                outcome = REJECTED
+            else:
+                cost = confirmed
+        if outcome == REJECTED:
+            plan.restore(snap)
+        else:
+            current = cost
+            out.accepted += 1
+        if outcome == BEST:
+            if it - last_exchange >= settings.exchange_gap:
+                last_exchange = it
+                here = plan.snapshot()
+                _descend(plan, settings, clock, out)
+                try:
+                    after = judged()
+                    after = exact(plan) if after is not None and _lex_less(after, cost) \
+                        else None
+                except DeadlineExpired:
+                    after = None
+                if after is None:
+                    plan.restore(here)
+                else:
+                    current = cost = after
+            best, best_snap, last_best = cost, plan.snapshot(), it
+            out.trajectory.append([it, list(best)])
+            out.trajectory_seconds.append(time.perf_counter() - started)
+        wheel.update(d, r, outcome)
+        stats["destroy"][destroy[d].name][outcome] += 1
+        stats["repair"][repair[r].name][outcome] += 1
+        if settings.restart and it - last_best >= settings.restart and _lex_less(best, current):
             plan.restore(best_snap)
             current = best
             last_best = it
