@@ -35,7 +35,6 @@ every cut found is re-checked in floating point before it is added.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -1224,7 +1223,7 @@ def _resource_bounds(res: Resource, fd: FleetData, chunked: bool):
     value on arrival at ``j``, ``rb_j`` the least from arrival (its own stop included) to the
     landing — shortest paths over the legs, so they hold though flight times along
     shortest-length paths need not obey the triangle inequality."""
-    n, kap, case = fd.n, res.stop, fd.case
+    kap, case = res.stop, fd.case
     comp = fd.cover.comp
     same = comp[:, None] == comp[None, :]
     np.fill_diagonal(same, False)
@@ -1837,12 +1836,7 @@ class _MILPRun:
         return h.getModelStatus(), values
 
     def _fleet_options(self, h) -> None:
-        if os.environ.get("TC_LOG"):
-            h.setOptionValue("output_flag", True)
-        for item in filter(None, os.environ.get("TC_OPTS", "").split(",")):
-            k, v = item.split("=")
-            h.setOptionValue(k, type(h.getOptionValue(k)[1] if isinstance(h.getOptionValue(k), tuple) else h.getOptionValue(k))(v))
-        h.setOptionValue("presolve", os.environ.get("TC_PRESOLVE", "off"))
+        h.setOptionValue("presolve", "off")
         h.setOptionValue("mip_rel_gap", float(self.params["mip_rel_gap"]))
         h.setOptionValue("mip_abs_gap", 1e-6)
         h.setOptionValue("random_seed", int(self.seed) % 2**31)
@@ -1933,7 +1927,6 @@ class _MILPRun:
         is that of the targets some sortie can see, and its optimum is ``partial``."""
         import highspy
 
-        problem = self.problem
         model = build_fleet_model(fd)
         h = model.h
         if model.hopeless:  # a target's only viewpoint is beyond every sortie

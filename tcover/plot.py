@@ -23,7 +23,8 @@ reads as an overlay), and over it:
 The legend, the scale bar and the north arrow sit outside the data area, in the right margin,
 so no marker or path is ever under them.  The axes (the 3D views' ground axes too) are
 longitude and latitude for a geographic DEM (exact at the nodes: the frame is linear in both),
-the CRS's own coordinates for a projected one, metres for a local frame.  The title states the plan's length (and makespan),
+the CRS's own coordinates for a projected one, metres for a local frame.  The title states the
+plan's length (and makespan),
 then what it sees of what is coverable and what is coverable of the targets.
 
 ``view="3d"`` adds a perspective view: the terrain surface (grey, exposed ground red) with the

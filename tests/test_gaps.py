@@ -70,7 +70,7 @@ def test_heuristic_gaps_do_not_regress(solver, problems):
     recorded = RECORD["solvers"][solver]["mean_gap"]
     assert statistics.mean(gaps) <= recorded + 0.01, (statistics.mean(gaps), recorded)
     if solver == "alns":  # tcover's own search is held at the certified optimum everywhere
-        worst = max(zip(gaps, problems), key=lambda pair: pair[0])
+        worst = max(zip(gaps, problems, strict=True), key=lambda pair: pair[0])
         assert worst[0] <= 1e-4, worst
 
 

@@ -16,11 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from conftest import build, instance_dict
+from conftest import build
 from tcover.coverage import coverable_by
 from tcover.missions import mission_plan
-from tcover.registry import get_solver
-from tcover.solve import needed_capabilities, solve
+from tcover.solve import solve
 from tcover.verify import verify_solution
 from tiny import TINY
 
