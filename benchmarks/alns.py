@@ -88,6 +88,28 @@ class Store:
         return [r for r in self.rows.values() if r["part"] == name]
 
 
+def import_bench(store: Store, part: str, folder: Path) -> int:
+    """Take a part's rows from a ``tcover bench`` folder (``results.jsonl``: verified by the
+    bench) instead of running them again: the Table 2 bench already ran ``pdv``,
+    ``decoupled-a`` and ``alns`` (seed 0, ``alns`` at its defaults) on every cones case.  Bench
+    rows carry no search statistics, so iterations per second and the time to 1% are not
+    known for them.  Returns the rows taken."""
+    taken = 0
+    for line in (folder / "results.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if row.get("solver") not in (*BASELINES, "alns") or row.get("seed") != 0:
+            continue
+        store.rows[_key({"part": part, **row})] = {
+            "part": part, "instance": row["instance"], "uavs": row["uavs"],
+            "solver": row["solver"], "seed": 0, "status": row["status"],
+            "verified": bool(row["verified"]), "length": row["length"],
+            "seen": row["seen"], "coverable": row["coverable"],
+            "runtime_s": row["runtime_s"], "viewpoints": row["viewpoints"],
+            "params": row.get("params"), "from": str(folder)}
+        taken += 1
+    return taken
+
+
 def first_within(stats: dict, share: float = 0.01) -> float | None:
     """Seconds from the start of the solve until the best plan was within ``share`` of the
     final length (the trajectory's first such point)."""
@@ -287,20 +309,26 @@ def report_suite(store, part) -> list[str]:
         d = _mean(c[3]["length"] for c in sel)
         a = _mean(c[4]["length"] for c in sel)
         longer = sum(c[4]["length"] > min(c[2]["length"], c[3]["length"]) + 1e-6 for c in sel)
-        its = _mean(c[4]["iterations"] / c[4]["search_seconds"] for c in sel
-                    if c[4].get("search_seconds"))
+        rates = [c[4]["iterations"] / c[4]["search_seconds"] for c in sel
+                 if c[4].get("search_seconds")]
+        its = f"{_mean(rates):.0f}" if rates else "—"
         t1 = [c[4]["to_1pct_s"] for c in sel if c[4].get("to_1pct_s") is not None]
         summary.append([m, len(sel), f"{p:.1f}", f"{d:.1f}", f"{a:.1f}", _shorter(a, p),
                         _shorter(a, d), longer, f"{_mean(c[4]['viewpoints'] for c in sel):.1f}",
                         f"{_mean(c[2]['viewpoints'] for c in sel):.1f}",
-                        f"{_mean(c[4]['runtime_s'] for c in sel):.2f}", f"{its:.0f}",
-                        f"{_mean(t1):.2f}"])
+                        f"{_mean(c[4]['runtime_s'] for c in sel):.2f}", its,
+                        f"{_mean(t1):.2f}" if t1 else "—"])
     detail = []
     for name, m, p, d, a in cases:
         detail.append([name, m, f"{p['length']:.1f}", f"{d['length']:.1f}",
                        f"{a['length']:.1f}", _shorter(a["length"], p["length"]),
-                       _shorter(a["length"], d["length"]), a["init"],
-                       a["last_best_iteration"], f"{a['runtime_s']:.2f}"])
+                       _shorter(a["length"], d["length"]), a.get("init", "—"),
+                       a.get("last_best_iteration", "—"), f"{a['runtime_s']:.2f}"])
+    source = next((c[4]["from"] for c in cases if c[4].get("from")), None)
+    if source is not None:
+        title += (f"\n\nThese rows are `{source}/results.jsonl`'s (the Table 2 bench, verified "
+                  "there; `decoupled-a` with `max_seconds=30`), not run again; bench rows keep "
+                  "no search statistics, hence no *it/s* or *to 1%*.")
     return [title, "", "Mean verified length per UAV count (paired: every case where all "
             "three verified); *shorter* compares the means; *longer* counts the cases where "
             "`alns` is longer than the better of `pdv` and `decoupled-a`; *it/s* is search "
@@ -390,6 +418,9 @@ def main(argv=None) -> int:
     parser.add_argument("--real-seconds", type=float, default=120.0)
     parser.add_argument("--real-iterations", type=int, default=15000,
                         help="alns's budget on the real DEM (sized to end within the limit)")
+    parser.add_argument("--cones-from", default=None, metavar="FOLDER",
+                        help="take the cones part from this tcover bench folder "
+                             "(reports/table2) instead of running it")
     parser.add_argument("--report-only", action="store_true",
                         help="write the report from the cache without running anything")
     args = parser.parse_args(argv)
@@ -402,6 +433,10 @@ def main(argv=None) -> int:
     def progress(text):
         print(f"alns bench: {text}", file=sys.stderr, flush=True)
 
+    if args.cones_from:
+        taken = import_bench(store, "cones", Path(args.cones_from))
+        progress(f"cones: {taken} rows from {args.cones_from}/results.jsonl")
+        parts = [p for p in parts if p != "cones"]
     if not args.report_only:
         for p in parts:
             if p == "small":
@@ -413,7 +448,7 @@ def main(argv=None) -> int:
                          tuple(int(m) for m in args.milp_uavs.split(",")))
             else:
                 run_real(store, args.real_seconds, args.real_iterations, progress)
-    command = "python benchmarks/alns.py -o " + args.output + " --overwrite"
+    command = "python benchmarks/alns.py " + " ".join(argv if argv is not None else sys.argv[1:])
     write_text_atomic(args.output, format_report(store, command), overwrite=args.overwrite)
     progress(f"wrote {args.output}")
     return 0

@@ -112,6 +112,7 @@ def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Dead
         if clock.expired():
             out.stopped_by = "time_limit"
             break
+        clock.note(f"alns: iteration {it} of {settings.iterations}, best {best:.1f} m")
         n_views = int((plan.tour < plan.model.n).sum())
         if n_views == 0:
             break
@@ -237,6 +238,8 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
         if clock.expired():
             out.stopped_by = "time_limit"
             break
+        clock.note(f"alns: iteration {it} of {settings.iterations}, best "
+                   + ", ".join(f"{value:.1f}" for value in best))
         n_views = int((plan.tour < plan.model.n).sum())
         if n_views == 0:
             break
