@@ -606,6 +606,9 @@ def measure_build(spec: dict, *, dask: bool = False, pdv_seconds: float | None =
             "seen": solution.coverage.seen, "coverable": solution.coverage.coverable,
             "distance_rows": solution.statistics.get("distance_rows"),
             "distance_seconds": solution.statistics.get("distance_seconds"),
+            "full_runs": problem.distances.full_runs,
+            "bounded_runs": problem.distances.bounded_runs,
+            "astar_runs": problem.distances.astar_runs,
             "limit": pdv_seconds}
     result["maxrss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["base_mib"] = base_kib / 1024
@@ -949,22 +952,22 @@ def section_large() -> list[str]:
     ]
     finished = p["status"] != "time_limit"
     lines.append(
-        f"- `pdv` (3 UAVs, defaults, full Dijkstra rows): {p['runtime_s']:.0f} s "
+        f"- `pdv` (3 UAVs, defaults: bounded distance rows): {p['runtime_s']:.0f} s "
         + (f"to a plan seeing {p['seen']:,} of {p['coverable']:,} coverable targets with "
            f"{p['viewpoints']} viewpoints ({p['length'] / 1000:,.1f} km)"
            if finished else
            f"and stopped by its {p['limit']:.0f} s limit (status `time_limit`, "
            f"{p['seen']:,} of {p['coverable']:,} targets seen with {p['viewpoints']} "
            "viewpoints)")
-        + f"; {p['distance_rows']} distance rows took {p['distance_seconds']:.0f} s of it. "
+        + f"; its {p['distance_rows']} distance rows took {p['distance_seconds']:.0f} s of it "
+        f"({p.get('bounded_runs', 0)} bounded Dijkstra searches, {p.get('astar_runs', 0)} A* "
+        f"point searches, {p.get('full_runs', 0)} full rows over the {2 * r['flyable']:,}-node "
+        "flight graph). "
         f"Build plus solve: **{total_wall / 60:.1f} minutes** wall ("
         + ("under" if total_wall < 600 and finished else "over")
         + " the 10-minute target"
         + ("" if finished else "; the solve did not finish")
-        + "). The solve's time is its distance rows: each is a full single-source Dijkstra "
-        "over the "
-        f"{2 * r['flyable']:,}-node flight graph; bounded rows (issue 14's distance part) are "
-        "what it waits for.")
+        + ").")
     lines.append("")
     return lines
 

@@ -22,7 +22,10 @@ from numba import njit
 from tcover.candidates import Candidates
 from tcover.visibility import Visibility, azimuth_gap, azimuths
 
-_POPCOUNT = np.array([bin(b).count("1") for b in range(256)], dtype=np.int64)
+_POPCOUNT = np.array([bin(b).count("1") for b in range(256)], dtype=np.uint8)
+#: Bytes of packed rows counted at a time: the ``rows & mask`` and popcount temporaries of a
+#: whole (K, N/8) matrix would be 2 bytes per packed byte -- gigabytes on a 2000² DEM.
+_COUNT_CHUNK_BYTES = 32 * 2**20
 
 
 @njit(cache=True)
@@ -197,9 +200,17 @@ class SeenTracker:
 
     @staticmethod
     def _count(rows: np.ndarray, mask: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
-        if cols is None:
-            return _POPCOUNT[rows & mask].sum(axis=1)
-        return _POPCOUNT[rows[:, cols] & mask[cols]].sum(axis=1)
+        """Per row, the set bits of ``rows & mask`` (over the byte columns ``cols`` only), in
+        chunks of rows so that the temporaries stay small."""
+        if cols is not None:
+            mask = mask[cols]
+        width = mask.size
+        step = max(1, _COUNT_CHUNK_BYTES // max(width, 1))
+        out = np.empty(rows.shape[0], dtype=np.int64)
+        for lo in range(0, rows.shape[0], step):
+            block = rows[lo:lo + step] if cols is None else rows[lo:lo + step, cols]
+            out[lo:lo + step] = _POPCOUNT[block & mask].sum(axis=1, dtype=np.int64)
+        return out
 
     def _targets(self, bits_row: np.ndarray) -> np.ndarray:
         return np.flatnonzero(np.unpackbits(bits_row & self.unseen, count=self.vis.n_targets,

@@ -207,10 +207,22 @@ def _edges_are_straight(graph: FlightGraph) -> bool:
     adj = graph.adjacency
     if adj.nnz == 0:
         return True
-    rows = np.repeat(np.arange(adj.shape[0]), np.diff(adj.indptr))
-    delta = graph.xyz[rows] - graph.xyz[adj.indices]
-    straight = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-    return bool((adj.data >= straight * (1.0 - 1e-9)).all())
+    return bool(_no_edge_shorter_than_straight(adj.indptr, adj.indices, adj.data, graph.xyz))
+
+
+@njit(cache=True)
+def _no_edge_shorter_than_straight(indptr, indices, weights, xyz):
+    """The loop of :func:`_edges_are_straight`, without materialising per-edge arrays (a
+    2000² DEM's graph has 50 M edges: numpy's version held 2 GB of temporaries)."""
+    for u in range(indptr.size - 1):
+        for j in range(indptr[u], indptr[u + 1]):
+            v = indices[j]
+            dx = xyz[u, 0] - xyz[v, 0]
+            dy = xyz[u, 1] - xyz[v, 1]
+            dz = xyz[u, 2] - xyz[v, 2]
+            if weights[j] < math.sqrt(dx * dx + dy * dy + dz * dz) * (1.0 - 1e-9):
+                return False
+    return True
 
 
 class DistanceOracle:
