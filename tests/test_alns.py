@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import instances
-from conftest import build
+from conftest import ROOT, build
 from solvers.alns_search import kernels as kn
 from solvers.alns_search.accept import (
     ACCEPTED,
@@ -26,6 +26,8 @@ from solvers.alns_search.operators import exchange_descent, try_exchange
 from solvers.alns_search.plan import Infeasible, Plan
 from solvers.alns_search.state import CoverageState, recount
 from tcover.errors import InputError
+from tcover.instance import read_instance
+from tcover.problem import build_problem
 from tcover.solution import format_solution
 from tcover.solve import solve
 from tcover.verify import verify_solution
@@ -208,6 +210,17 @@ def test_viewpoints_move_between_paths_and_idle_uavs_are_used():
     assert plan.cost() == pytest.approx(4.0)
     routes = [sorted(r) for r in plan.routes()]
     assert sorted(routes) == [[0, 1, 2], [3, 4, 5]]
+
+
+def test_a_path_split_by_moving_its_separator_reaches_the_proven_optimum():
+    """suite45's s45-28-flat-r80 with 2 UAVs: milp proves 1496.919 m optimal (60 s); the
+    optimum hands a column of five viewpoints from one UAV to the other, which only a move of
+    the separator between their paths does in one step (alns stopped at 1686.4 m without it)."""
+    instance = read_instance(ROOT / "instances" / "suite45" / "s45-28-flat-r80.json")
+    problem = build_problem(instance, uavs=2)
+    solution = solve(problem, "alns", uavs=2, seed=0)
+    assert verify_solution(instance, solution, problem, uavs=2).valid
+    assert solution.total_length == pytest.approx(1496.919367036796, rel=1e-9)
 
 
 def test_exchange_between_paths():
