@@ -49,28 +49,10 @@ from solvers.decoupled_a import DecoupledASolver
 from solvers.pdv import PDVSolver
 from tcover import deadline
 from tcover.deadline import DeadlineExpired
-from tcover.errors import InputError
-from tcover.solver import Capabilities, Param, SolverResult, resolve_params
+from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, resolve_params
 
 INITS = ("best", "pdv", "decoupled-a")
 ACCEPTS = ("annealing", "record")
-
-
-class ChoiceParam(Param):
-    """A parameter that takes one of a few names (``Param`` knows numbers and booleans)."""
-
-    def __init__(self, name: str, default: str, help: str, choices: tuple[str, ...]):
-        super().__init__(name, str, default, help)
-        object.__setattr__(self, "choices", tuple(choices))
-
-    def parse(self, text: str) -> Any:
-        self.check(text)
-        return text
-
-    def check(self, value: Any) -> None:
-        if value not in self.choices:
-            raise InputError(f"--param {self.name}", f"must be one of {', '.join(self.choices)},"
-                             f" not {value!r}")
 
 
 class ALNSSolver:

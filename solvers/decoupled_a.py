@@ -99,8 +99,7 @@ from solvers.guards import exact_guards, greedy_guards, nearest_chain
 from tcover import deadline
 from tcover.coverage import SeenTracker, coverable_by
 from tcover.deadline import DeadlineExpired
-from tcover.errors import InputError
-from tcover.solver import Capabilities, Param, SolverResult, importable
+from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
 SCALE = 1000
@@ -873,23 +872,6 @@ class _GainTracker(SeenTracker):
 
 #: Guard sets: ``greedy`` (the paper's) or ``exact`` (the smallest, :func:`exact_guards`).
 GUARD_SETS = ("greedy", "exact")
-
-
-class ChoiceParam(Param):
-    """A parameter that takes one of a few names (as in ``solvers/alns.py``)."""
-
-    def __init__(self, name: str, default: str, help: str, choices: tuple[str, ...]):
-        super().__init__(name, str, default, help)
-        object.__setattr__(self, "choices", tuple(choices))
-
-    def parse(self, text: str):
-        self.check(text)
-        return text
-
-    def check(self, value) -> None:
-        if value not in self.choices:
-            raise InputError(f"--param {self.name}", f"must be one of {', '.join(self.choices)},"
-                             f" not {value!r}")
 
 
 def choose_guards(problem, targets, allowed, params, tracker=None):

@@ -97,6 +97,23 @@ class Param:
             raise InputError(where, f"must be at most {self.high:g}, got {value:g}")
 
 
+class ChoiceParam(Param):
+    """A parameter that takes one of a few names (``Param`` knows numbers and booleans)."""
+
+    def __init__(self, name: str, default: str, help: str, choices: tuple[str, ...]):
+        super().__init__(name, str, default, help)
+        object.__setattr__(self, "choices", tuple(choices))
+
+    def parse(self, text: str) -> Any:
+        self.check(text)
+        return text
+
+    def check(self, value: Any) -> None:
+        if value not in self.choices:
+            raise InputError(f"--param {self.name}", f"must be one of {', '.join(self.choices)},"
+                             f" not {value!r}")
+
+
 @dataclass
 class SolverResult:
     """What a solver returns.
