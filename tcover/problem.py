@@ -107,6 +107,7 @@ class Problem:
             "uncoverable": cov.n_uncoverable,
             "uncoverable_inactive_components": cov.n_lost_to_inactive,
             "cones": self.instance.sensor.cones is not None,
+            "fleet": None if self.instance.fleet is None else self.instance.fleet.describe(),
             "crs": None if t.georef is None else t.georef.crs_name,
             "frame": "local" if t.georef is None else t.georef.kind,
             "visibility_bytes": self.visibility.nbytes,

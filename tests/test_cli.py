@@ -44,6 +44,15 @@ def test_info_json_has_the_documented_keys(capsys):
     assert "building visibility" in captured.err  # progress goes to stderr
 
 
+def test_info_prints_the_fleet_of_a_mission_instance(capsys):
+    assert main(["info", str(ROOT / "instances" / "real" / "rmnp-fixedwing.json"),
+                 "--quiet"]) == 0
+    fleet = [line for line in capsys.readouterr().out.splitlines() if line.startswith("fleet")]
+    assert len(fleet) == 1 and "cruise 22 m/s" in fleet[0] and "endurance 5400 s" in fleet[0]
+    assert main(["info", str(ROOT / "instances" / "demo.json"), "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["fleet"] is None
+
+
 def test_info_names_a_real_dems_frame_and_crs(capsys):
     pytest.importorskip("rasterio")
     assert main(["info", str(ROOT / "instances" / "real" / "rmnp.json"), "--json",
