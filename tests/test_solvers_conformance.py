@@ -130,8 +130,9 @@ def test_an_interrupt_stops_the_solver_with_a_marked_hidden_plan(solver, demo_st
         assert elapsed < (delay or 0) + 2.0
         if solution.statistics.get("interrupted"):
             assert solution.status == "time_limit"
-        else:  # it finished before the interrupt came
-            assert delay is not None and elapsed < delay + 0.1
+        else:  # the solver finished before the interrupt came (the plan's geometry and
+            # coverage, made after it, may take longer on a loaded machine)
+            assert delay is not None and solution.runtime_s < delay + 0.1
         report = verify_solution(problem.instance, solution, problem)
         assert {v.kind for v in report.violations} <= {"coverage"}
         assert report.seen == solution.coverage.seen <= solution.coverage.coverable
