@@ -580,6 +580,14 @@ def test_progress_does_not_change_the_plan_and_quiet_silences_it(tmp_path, capsy
     assert a.total_length == b.total_length
 
 
+def test_pdv_and_alns_say_how_far_they_got(tmp_path, capsys):
+    assert main(["solve", DEMO, "--solver", "pdv", "-o", str(tmp_path / "pdv.json")]) == 0
+    assert "viewpoints placed" in capsys.readouterr().err
+    assert main(["solve", DEMO, "--solver", "alns", "-o", str(tmp_path / "alns.json")]) == 0
+    err = capsys.readouterr().err
+    assert "alns: initial plan by pdv" in err and "tcover: alns: " in err
+
+
 def test_export_simplify_writes_the_flown_flight_as_a_solution(tmp_path, capsys, demo_solution):
     from tcover.solution import read_solution
 
