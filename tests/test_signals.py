@@ -61,8 +61,11 @@ class Solve:
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self):
-        for line in self.process.stderr:
-            self.lines.put(line)
+        try:
+            for line in self.process.stderr:
+                self.lines.put(line)
+        except ValueError:  # the test closed the pipe (communicate) while this thread read it
+            pass
         self.lines.put(None)
 
     def wait_for(self, text: str, timeout: float = 120.0) -> None:
