@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import sys
 import time
 from pathlib import Path
+
+from machine import describe
 
 from tcover.distances import DistanceOracle
 from tcover.files import write_text_atomic
@@ -40,15 +40,6 @@ def allowed(limit: float) -> float:
     """The largest overrun the target allows, seconds."""
     return 0.1 * limit + 1.0
 
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def measure(paths, solvers, limits, progress) -> list[dict]:
@@ -82,8 +73,7 @@ def format_report(rows: list[dict], command: str) -> str:
     lines = [
         "# Time limits on the real DEMs", "",
         f"Written by `{command}` on {datetime.date.today().isoformat()}: "
-        f"{platform.node()}, {cpu_name()}, {os.cpu_count()} CPUs, {platform.platform()}, "
-        f"Python {platform.python_version()}.", "",
+        f"{describe()}.", "",
         "Each solver runs with `--time-limit` on a model built once per instance (the build is "
         "not timed) and an empty distance cache. *Wall* is the whole `solve()` call — solver "
         "and the geometry of its plan; *solver* the solver's own seconds (`runtime_s`). The "

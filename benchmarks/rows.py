@@ -24,11 +24,12 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+
+from machine import describe
 
 from tcover.distances import DistanceOracle
 from tcover.files import write_text_atomic
@@ -43,15 +44,6 @@ MODES = ("full", "bounded")
 #: Seconds of wall the jacksboro solve may take on bounded rows (issue 14).
 TARGET = 5.0
 
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def plan_text(solution) -> str:
@@ -105,8 +97,7 @@ def format_report(results: list[dict], command: str, repeats: int) -> str:
     lines = [
         "# Bounded distance rows: pdv against full rows", "",
         f"Written by `{command}` on {datetime.date.today().isoformat()}: "
-        f"{platform.node()}, {cpu_name()}, {os.cpu_count()} CPUs, {platform.platform()}, "
-        f"Python {platform.python_version()}. The machine is shared: other jobs ran beside "
+        f"{describe()}. The machine is shared: other jobs ran beside "
         "this one, so the times are noisy (the median and the range of the runs are given).",
         "",
         f"`pdv` (default parameters, seed 0) runs {repeats} times per row mode on a model built "
