@@ -138,7 +138,7 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         Guard indices per vehicle in visiting order (``None`` if the time ran out before a
         first solution), and figures of the search.
     """
-    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    from ortools.constraint_solver import pywrapcp
 
     n = len(distances)
     order = np.random.default_rng(seed).permutation(n)
@@ -175,12 +175,7 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
                 routing.NextVar(start).RemoveValues(foreign)
             for b in np.flatnonzero(comp != start_components[v]):
                 routing.VehicleVar(manager.NodeToIndex(int(b) + 1)).RemoveValue(v)
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    params.local_search_metaheuristic = (
-        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
-    params.solution_limit = int(solutions)
-    params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    params = search_parameters(solutions, seconds)
     solution, elapsed, cancelled = run_search(routing, params, stop_when)
     if solution is None:  # the time limit struck before a first solution
         return None, {"routing_seconds": elapsed,
@@ -199,6 +194,20 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
              "routing_stopped_by": "deadline" if cancelled else
              "time" if elapsed >= seconds * 0.98 else "solutions"}
     return routes, stats
+
+
+def search_parameters(solutions: int, seconds: float):
+    """Routing's search: cheapest arc first, then guided local search, ended by ``solutions``
+    solutions or ``seconds`` (at least a millisecond), whichever comes first."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = (
+        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
+    params.solution_limit = int(solutions)
+    params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    return params
 
 
 def run_search(routing, params, stop_when=None, initial=None):
@@ -734,7 +743,7 @@ def route_fleet(model: FleetModel, net: _Network | None = None, *, solutions: in
         Network nodes per vehicle in visiting order (``None`` if the time ran out before a
         first solution), and figures of the search.
     """
-    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    from ortools.constraint_solver import pywrapcp
 
     net = _network(model) if net is None else net
     n, n_veh, n_sw = net.n, len(model.vehicles), net.swaps
@@ -810,12 +819,7 @@ def route_fleet(model: FleetModel, net: _Network | None = None, *, solutions: in
                                 1.0)
         for k in range(n):
             routing.AddDisjunction([int(index_of[k])], int(unit * weight[k]))
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    params.local_search_metaheuristic = (
-        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
-    params.solution_limit = int(solutions)
-    params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    params = search_parameters(solutions, seconds)
     assignment = None
     if initial is not None:
         routing.CloseModelWithParameters(params)
