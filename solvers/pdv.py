@@ -305,6 +305,22 @@ class PDVSolver:
         return _PDVRun(problem, uavs, params, time_limit).run()
 
 
+def _best_on_route(gain, cost, allowed, free_first: bool, metric):
+    """The best candidate for one route among ``allowed``: ``(key, k)`` with ``key = (1, V)``
+    for a free insertion (``dd <= FREE``, with ``free_first``: the largest gain ``V`` among
+    them) and ``(0, metric(V, dd))`` otherwise; ``argmax`` takes the lowest index on ties.
+    Keys compare across routes (a free insertion beats any other)."""
+    free = allowed & (cost <= FREE) if free_first else None
+    if free is not None and free.any():
+        value = np.where(free, gain, -np.inf)
+        k = int(np.argmax(value))
+        return (1, float(value[k])), k
+    score = np.full(gain.shape, -np.inf)
+    score[allowed] = metric(gain[allowed], cost[allowed])
+    k = int(np.argmax(score))
+    return (0, float(score[k])), k
+
+
 class _PDVRun:
     """One run of the greedy."""
 
@@ -372,16 +388,7 @@ class _PDVRun:
             ok = (gain > 0) & np.isfinite(cost)
             if not ok.any():
                 continue
-            free = ok & (cost <= FREE) if free_first else np.zeros_like(ok)
-            if free.any():
-                value = np.where(free, gain, -np.inf)
-                k = int(np.argmax(value))
-                key = (1, float(value[k]))
-            else:
-                score = np.full(gain.shape, -np.inf)
-                score[ok] = metric(gain[ok], cost[ok])
-                k = int(np.argmax(score))
-                key = (0, float(score[k]))
+            key, k = _best_on_route(gain, cost, ok, free_first, metric)
             if best is None or key > best[0] or (key == best[0] and k < best[1]):
                 best = (key, k, r)
         return None if best is None else (best[1], best[2])
@@ -460,16 +467,7 @@ class _PDVRun:
                     open_pairs.append((r, np.flatnonzero(ok & ~exact)))
                 if not exact.any():
                     continue
-                free = exact & (cost <= FREE) if free_first else np.zeros_like(exact)
-                if free.any():
-                    value = np.where(free, gain, -np.inf)
-                    k = int(np.argmax(value))
-                    key = (1, float(value[k]))
-                else:
-                    score = np.full(gain.shape, -np.inf)
-                    score[exact] = self._pdv(gain[exact], cost[exact])
-                    k = int(np.argmax(score))
-                    key = (0, float(score[k]))
+                key, k = _best_on_route(gain, cost, exact, free_first, self._pdv)
                 if winner is None or key > winner[0] or (key == winner[0] and k < winner[1]):
                     winner = (key, k, r)
             threats = []  # (r, candidates, thresholds): pairs that may still beat the winner
@@ -982,16 +980,7 @@ class _FleetRun(_PDVRun):
             ok = (gain > 0) & plans[u].current.fits & np.isfinite(cost)
             if not ok.any():
                 continue
-            free = ok & (cost <= FREE) if self.alpha < 1 else np.zeros_like(ok)
-            if free.any():
-                value = np.where(free, gain, -np.inf)
-                k = int(np.argmax(value))
-                key = (1, float(value[k]))
-            else:
-                score = np.full(gain.shape, -np.inf)
-                score[ok] = self._pdv(gain[ok], cost[ok])
-                k = int(np.argmax(score))
-                key = (0, float(score[k]))
+            key, k = _best_on_route(gain, cost, ok, self.alpha < 1, self._pdv)
             if best is None or key > best[0] or (key == best[0] and k < best[1]):
                 best = (key, k, u)
         return None if best is None else (best[1], best[2])
