@@ -25,6 +25,7 @@ import numpy as np
 from tcover.deadline import Deadline, sigint_interrupts
 from tcover.errors import InputError
 from tcover.instance import read_instance
+from tcover.make_instance import frame_metres
 from tcover.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solution import Solution, read_solution, write_solution
@@ -776,13 +777,7 @@ def _outside_why(grid, frame: str, u: float, v: float) -> str:
 
     def inside(a: float, b: float) -> bool:
         with np.errstate(all="ignore"):
-            if frame == "lonlat":
-                x, y = grid.georef.from_lonlat(a, b)
-            elif grid.georef is not None:
-                x, y = grid.georef.from_source(a, b)
-            else:
-                x, y = a, b
-        x, y = float(x), float(y)
+            x, y = frame_metres(grid, frame, a, b)
         return math.isfinite(x) and math.isfinite(y) and grid.contains(x, y)
 
     if frame == "lonlat":

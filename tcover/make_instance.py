@@ -95,18 +95,24 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
     return text
 
 
-def _place(grid, frame: str, u: float, v: float, where: str, option: str) -> tuple[float, float]:
-    """Metres in the instance's frame of a position given in ``frame``, inside the DEM."""
+def frame_metres(grid, frame: str, u: float, v: float) -> tuple[float, float]:
+    """Metres in the instance's frame of a position given in ``frame`` (``lonlat``: needs the
+    DEM's CRS; otherwise the CRS's own coordinates, or metres for a DEM without one)."""
     if frame == "lonlat":
-        if grid.georef is None:
-            raise InputError(option, "the DEM has no CRS, so longitude/latitude cannot "
-                             "be placed; give --crs, or --frame crs with its coordinates")
         x, y = grid.georef.from_lonlat(u, v)
     elif grid.georef is not None:
         x, y = grid.georef.from_source(u, v)
     else:
         x, y = u, v
-    x, y = float(x), float(y)
+    return float(x), float(y)
+
+
+def _place(grid, frame: str, u: float, v: float, where: str, option: str) -> tuple[float, float]:
+    """Metres in the instance's frame of a position given in ``frame``, inside the DEM."""
+    if frame == "lonlat" and grid.georef is None:
+        raise InputError(option, "the DEM has no CRS, so longitude/latitude cannot "
+                         "be placed; give --crs, or --frame crs with its coordinates")
+    x, y = frame_metres(grid, frame, u, v)
     if not grid.contains(x, y):
         raise InputError(where, f"({u}, {v}) lies outside the DEM "
                          f"(x {grid.x0:.1f}..{grid.x1:.1f} m, y {grid.y0:.1f}..{grid.y1:.1f} "
