@@ -225,43 +225,12 @@ def gains(U, V, S, opp, gc, gp, mark):
     viewer), and how many it would only see partially.  ``gc``, ``gp`` (``(K,)`` int) and
     ``mark`` (``(K,)`` bool) are scratch arrays, left zero.
     """
-    tgt_n_ptr, tgt_n_cand, tgt_p_ptr, tgt_p_cand, tgt_p_az = V[5], V[6], V[7], V[8], V[9]
-    chosen, TS, CPA = S[0], S[1], S[3]
+    tgt_n_ptr, tgt_p_ptr = V[5], V[7]
     total = 0
     for t in U:
         total += tgt_n_ptr[t + 1] - tgt_n_ptr[t] + tgt_p_ptr[t + 1] - tgt_p_ptr[t]
     touched = np.empty(total, dtype=np.int64)
-    n = 0
-    for t in U:
-        if TS[t, 0] > 0 or TS[t, 2] > 0:
-            continue
-        for idx in range(tgt_n_ptr[t], tgt_n_ptr[t + 1]):
-            c = tgt_n_cand[idx]
-            if chosen[c]:
-                continue
-            if not mark[c]:
-                mark[c] = True
-                touched[n] = c
-                n += 1
-            gc[c] += 1
-        for idx in range(tgt_p_ptr[t], tgt_p_ptr[t + 1]):
-            c = tgt_p_cand[idx]
-            if chosen[c]:
-                continue
-            if not mark[c]:
-                mark[c] = True
-                touched[n] = c
-                n += 1
-            az = tgt_p_az[idx]
-            done = False
-            for j in range(TS[t, 3]):
-                if opposite(az, CPA[t, j], opp):
-                    done = True
-                    break
-            if done:
-                gc[c] += 1
-            else:
-                gp[c] += 1
+    n = _fill_gains(U, V, S, opp, gc, gp, mark, touched)
     cands = touched[:n].copy()
     cover = np.empty(n, dtype=np.int64)
     part = np.empty(n, dtype=np.int64)
