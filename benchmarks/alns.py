@@ -17,6 +17,12 @@ Parts (``--parts``, all by default):
 ``milp``
     ``milp`` with a 60 s limit (``--milp-seconds``) on the Table 1 cases: where it proves an
     optimum, is ``alns`` there?
+``bounds``
+    ``milp`` again with a longer limit (``--bound-seconds``, 300 s) on the cases of the
+    ``milp`` part with 2 UAVs (``--bound-uavs``) it did not prove: a tighter lower bound, or
+    a proof.  The report sums the best lower bound of every case of a UAV count into a bound on
+    the mean optimum: no plan on this model can be shorter on the means than that, whatever
+    the solver.
 ``real``
     The real DEM ``instances/real/jacksboro.json`` from a cold start (model built, not timed;
     an empty distance cache for each solver): ``pdv``, ``decoupled-a`` and ``alns`` with a
@@ -28,17 +34,21 @@ Every plan is verified with ``tcover verify``'s rules (:func:`tcover.verify.veri
 and the report counts only verified lengths.  Runs are in one process, one after the other;
 lengths and iteration counts do not depend on the machine (iteration budgets, not the clock),
 runtimes do.  With ``--cache FILE`` every finished run is appended to a JSON-lines file and a
-rerun skips it, so an interrupted benchmark resumes.
+rerun skips it, so an interrupted benchmark resumes.  ``--workers N`` runs the ``milp`` and
+``bounds`` parts N at a time, each in its own process (their runtimes then share the cores).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 from tcover.bench import with_cones
@@ -54,7 +64,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SMALL = ROOT / "instances" / "small"
 SUITE = ROOT / "instances" / "suite45"
 REAL = ROOT / "instances" / "real" / "jacksboro.json"
-PARTS = ("small", "full", "cones", "milp", "real")
+PARTS = ("small", "full", "cones", "milp", "bounds", "real")
 BASELINES = ("pdv", "decoupled-a")
 
 
@@ -195,13 +205,46 @@ def run_suite(store, part, progress):
                 run_one(store, part, path.stem, problem, instance, m, solver, progress=progress)
 
 
-def run_milp(store, seconds, progress, counts=(2, 3, 4, 5)):
-    for path in suite_paths():
-        instance = read_instance(path)
-        problem = build_problem(instance)
-        for m in counts:
-            run_one(store, "milp", path.stem, problem, instance, m, "milp", time_limit=seconds,
-                    progress=progress)
+@functools.lru_cache(maxsize=2)
+def _built(path: str):
+    instance = read_instance(path)
+    return instance, build_problem(instance)
+
+
+def _milp_row(part: str, path: str, uavs: int, seconds: float) -> dict:
+    """One ``milp`` run in a worker process: the row, for the parent's store."""
+    instance, problem = _built(path)
+    return run_one(Store(None), part, Path(path).stem, problem, instance, uavs, "milp",
+                   time_limit=seconds)
+
+
+def run_milp_cases(store, part, cases, seconds, workers, progress):
+    """``milp`` on ``cases`` (``(path, uavs)``), ``workers`` at a time."""
+    todo = [(p, m) for p, m in cases if store.get(part, p.stem, m, "milp") is None]
+    if workers <= 1:
+        for path, m in todo:
+            progress(f"{part}: {path.stem} {m} UAVs milp ({seconds:g} s)")
+            store.add(_milp_row(part, str(path), m, seconds))
+        return
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        runs = [pool.submit(_milp_row, part, str(p), m, seconds) for p, m in todo]
+        for k, run in enumerate(runs):
+            row = run.result()
+            store.add(row)
+            progress(f"{part}: {k + 1}/{len(runs)} {row['instance']} {row['uavs']} UAVs "
+                     f"{row['status']} ({row['runtime_s']:.0f} s)")
+
+
+def run_milp(store, seconds, progress, counts=(2, 3, 4, 5), workers=1):
+    cases = [(p, m) for p in suite_paths() for m in counts]
+    run_milp_cases(store, "milp", cases, seconds, workers, progress)
+
+
+def run_bounds(store, seconds, progress, counts=(2,), workers=1):
+    """The ``milp`` part's unproven cases with ``counts`` UAVs again, with ``seconds``."""
+    cases = [(SUITE / f"{r['instance']}.json", r["uavs"]) for r in store.part("milp")
+             if r["status"] != "optimal" and r["uavs"] in counts]
+    run_milp_cases(store, "bounds", sorted(cases), seconds, workers, progress)
 
 
 def run_real(store, seconds, iterations, progress):
@@ -366,6 +409,66 @@ def report_milp(store) -> list[str]:
             *_table(["instance", "UAVs", "optimum m", "alns m", "equal", "milp s"], table), ""]
 
 
+def best_bounds(store, m: int) -> dict[str, tuple[float, bool]]:
+    """Per Table 1 case with ``m`` UAVs: the best lower bound ``milp`` reached (the ``milp``
+    and ``bounds`` parts) and whether it is a proven optimum."""
+    out: dict[str, tuple[float, bool]] = {}
+    for r in store.part("milp") + store.part("bounds"):
+        if r["uavs"] != m or not r["verified"]:
+            continue
+        proven = r["status"] == "optimal"
+        bound = r["length"] if proven else (r.get("lower_bound") or 0.0)
+        old = out.get(r["instance"], (0.0, False))
+        out[r["instance"]] = (max(old[0], bound), old[1] or proven)
+    return out
+
+
+def report_bounds(store) -> list[str]:
+    rows = store.part("bounds")
+    if not rows:
+        return []
+    seconds = rows[0].get("time_limit")
+    by = {(r["instance"], r["uavs"], r["solver"]): r for r in store.part("full")}
+    lines = ["## How short can a plan be? `milp`'s lower bounds", "",
+             f"`milp` again with a {seconds:g} s limit on the cases the `milp` part did not "
+             "prove.  A case's *bound* is the best lower bound of either run (the optimum where "
+             "one is proven); summed over every case of a UAV count it bounds the mean optimum: "
+             "no plan on this model, by any solver, is shorter on the means.", ""]
+    for m in sorted({r["uavs"] for r in rows}):
+        bounds = best_bounds(store, m)
+        names = sorted(n for n in bounds
+                       if all(by.get((n, m, s), {}).get("verified") for s in (*BASELINES, "alns")))
+        length = {s: [by[(n, m, s)]["length"] for n in names] for s in (*BASELINES, "alns")}
+        lower = [bounds[n][0] for n in names]
+        milp_best = {r["instance"]: r for r in rows if r["uavs"] == m}
+        table, shorter_found = [], 0
+        for k, n in enumerate(names):
+            r = milp_best.get(n)
+            if r is None:
+                continue
+            a = length["alns"][k]
+            shorter_found += r["verified"] and r["length"] < a - 1e-6
+            table.append([n, f"{length['pdv'][k]:.1f}", f"{length['decoupled-a'][k]:.1f}",
+                          f"{a:.1f}", f"{r['length']:.1f}" if r["verified"] else "failed",
+                          f"{lower[k]:.1f}", _pct(1 - lower[k] / a) if a > 0 else "—",
+                          r["status"], f"{r['runtime_s']:.0f}"])
+        proven = sum(bounds[n][1] for n in names)
+        mean_lb, mean_p = _mean(lower), _mean(length["pdv"])
+        mean_d, mean_a = _mean(length["decoupled-a"]), _mean(length["alns"])
+        lines += [f"### {m} UAVs", "",
+                  *_table(["instance", "pdv m", "decoupled-a m", "alns m", "milp m",
+                           "bound m", "alns above bound", "milp status", "milp s"], table), "",
+                  f"Over the {len(names)} cases ({proven} proven optimal): mean bound "
+                  f"**{mean_lb:.1f} m** against `pdv` {mean_p:.1f}, `decoupled-a` {mean_d:.1f} "
+                  f"and `alns` {mean_a:.1f}.  The mean optimum is therefore at most "
+                  f"**{_shorter(mean_lb, mean_p)}** shorter than `pdv`'s mean and at most "
+                  f"**{_shorter(mean_lb, mean_d)}** shorter than `decoupled-a`'s; `alns` is "
+                  f"{_shorter(mean_a, mean_p)} and {_shorter(mean_a, mean_d)} shorter, within "
+                  f"{_pct(mean_a / mean_lb - 1)} of the bound.  `milp` found a plan shorter than "
+                  f"`alns`'s on {shorter_found} of these cases.", ""]
+    return lines
+
+
 def report_real(store) -> list[str]:
     rows = {r["solver"]: r for r in store.part("real")}
     if "alns" not in rows:
@@ -402,6 +505,7 @@ def format_report(store, command: str) -> str:
     lines += report_small(store)
     lines += report_suite(store, "full")
     lines += report_milp(store)
+    lines += report_bounds(store)
     lines += report_suite(store, "cones")
     lines += report_real(store)
     return "\n".join(lines)
@@ -415,6 +519,11 @@ def main(argv=None) -> int:
     parser.add_argument("--parts", default=",".join(PARTS))
     parser.add_argument("--milp-seconds", type=float, default=60.0)
     parser.add_argument("--milp-uavs", default="2,3,4,5", help="UAV counts of the milp part")
+    parser.add_argument("--bound-seconds", type=float, default=300.0,
+                        help="milp's limit in the bounds part")
+    parser.add_argument("--bound-uavs", default="2", help="UAV counts of the bounds part")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="milp and bounds runs at a time (processes)")
     parser.add_argument("--real-seconds", type=float, default=120.0)
     parser.add_argument("--real-iterations", type=int, default=15000,
                         help="alns's budget on the real DEM (sized to end within the limit)")
@@ -445,7 +554,10 @@ def main(argv=None) -> int:
                 run_suite(store, p, progress)
             elif p == "milp":
                 run_milp(store, args.milp_seconds, progress,
-                         tuple(int(m) for m in args.milp_uavs.split(",")))
+                         tuple(int(m) for m in args.milp_uavs.split(",")), args.workers)
+            elif p == "bounds":
+                run_bounds(store, args.bound_seconds, progress,
+                           tuple(int(m) for m in args.bound_uavs.split(",")), args.workers)
             else:
                 run_real(store, args.real_seconds, args.real_iterations, progress)
     command = "python benchmarks/alns.py " + " ".join(argv if argv is not None else sys.argv[1:])

@@ -19,8 +19,9 @@ sink), ``in(i) = out(i) = y_i``; cuts ``a(δ⁻(S)) >= y_k`` and ``a(δ⁻(S)) >
 
 Solving: a root cut loop on the LP relaxation (separate, add rows, re-solve), then the MILP, then
 re-solving while the integer solution still has cycles that no path reaches (adding their subtour
-cuts).  ``pdv``'s plan is the first incumbent (a MIP start), so a time limit always returns a
-plan; an incumbent with cycles is repaired into real paths (cycles broken at their longest edge,
+cuts).  ``pdv`` runs first (the fallback); the best of its plan, ``decoupled-b``'s, a short
+``decoupled-a``'s and ``alns``'s is the first incumbent (a MIP start), so a time limit always
+returns a plan; an incumbent with cycles is repaired into real paths (cycles broken at their longest edge,
 then paths joined cheapest first).  The lower bound is the larger of the cut loop's LP bound and
 HiGHS's dual bound, both valid for the full problem.
 
@@ -64,7 +65,7 @@ from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
 from tcover.errors import InputError
 from tcover.missions import ground_height
-from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable
+from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable, resolve_params
 from tcover.visibility import azimuth_gap, azimuths
 
 CAP_SCALE = 10**6
@@ -2099,15 +2100,18 @@ class _MILPRun:
 
     def _heuristic_routes(self, data: CoverData, pdv: SolverResult):
         """The covering plans of ``pdv`` (run before, with the run's deadline: it is the
-        fallback), then ``decoupled-b`` and a short ``decoupled-a`` while time is left, in
-        model indices: candidates for the first incumbent (an upper bound for reduced-cost
-        fixing).  Plans that do not see all of ``S_c`` are skipped."""
+        fallback), then ``decoupled-b``, a short ``decoupled-a`` and ``alns`` at its default
+        budget while time is left, in model indices: candidates for the first incumbent (an
+        upper bound for reduced-cost fixing and for pruning: the closer it is to the optimum,
+        the sooner the proof).  Plans that do not see all of ``S_c`` are skipped."""
+        from solvers.alns import ALNSSolver
         from solvers.decoupled_a import DecoupledASolver
         from solvers.decoupled_b import DecoupledBSolver
 
         index = {int(c): k for k, c in enumerate(data.cand)}
         runs = [("decoupled-b", DecoupledBSolver(), {}),
-                ("decoupled-a", DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0})]
+                ("decoupled-a", DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0}),
+                ("alns", ALNSSolver(), resolve_params(ALNSSolver()))]
         results = [("pdv", pdv)]
         for name, solver, params in runs:
             if self.clock.expired():

@@ -99,6 +99,19 @@ def test_statistics_report_cuts_and_bounds():
     assert np.isfinite(stats["first_incumbent"]["length"])
 
 
+def test_the_first_incumbent_is_the_shortest_heuristic_plan_alns_included():
+    """small-13-hills: pdv is 63% and decoupled-a 22% above the optimum, alns at it; milp
+    starts from alns's plan (a better first incumbent fixes more columns and prunes more)."""
+    problem = build(instances.small_suite("small-13-hills")())
+    alns = solve(problem, "alns")
+    solution = solve(problem, "milp", time_limit=60)
+    first = solution.statistics["first_incumbent"]
+    assert first["solver"] == "alns"
+    assert first["length"] == pytest.approx(alns.total_length, rel=1e-9)
+    assert solution.status == "optimal"
+    assert solution.total_length == pytest.approx(alns.total_length, rel=1e-6)
+
+
 def test_cycles_no_path_reaches_are_repaired_into_paths():
     """A timed-out incumbent may hold subtours: they are cut open and joined to the paths."""
     from solvers.milp import build_model, cycles_without_ends, routes_of, values_of
