@@ -51,12 +51,12 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from tcover.bench import with_cones
-from tcover.distances import DistanceOracle
-from tcover.files import write_text_atomic
-from tcover.instance import read_instance
-from tcover.optima import optimum_of, read_optima
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import read_instance
+from tcover.harness.bench import with_cones
+from tcover.harness.optima import optimum_of, read_optima
+from tcover.model.distances import DistanceOracle
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.verify import verify_solution
 

@@ -21,9 +21,9 @@ import sys
 import time
 
 from solvers.guards import exact_guard_count, exact_guards, greedy_bound, greedy_guards
-from tcover.files import write_text_atomic
-from tcover.instance import parse_instance
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import parse_instance
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.verify import verify_solution
 

@@ -8,7 +8,7 @@ For every instance of ``instances/suite45/`` and ``instances/real/`` it builds t
 every flight-graph edge and every segment of a ``pdv`` plan ``--per-cell`` times per cell side
 (100 by default) with the point line-of-sight rule, each sample raised by the margin (less the
 build's micrometre), and counts the edges with a sample in view, below the floor or above
-``max_agl`` — 0 wherever the exact test of :mod:`tcover.hidden` is right.  It also records the
+``max_agl`` — 0 wherever the exact test of :mod:`tcover.model.hidden` is right.  It also records the
 graph (edges, components), ``|S_c|`` and the verified ``pdv`` length.
 
 ``--json FILE`` writes the figures as JSON; ``--baseline FILE`` adds the columns of another run's
@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tcover.files import write_text_atomic
-from tcover.instance import read_instance
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import read_instance
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.verify import verify_solution
 
@@ -59,8 +59,8 @@ def measure(path: Path, per_cell: int, audit: bool) -> dict:
            "pdv_length": report.total_length if report.valid else None,
            "pdv_valid": report.valid, "flight_graph_s": problem.timings["flight_graph"]}
     if audit:
-        from tcover.audit import audit_segments, flight_segments, graph_edges
-        from tcover.hidden import raise_for
+        from tcover.harness.audit import audit_segments, flight_segments, graph_edges
+        from tcover.model.hidden import raise_for
 
         lift = raise_for(instance.flight.margin)
         start = time.perf_counter()
@@ -94,7 +94,7 @@ def render(rows: list[dict], baseline: dict, per_cell: int, command: str,
         f"{per_cell} times per cell side with the point line-of-sight rule, each sample raised "
         "by the margin (less the build's micrometre); an edge counts as *seen* (*low*, *high*) "
         "if any sample is in view of an outpost in range (below the floor, above `max_agl`). "
-        "The flight graph keeps a segment only if the exact test of `tcover/hidden.py` proves "
+        "The flight graph keeps a segment only if the exact test of `tcover/model/hidden.py` proves "
         "every point of it hidden and in the corridor. *Segments tested* are the neighbour "
         "segments of every level the build checks; *graph edges* are those it kept plus the "
         "vertical moves between levels.", "",

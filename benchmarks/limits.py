@@ -6,7 +6,7 @@ Run from the repository root::
 
 For each instance of ``instances/real/`` the model is built once (not timed); then each
 registered solver runs with each limit (``--limits``, default 2 and 10 s) on that model, from an
-empty distance cache each time (a fresh :class:`~tcover.distances.DistanceOracle`: no row of an
+empty distance cache each time (a fresh :class:`~tcover.model.distances.DistanceOracle`: no row of an
 earlier run is reused).  The time measured is the whole :func:`tcover.solve.solve` call — the
 solver and the geometry of its plan — on the wall clock.  The target (issue 11 §3): an overrun
 of at most ``10% of the limit + 1 s``.  ``milp`` runs with ``max_viewpoints=1000`` so that it
@@ -23,10 +23,10 @@ from pathlib import Path
 
 from machine import describe
 
-from tcover.distances import DistanceOracle
-from tcover.files import write_text_atomic
-from tcover.instance import read_instance
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import read_instance
+from tcover.model.distances import DistanceOracle
+from tcover.model.problem import build_problem
 from tcover.registry import solver_names
 from tcover.solve import solve
 

@@ -18,10 +18,10 @@ import sys
 import time
 from pathlib import Path
 
-from tcover.files import write_text_atomic
-from tcover.instance import parse_instance
-from tcover.optima import read_optima
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import parse_instance
+from tcover.harness.optima import read_optima
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.verify import verify_solution
 

@@ -25,10 +25,10 @@ import sys
 import time
 from pathlib import Path
 
-from tcover.files import write_text_atomic
-from tcover.fleet import Fleet
-from tcover.instance import read_instance
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import read_instance
+from tcover.model.fleet import Fleet
+from tcover.model.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solve import needed_capabilities, solve
 from tcover.verify import verify_solution

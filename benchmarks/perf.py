@@ -47,11 +47,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from tcover.files import write_text_atomic
-from tcover.instance import SensorSpec, parse_instance, read_instance
-from tcover.problem import build_problem
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import SensorSpec, parse_instance, read_instance
+from tcover.model.problem import build_problem
+from tcover.model.visibility import NORMAL_VIEW, terrain_targets, view_bits, view_kinds_reference_batch
 from tcover.solve import solve
-from tcover.visibility import NORMAL_VIEW, terrain_targets, view_bits, view_kinds_reference_batch
 
 STAGES = ("terrain", "exposure", "flight_graph", "candidates", "visibility", "coverage")
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")
@@ -405,7 +405,7 @@ def section_visibility(repeats: int) -> list[str]:
     have_gdal = gdal is not None
     lines = ["## Visibility beside GDAL", "",
              "Exact visibility rows per viewpoint, unlimited sensor range, no cones: the "
-             "viewshed sweep (`tcover/viewshed.py`, *tcover-new*), the pair-by-pair walk it "
+             "viewshed sweep (`tcover/model/viewshed.py`, *tcover-new*), the pair-by-pair walk it "
              "replaced (`view_bits(..., method=\"walk\")`, *tcover-old*) and "
              + (f"GDAL {gdal.__version__}'s `ViewshedGenerate` (Debian `python3-gdal`, in this "
                 "process, `GDAL_NUM_THREADS=1`; observer at the viewpoint's altitude, target "
@@ -549,9 +549,9 @@ def measure_build(spec: dict, *, dask: bool = False, pdv_seconds: float | None =
     wall seconds, the peak resident size over the size before the build, the CPU in the flight
     graph's segment kernel and in the visibility kernel; optionally the same rows through a
     local two-worker Dask cluster and a pdv solve.  Meant for a child process."""
-    from tcover import flight as flight_module
-    from tcover import visibility as visibility_module
-    from tcover.problem import build_memory, estimate_build_bytes
+    from tcover.model import flight as flight_module
+    from tcover.model import visibility as visibility_module
+    from tcover.model.problem import build_memory, estimate_build_bytes
 
     _warm_up(spec)
     instance = parse_instance(json.dumps(spec))
@@ -586,7 +586,7 @@ def measure_build(spec: dict, *, dask: bool = False, pdv_seconds: float | None =
     result["model_mib"] = {k: v / 2**20 for k, v in build_memory(
         shape, instance, targets=problem.visibility.n_targets,
         flyable=problem.graph.n_flyable).items()}
-    from tcover.distances import ROW_CACHE_BYTES
+    from tcover.model.distances import ROW_CACHE_BYTES
 
     result["estimate_mib"] = (estimate_build_bytes(shape, instance, targets=result["targets"],
                                                    flyable=result["flyable"])
@@ -620,8 +620,8 @@ def _dask_rows(problem) -> dict:
     one thread each), compared bit for bit with the local rows."""
     from distributed import Client, LocalCluster
 
-    from tcover.cluster import cluster_view_bits
-    from tcover.visibility import terrain_targets
+    from tcover.model.cluster import cluster_view_bits
+    from tcover.model.visibility import terrain_targets
 
     terrain, points, sensor = problem.terrain, problem.candidates.xyz, problem.instance.sensor
     wall0 = time.perf_counter()
@@ -705,7 +705,7 @@ def section_growth(repeats: int, sides=GROWTH_SIDES) -> list[str]:
         "together) per stage, the median of "
         f"{repeats} builds up to 512² and one build above; *peak* is the largest resident size "
         "during the build over the size before it (`VmHWM`, reset at every stage), beside the "
-        "estimate `check_memory` uses (`tcover.problem.estimate_build_bytes` without the "
+        "estimate `check_memory` uses (`tcover.model.problem.estimate_build_bytes` without the "
         "distance row cache; *worst* assumes every node flyable, as before the terrain is "
         "read). Wall seconds are in the second table; the machine was shared (load average "
         "in the table).", "",
@@ -764,7 +764,7 @@ def section_growth(repeats: int, sides=GROWTH_SIDES) -> list[str]:
         f"{big_total:.0f} s of CPU):", "",
         f"- **flight graph {st['flight_graph']['cpu'] / big_total:.0%}**: "
         f"{big['tested']:,} segments tested (8 forward neighbours × 2 levels × flyable nodes) "
-        f"in {seg:.0f} s of CPU in the exact segment kernel (`tcover.hidden`, "
+        f"in {seg:.0f} s of CPU in the exact segment kernel (`tcover.model.hidden`, "
         f"{per_seg:.1f} µs a segment: a greedy cover of the in-range part by blocking grid "
         "lines, walked from the far end towards each outpost, so a segment costs about its "
         f"distance to the outposts in cells); the assembly around it (pairs, chunks, the CSR "
@@ -804,14 +804,14 @@ def measure_threads(spec: dict, repeats: int) -> dict:
     """Wall and CPU seconds of exposure, the flight graph and visibility on 1 and 2 numba
     threads, with the work dealt out to the threads (as built) and in plain grid order
     (``dealt`` disabled), and each thread's CPU.  Meant for a child process."""
-    from tcover import exposure as exposure_module
-    from tcover import flight as flight_module
-    from tcover import viewshed as viewshed_module
-    from tcover.candidates import select_candidates
-    from tcover.exposure import compute_exposure
-    from tcover.flight import build_flight_graph
-    from tcover.terrain import load_terrain
-    from tcover.visibility import compute_visibility
+    from tcover.model import exposure as exposure_module
+    from tcover.model import flight as flight_module
+    from tcover.model import viewshed as viewshed_module
+    from tcover.model.candidates import select_candidates
+    from tcover.model.exposure import compute_exposure
+    from tcover.model.flight import build_flight_graph
+    from tcover.model.terrain import load_terrain
+    from tcover.model.visibility import compute_visibility
 
     _warm_up(spec)
     instance = parse_instance(json.dumps(spec))
@@ -878,7 +878,7 @@ def section_threads(repeats: int, n: int = 512) -> list[str]:
         f"segments, {r['candidates']} candidates) but with **unlimited** outpost range, so that "
         "exposure has work to share. Each stage alone, on 1 and 2 numba threads "
         "(`numba.set_num_threads`), with the work *dealt* out to the threads as built "
-        "(`tcover.viewshed.dealt`: rows, blocks of 64 segments, viewpoints round robin) and in "
+        "(`tcover.model.viewshed.dealt`: rows, blocks of 64 segments, viewpoints round robin) and in "
         "plain grid order (numba's contiguous shares); medians of "
         f"{repeats} interleaved rounds. *Wall* speed-up = 1-thread wall / 2-thread wall, "
         "which the shared machine distorts (load average "
@@ -944,7 +944,7 @@ def section_large() -> list[str]:
         + ("within" if r["maxrss_mib"] < 8 * 1024 else "over") + " 8 GB**.",
         f"- the same visibility rows through a local two-worker Dask cluster "
         f"(`LocalCluster(n_workers=2, processes=True, threads_per_worker=1)`, "
-        f"`tcover.cluster`): **{'bit-identical' if d['identical'] else 'DIFFERENT'}** to the "
+        f"`tcover.model.cluster`): **{'bit-identical' if d['identical'] else 'DIFFERENT'}** to the "
         f"local rows ({d['differing_bytes']} bytes differ), {d['wall']:.0f} s wall "
         f"({d['worker_cpu']:.0f} s of worker CPU) against {d['local_wall']:.0f} s for the local "
         f"stage; each worker peaked at {d['worker_peak_mib']:,.0f} MiB resident (the terrain, "

@@ -7,7 +7,7 @@ Run from the repository root::
 For each instance (default ``instances/real/jacksboro.json``) the model is built once (timed
 apart, not in the solve times); then ``pdv`` runs ``--repeats`` times (default 3) with each row
 mode on that model, each time from an empty distance cache (a fresh
-:class:`~tcover.distances.DistanceOracle`: no row of an earlier run is reused), alternating the
+:class:`~tcover.model.distances.DistanceOracle`: no row of an earlier run is reused), alternating the
 modes so that the machine's noise falls on both.  ``full`` is the reference
 (``rows="full"``: every row a full single-source Dijkstra); ``bounded`` is the default.  The
 time measured is the whole :func:`tcover.solve.solve` call — the solver and the geometry of its
@@ -31,11 +31,11 @@ from pathlib import Path
 
 from machine import describe
 
-from tcover.distances import DistanceOracle
-from tcover.files import write_text_atomic
-from tcover.instance import read_instance
-from tcover.problem import build_problem
-from tcover.solution import format_solution
+from tcover.formats.files import write_text_atomic
+from tcover.formats.instance import read_instance
+from tcover.formats.solution import format_solution
+from tcover.model.distances import DistanceOracle
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -221,7 +221,7 @@ class _MissionRun:
     3. Its routes (and the other initial plans that see as much) are polished on the giant
        tour as without a fleet, each step kept only if the split into sorties still fits and
        is no worse; then :func:`~solvers.alns_search.search.search_missions`.
-    4. Every plan returned has been flown by :func:`tcover.missions.mission_plan` and kept
+    4. Every plan returned has been flown by :func:`tcover.model.missions.mission_plan` and kept
        the limits there.
     """
 
@@ -231,7 +231,7 @@ class _MissionRun:
         self.clock, self.seed, self.stats = run.clock, run.seed, run.stats
 
     def _seen(self, routes) -> np.ndarray:
-        from tcover.coverage import coverable_by
+        from tcover.model.coverage import coverable_by
 
         coverage = self.problem.coverage_for(self.uavs)
         visited = np.unique(np.concatenate([np.asarray(r, dtype=np.int64) for r in routes]

@@ -30,8 +30,8 @@ import numpy as np
 from solvers.pdv import PDVSolver
 from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
+from tcover.model.visibility import azimuth_gap, azimuths
 from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable
-from tcover.visibility import azimuth_gap, azimuths
 
 SCALE = 10**6  # micrometres
 

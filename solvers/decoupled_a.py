@@ -35,7 +35,7 @@ Fleet instances (DESIGN.md §9; without a ``fleet`` section everything above hol
 to the last digit).  Decisions:
 
 * **Guards.**  The same greedy guard set, over the candidates one sortie can reach
-  (:func:`tcover.missions.reachable_candidates` from the launch sites, or — without them —
+  (:func:`tcover.model.missions.reachable_candidates` from the launch sites, or — without them —
   taking off and landing at the candidate): a viewpoint no sortie can reach is no guard, and
   what only such viewpoints see is left unseen (status ``partial``).
 * **Vehicles.**  One routing vehicle per UAV, flying all its sorties one after another, with
@@ -59,11 +59,11 @@ to the last digit).  Decisions:
   distance among the guards whose one-viewpoint sortie fits the endurance, and a base is the
   first viewpoint of the UAV's first sortie.
 * **Times and lengths, exact and rounded up.**  Leg times are the oracle's times of the legs
-  the library draws (:mod:`tcover.missions`): ``site_time_rows(a)[0][b]`` for a leg between
+  the library draws (:mod:`tcover.model.missions`): ``site_time_rows(a)[0][b]`` for a leg between
   viewpoints, ``site_time_rows(L)`` out of and back into a launch site ``L`` (a leg into it is
   its tree reversed); a leg into a viewpoint on a launch node counts the slower and longer of
   its two drawings.  A sortie's time is the take-off climb at its first node, its legs, the
-  landing descent at its last and a capture per viewpoint, as :func:`tcover.fleet.sortie_time`
+  landing descent at its last and a capture per viewpoint, as :func:`tcover.model.fleet.sortie_time`
   adds them up.  Arcs carry these as integers rounded **up** (milliseconds, millimetres) and
   the limits are rounded **down**, so a plan the model admits keeps every limit as the library
   recomputes it.
@@ -97,8 +97,8 @@ import numpy as np
 
 from solvers.guards import exact_guards, greedy_guards, nearest_chain
 from tcover import deadline
-from tcover.coverage import SeenTracker, coverable_by
 from tcover.deadline import DeadlineExpired
+from tcover.model.coverage import SeenTracker, coverable_by
 from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
@@ -344,7 +344,7 @@ class FleetModel:
 
 
 def _height_above_ground(problem, node: int) -> float:
-    from tcover.missions import ground_height
+    from tcover.model.missions import ground_height
 
     return max(float(problem.graph.xyz[int(node), 2]) - ground_height(problem, int(node)), 0.0)
 
@@ -405,7 +405,7 @@ def fleet_model(problem, guards: list[int], uavs: int, weight: np.ndarray | None
                 bases_known_only: bool = False) -> FleetModel:
     """The routing data for ``guards`` (candidate indices) on a fleet instance.
 
-    Leg times are the oracle's exact times of the legs :mod:`tcover.missions` draws: a leg
+    Leg times are the oracle's exact times of the legs :mod:`tcover.model.missions` draws: a leg
     ``a → b`` between viewpoints follows ``a``'s tree (``site_time_rows(a)[0][b]``); a leg into
     a launch site is its tree reversed (``site_time_rows(L)[1]``); a leg into a viewpoint that
     sits on a launch node may be drawn either way, so it counts the slower (and longer) of the
@@ -861,7 +861,7 @@ def take_guards(model: FleetModel, order: np.ndarray) -> FleetModel:
 
 
 class _GainTracker(SeenTracker):
-    """A :class:`~tcover.coverage.SeenTracker` that records how many targets each pick saw
+    """A :class:`~tcover.model.coverage.SeenTracker` that records how many targets each pick saw
     first (the worth of a guard when some must be dropped)."""
 
     def __init__(self, *args):
@@ -978,7 +978,7 @@ class DecoupledASolver:
     # -- fleet instances ------------------------------------------------------------------------
 
     def _solve_fleet(self, problem, uavs, params, seed, clock):
-        from tcover.missions import reachable_candidates
+        from tcover.model.missions import reachable_candidates
 
         start = time.perf_counter()
         fleet = problem.instance.fleet

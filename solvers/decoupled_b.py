@@ -50,8 +50,8 @@ from scipy.cluster.vq import kmeans2
 
 from solvers.guards import greedy_guards, nearest_chain
 from tcover import deadline
-from tcover.coverage import coverable_by
 from tcover.deadline import DeadlineExpired
+from tcover.model.coverage import coverable_by
 from tcover.solver import Capabilities, SolverResult
 
 

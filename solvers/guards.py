@@ -4,7 +4,7 @@
 repeatedly the candidate that sees the most still-unseen targets of the set to cover, a
 partial view counting the instance's ``partial_weight`` and a target becoming seen by a normal
 view or by a partial view opposite (the 120° rule) to an earlier one — the same bookkeeping as
-``pdv`` (:class:`~tcover.coverage.SeenTracker`).  Without cones this is the classic greedy, whose
+``pdv`` (:class:`~tcover.model.coverage.SeenTracker`).  Without cones this is the classic greedy, whose
 size is at most ``H(d)`` times the optimum (``d`` the most targets one candidate sees, ``H`` the
 harmonic number); :func:`greedy_bound` gives that factor.
 
@@ -14,7 +14,7 @@ MILP (``decoupled-a --param guards=exact``): a boolean ``y_k`` per viewpoint, a 
 apart), ``sum_{N(p)} y + sum_{Q(p)} w >= 1`` per target, minimise ``sum y``.  The data are the
 reduced covering data of ``milp`` (:func:`solvers.milp.reduce_views`: viewpoints that see no
 target dropped, dominated targets dropped, single-viewer targets fixed), so both exact models
-decide coverage by the same rules as :class:`~tcover.coverage.SeenTracker`.
+decide coverage by the same rules as :class:`~tcover.model.coverage.SeenTracker`.
 
 :func:`exact_guard_count` solves the same set cover with highspy directly (the benchmark's
 cross-check of the cvxpy model).
@@ -34,9 +34,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcover import deadline
-from tcover.coverage import SeenTracker
 from tcover.deadline import DeadlineExpired, wait_for
-from tcover.visibility import views_opposite
+from tcover.model.coverage import SeenTracker
+from tcover.model.visibility import views_opposite
 
 
 def greedy_guards(problem, targets: np.ndarray, allowed: np.ndarray | None = None,

@@ -40,7 +40,7 @@ base is one of its viewpoints, its sorties closed tours through it) and *paths* 
 each UAV flies one path from its launch site or first viewpoint, cut into sorties where it
 lands and swaps its battery).  Links between viewpoints of one component, from and back to the
 sites, sortie counts per UAV at most ``sorties``; every limit is a :class:`Resource` — seconds
-(legs, take-off climb, landing descent, captures, exactly as :mod:`tcover.missions` flies them)
+(legs, take-off climb, landing descent, captures, exactly as :mod:`tcover.model.missions` flies them)
 or metres — accumulated by arrival variables with big-M links (MTZ-style ranks when there is no
 limit, only to exclude subtours), against the fleet's limit less a small slack
 (:data:`LIMIT_SLACK_REL`, :data:`LIMIT_SLACK_ABS`); the makespan is a variable above every
@@ -64,9 +64,9 @@ from solvers.pdv import PDVSolver
 from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
 from tcover.errors import InputError
-from tcover.missions import ground_height
+from tcover.model.missions import ground_height
+from tcover.model.visibility import azimuth_gap, azimuths
 from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable, resolve_params
-from tcover.visibility import azimuth_gap, azimuths
 
 CAP_SCALE = 10**6
 TOL = 1e-6
@@ -678,7 +678,7 @@ def _length(routes: list[list[int]], d: np.ndarray) -> float:
 #: rounding — HiGHS's tolerances, sums in another order — never makes a sortie overrun.
 LIMIT_SLACK_REL = 1e-6
 LIMIT_SLACK_ABS = 1e-4
-#: What a sortie may exceed a limit by as :mod:`tcover.missions` flies it (relative, and
+#: What a sortie may exceed a limit by as :mod:`tcover.model.missions` flies it (relative, and
 #: absolute seconds or metres): float rounding at a limit met exactly (the library refuses
 #: only beyond ten times as much).
 ROUNDING = 1e-10
@@ -743,7 +743,7 @@ def _slackened(limit: float, slack: bool) -> float:
 
 def fleet_data(problem, data: CoverData, uavs: int, slack: bool = False) -> FleetData:
     """The sortie costs of the viewpoints of ``data`` (its distances already filled in): the
-    legs' metres and seconds exactly as :mod:`tcover.missions` flies them; the limits the
+    legs' metres and seconds exactly as :mod:`tcover.model.missions` flies them; the limits the
     fleet's own, or with ``slack`` a little less (:data:`LIMIT_SLACK_REL`)."""
     fleet = problem.instance.fleet
     n = data.n
@@ -778,7 +778,7 @@ def fleet_data(problem, data: CoverData, uavs: int, slack: bool = False) -> Flee
             out = np.stack([r[0][data.cand] for r in rows])
             back = np.stack([r[1][data.cand] for r in rows])
             # A leg into a launch site is drawn as the reversed path out of it
-            # (tcover.missions): a viewpoint on a site's node is entered that way by the
+            # (tcover.model.missions): a viewpoint on a site's node is entered that way by the
             # UAVs of that site, the normal way by the others (the slower then counts).
             for b, node in enumerate(bases):
                 on = np.flatnonzero(nodes == node)
@@ -1780,9 +1780,9 @@ class _MILPRun:
         return plans
 
     def _within_limits(self, sorties) -> float | None:
-        """The total length of a plan (candidate indices) as :mod:`tcover.missions` flies it,
+        """The total length of a plan (candidate indices) as :mod:`tcover.model.missions` flies it,
         or ``None`` if a sortie breaks a limit or the count of sorties."""
-        from tcover.missions import mission_plan
+        from tcover.model.missions import mission_plan
 
         problem = self.problem
         fleet, starts = problem.instance.fleet, problem.start_nodes
@@ -1801,7 +1801,7 @@ class _MILPRun:
         return total
 
     def _seen(self, sorties) -> int:
-        from tcover.coverage import coverable_by
+        from tcover.model.coverage import coverable_by
 
         coverage = self.problem.coverage_for(self.uavs)
         visited = np.array(sorted({int(k) for u in sorties for s in u for k in s}),
@@ -1919,7 +1919,7 @@ class _MILPRun:
     def _reachable_views(self, views, data: CoverData, fd: FleetData):
         """The covering data of the targets that viewpoints some sortie can visit see, and
         how many targets of ``S_c`` they are; ``None`` if that is all of them."""
-        from tcover.coverage import coverable_by
+        from tcover.model.coverage import coverable_by
 
         problem = self.problem
         targets, normal, partial, keep = views

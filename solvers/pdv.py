@@ -41,16 +41,16 @@ Bounded rows (issue 14; the oracle's default ``rows="bounded"``, not with a ``fl
     trace — for a fraction of the distance searches.  How:
 
     * **Rows that stop early.**  A stop's row comes from
-      :meth:`~tcover.distances.DistanceOracle.site_row_within`: exact (bit for bit the full
+      :meth:`~tcover.model.distances.DistanceOracle.site_row_within`: exact (bit for bit the full
       row's value) for every candidate within its reach, elsewhere only known to be farther.
       :class:`Route` keeps, per stop, the row with a *lower bound* where the distance is not
       known — the larger of the reach and the straight 3D distance
-      (:meth:`~tcover.distances.DistanceOracle.straight_bound`) — and where it is exact.  The
+      (:meth:`~tcover.model.distances.DistanceOracle.straight_bound`) — and where it is exact.  The
       insertion costs are computed by the same formulas from these rows; every operation in
       them is monotone, rounding included, so they are lower bounds of the full-rows costs,
       and bit for bit those costs wherever every operand is exact.  The length of every edge
       of a path is always exact: a new stop's row is made to know the stop after it (an A*
-      point search, :meth:`~tcover.distances.DistanceOracle.site_distances`, when that is
+      point search, :meth:`~tcover.model.distances.DistanceOracle.site_distances`, when that is
       beyond its reach).
     * **Proven picks.**  Among the pairs whose cheapest slot is exact, the best is taken as the
       full rows rank it (free first, ``V^alpha / dd^(1-alpha)``, lower candidate, lower UAV).
@@ -65,7 +65,7 @@ Bounded rows (issue 14; the oracle's default ``rows="bounded"``, not with a ``fl
     * **Independent of the cache.**  What the oracle already holds (full rows, wider rows,
       A* values of an earlier run or solver) only makes more pairs exact sooner: the pick is
       the one the proof allows, which is the full rows' pick, whatever was known.
-      ``tests/test_rows.py`` checks this with caches warmed at random.
+      ``tests/model/test_rows.py`` checks this with caches warmed at random.
     * The spread-out phase (more UAVs than components) ranks ``dd^(1-beta) V^beta``, which
       favours far candidates: it takes full rows of its start points.
 
@@ -85,7 +85,7 @@ Missions (an instance with a ``fleet`` section, DESIGN.md §9; an extension of L
       ``return`` a sortie is an open path from its take-off point (which, for a first sortie
       without a launch site, may itself move: an insertion in front of it, as in the paper).
     * **Limits.**  An insertion is a candidate only if the sortie, with it, stays within
-      ``endurance`` — seconds exactly as :func:`tcover.fleet.sortie_time` counts them: the
+      ``endurance`` — seconds exactly as :func:`tcover.model.fleet.sortie_time` counts them: the
       take-off climb, the legs, the landing descent and a capture per viewpoint — and within
       ``max_length``.  Every slot of the sortie (take-off, each edge, landing) is considered
       and the cheapest one that keeps the limits wins (front-most among equal costs).
@@ -113,12 +113,12 @@ Missions (an instance with a ``fleet`` section, DESIGN.md §9; an extension of L
       open one, the run stops with status ``partial``; the library counts what is left
       (``coverage.unreached``).  A sortie left empty is not flown.
     * **Exactness.**  Ranking uses the rows of the sortie's stops: metres
-      (:meth:`~tcover.distances.DistanceOracle.site_row`) and seconds out and back along
+      (:meth:`~tcover.model.distances.DistanceOracle.site_row`) and seconds out and back along
       each stop's shortest-path tree (``site_time_rows``).  The leg *into* a stop ``y`` is
       ranked by ``y``'s tree reversed: exact when ``y`` is the launch site (the library draws
       that leg reversed from it), otherwise the time of the path the library flies whenever
       the shortest path is unique.  The chosen insertion is then confirmed with the
-      candidate's own rows — every leg exactly as :mod:`tcover.missions` draws it — and
+      candidate's own rows — every leg exactly as :mod:`tcover.model.missions` draws it — and
       when that breaks a limit the insertion is dropped from that slot (counted in
       ``statistics.rejected_insertions``) and the choice is made again.  So every sortie
       returned keeps its limits as the library recomputes them.
@@ -135,8 +135,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tcover import deadline
-from tcover.coverage import SeenTracker
 from tcover.deadline import DeadlineExpired
+from tcover.model.coverage import SeenTracker
 from tcover.solver import Capabilities, Param, SolverResult
 
 #: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
@@ -709,7 +709,7 @@ class _PDVRun:
 class _Stop:
     """A node a sortie passes (a viewpoint, a launch site, a take-off point) and its rows:
     metres to every candidate, seconds out to every candidate along its shortest-path tree and
-    back along the same paths reversed (:meth:`~tcover.distances.DistanceOracle.site_time_rows`).
+    back along the same paths reversed (:meth:`~tcover.model.distances.DistanceOracle.site_time_rows`).
     """
 
     node: int
@@ -783,7 +783,7 @@ class _Sortie:
         return dlen, dt, np.zeros(dlen.shape, dtype=bool)
 
     def leg(self, a: _Stop, b: _Stop) -> tuple[float, float]:
-        """Exact metres and seconds of the leg ``a → b`` as :mod:`tcover.missions` draws it:
+        """Exact metres and seconds of the leg ``a → b`` as :mod:`tcover.model.missions` draws it:
         into the launch site reversed from it, otherwise along ``a``'s tree."""
         if a.node == b.node:
             return 0.0, 0.0
@@ -878,7 +878,7 @@ class _FleetRun(_PDVRun):
     def __init__(self, problem, uavs, params, time_limit):
         super().__init__(problem, uavs, params, time_limit)
         self.bounded = False  # sorties rank on full rows and their shortest-path trees
-        from tcover.missions import ground_height
+        from tcover.model.missions import ground_height
 
         fleet = problem.instance.fleet
         self.fleet = fleet
@@ -934,7 +934,7 @@ class _FleetRun(_PDVRun):
         return plans
 
     def _spread_plans(self) -> list[_UAVPlan | None]:
-        from tcover.missions import reachable_candidates
+        from tcover.model.missions import reachable_candidates
 
         blocked = ~reachable_candidates(self.problem, None) & ~self.chosen
         self.chosen |= blocked  # a base must be a sortie on its own

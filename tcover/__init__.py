@@ -1,13 +1,13 @@
 """tcover: plan hidden paths for a team of UAVs that together see every visible terrain point.
 
-The model (DESIGN.md) flows one way: an :class:`~tcover.instance.Instance` is built into a
-:class:`~tcover.problem.Problem` (terrain, exposure surface, hidden flight graph, candidates,
+The model (DESIGN.md) flows one way: an :class:`~tcover.formats.instance.Instance` is built into a
+:class:`~tcover.model.problem.Problem` (terrain, exposure surface, hidden flight graph, candidates,
 visibility, coverable set), which solvers turn into viewpoint orders.
 """
 
 from tcover.errors import InputError
-from tcover.instance import Instance, parse_instance, read_instance, write_instance
-from tcover.problem import Problem, build_problem
+from tcover.formats.instance import Instance, parse_instance, read_instance, write_instance
+from tcover.model.problem import Problem, build_problem
 
 __all__ = ["InputError", "Instance", "Problem", "build_problem", "parse_instance",
            "read_instance", "write_instance"]

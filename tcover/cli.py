@@ -24,11 +24,11 @@ import numpy as np
 
 from tcover.deadline import Deadline, sigint_interrupts
 from tcover.errors import InputError
-from tcover.instance import read_instance
-from tcover.make_instance import frame_metres
-from tcover.problem import build_problem
+from tcover.formats.instance import read_instance
+from tcover.formats.make_instance import frame_metres
+from tcover.formats.solution import Solution, read_solution, write_solution
+from tcover.model.problem import build_problem
 from tcover.registry import get_solver, solver_names
-from tcover.solution import Solution, read_solution, write_solution
 from tcover.solve import check_before_build, named_solver, solve
 from tcover.verify import Verification, check_instance_digest, verify_solution
 
@@ -101,8 +101,8 @@ def coverage_check(problem, uavs: int | None = None) -> dict:
     candidates, all of them or :data:`BUDGET_SAMPLE` spread over them), or to the rest (the
     outposts, the terrain, the sensor).  Returns the figures (JSON-ready) and ``warnings``, one
     line each (without the ``tcover: warning:`` prefix)."""
-    from tcover.coverage import coverable_by
-    from tcover.visibility import Targets, view_bits
+    from tcover.model.coverage import coverable_by
+    from tcover.model.visibility import Targets, view_bits
 
     cov = problem.coverage if uavs is None else problem.coverage_for(uavs)
     vis, graph, cands = problem.visibility, problem.graph, problem.candidates
@@ -250,7 +250,7 @@ def _clock(seconds: float) -> str:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_file
+    from tcover.formats.files import check_output_file
 
     if args.output:  # refused now, not after the whole solve
         check_output_file(args.output, args.overwrite)
@@ -370,9 +370,9 @@ def _format_verification(report: Verification, solution: Solution) -> str:
 def _format_of(path: str) -> str | None:
     """The ``format`` a JSON file states, or ``None`` (unreadable, not JSON, no format); only
     regular files are opened."""
-    from tcover.files import input_problem
-    from tcover.instance import read_text
-    from tcover.validate import load_json
+    from tcover.formats.files import input_problem
+    from tcover.formats.instance import read_text
+    from tcover.formats.validate import load_json
 
     if input_problem(path) is not None:
         return None
@@ -409,8 +409,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_suite(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_folder
-    from tcover.suite import write_suite
+    from tcover.formats.files import check_output_folder
+    from tcover.harness.suite import write_suite
 
     check_output_folder(args.output)
     paths = write_suite(args.spec, args.output, overwrite=args.overwrite)
@@ -419,8 +419,8 @@ def cmd_suite(args: argparse.Namespace) -> int:
 
 
 def cmd_optima(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_file
-    from tcover.optima import write_optima
+    from tcover.formats.files import check_output_file
+    from tcover.harness.optima import write_optima
 
     output = args.output or str(Path(args.suite) / "optima.json")
     check_output_file(output, args.overwrite)
@@ -437,8 +437,8 @@ def cmd_optima(args: argparse.Namespace) -> int:
 
 
 def cmd_gaps(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_file
-    from tcover.gaps import mean_gaps, write_gaps
+    from tcover.formats.files import check_output_file
+    from tcover.harness.gaps import mean_gaps, write_gaps
 
     for output in (args.output, args.record):  # refused now, not after every run
         if output is not None:
@@ -478,8 +478,8 @@ def _interrupt(signum, frame):
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from tcover.bench import bench, parse_param_grid
-    from tcover.files import check_output_folder
+    from tcover.formats.files import check_output_folder
+    from tcover.harness.bench import bench, parse_param_grid
 
     check_output_folder(args.output)
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
@@ -513,7 +513,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from tcover.report import write_report
+    from tcover.harness.report import write_report
 
     for path in write_report(args.folder, overwrite=args.overwrite):
         print(f"wrote {path}")
@@ -533,7 +533,7 @@ def _floats(text: str, what: str, counts: tuple[int, ...]) -> list[float]:
 
 def _georef_for(terrain, origin: str | None):
     """The terrain's own georeference, or the local one ``--origin LON,LAT`` sets up."""
-    from tcover.geo import local_georeference
+    from tcover.formats.geo import local_georeference
 
     if origin is not None:
         if terrain.georef is not None:
@@ -549,7 +549,7 @@ def _export_altitude(args: argparse.Namespace, terrain, margin: float):
     """The vertical datum of ``tcover export`` (the DEM's, or ``--vertical-datum``; ``None``
     when unknown), refusing ``--altitude amsl`` without one, and the line saying on stderr
     which reference the missions use."""
-    from tcover.geo import crs_vertical_datum, parse_vertical_datum
+    from tcover.formats.geo import crs_vertical_datum, parse_vertical_datum
 
     declared = parse_vertical_datum(args.vertical_datum) if args.vertical_datum else None
     stated = crs_vertical_datum(terrain.georef.crs) if terrain.georef is not None else None
@@ -585,7 +585,7 @@ def _export_altitude(args: argparse.Namespace, terrain, margin: float):
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from tcover.export import (
+    from tcover.formats.export import (
         build_missions,
         check_items,
         item_count,
@@ -593,15 +593,15 @@ def cmd_export(args: argparse.Namespace) -> int:
         nofly_paths,
         write_missions,
     )
-    from tcover.files import check_output_folder
-    from tcover.terrain import load_terrain
+    from tcover.formats.files import check_output_folder
+    from tcover.model.terrain import load_terrain
 
     check_output_folder(args.output)
     if args.write_solution is not None:
         if not args.simplify:
             raise InputError("--write-solution", "writes the simplified flight; add --simplify "
                              "(without it the solution file is already what is flown)")
-        from tcover.files import check_output_file
+        from tcover.formats.files import check_output_file
 
         check_output_file(args.write_solution, args.overwrite)  # before any work
     if args.altitude == "terrain" and args.format == "plan" and args.firmware == "px4":
@@ -633,7 +633,7 @@ def cmd_export(args: argparse.Namespace) -> int:
                   "it anyway)", file=sys.stderr)
             return EXIT_INVALID
     if args.simplify:
-        from tcover.simplify import simplify_solution
+        from tcover.formats.simplify import simplify_solution
 
         fits = None if args.max_items is None else (
             lambda flight, views: item_count(len(flight), len(views), fleet_cruise is not None)
@@ -665,7 +665,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         check_items(missions, args.max_items, simplified=args.simplify)
     nofly = None
     if not args.no_fence:
-        from tcover.nofly import nofly_mask, nofly_polygons
+        from tcover.formats.nofly import nofly_mask, nofly_polygons
 
         t = problem.terrain
         tolerance = max(t.dx, t.dy) if args.fence_tolerance is None else args.fence_tolerance
@@ -713,14 +713,14 @@ EXPOSURE_LAYERS = ("exposure", "ceiling", "hidden-agl")
 
 
 def cmd_exposure(args: argparse.Namespace) -> int:
-    from tcover.exposure import compute_exposure
-    from tcover.geo import write_raster
-    from tcover.problem import check_memory
-    from tcover.terrain import load_terrain, terrain_shape
+    from tcover.formats.geo import write_raster
+    from tcover.model.exposure import compute_exposure
+    from tcover.model.problem import check_memory
+    from tcover.model.terrain import load_terrain, terrain_shape
 
     if Path(args.output).suffix.lower() not in (".tif", ".tiff", ".npy"):
         raise InputError(args.output, "must end in .tif, .tiff or .npy")
-    from tcover.files import check_output_file
+    from tcover.formats.files import check_output_file
 
     check_output_file(args.output, args.overwrite)
     instance = read_instance(args.instance)
@@ -748,8 +748,8 @@ MAKE_INSTANCE_BUILD_NODES = 50_000
 
 def _dem_terrain(args: argparse.Namespace):
     """The DEM of ``make-instance`` loaded as its instance will load it."""
-    from tcover.instance import parse_instance
-    from tcover.terrain import load_terrain
+    from tcover.formats.instance import parse_instance
+    from tcover.model.terrain import load_terrain
 
     spec = {"file": str(Path(args.dem).resolve()),
             **{k: v for k, v in (("cell_size", args.cell_size), ("crs", args.crs),
@@ -824,7 +824,7 @@ def _describe_instance(args: argparse.Namespace) -> list[str]:
     """What ``make-instance`` built, for stderr: grid, CRS, cells, each outpost (and launch
     site) with its ground height, candidates and ``|S_c|`` (the model is built for small
     grids only)."""
-    from tcover.terrain import load_terrain
+    from tcover.model.terrain import load_terrain
 
     instance = read_instance(args.output)
     t = load_terrain(instance.terrain, instance.base_dir)
@@ -868,8 +868,8 @@ def _describe_instance(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_make_instance(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_file
-    from tcover.make_instance import make_instance
+    from tcover.formats.files import check_output_file
+    from tcover.formats.make_instance import make_instance
 
     check_output_file(args.output, args.overwrite)  # before the DEM is read
     outposts = [_floats(o, "--outpost", (3, 4)) for o in args.outpost]
@@ -878,7 +878,7 @@ def cmd_make_instance(args: argparse.Namespace) -> int:
         text = _make_instance_text(args, make_instance, outposts, launch)
     except InputError as exc:
         raise _explain_outside(exc, args, outposts, launch) from None
-    from tcover.files import write_text_atomic
+    from tcover.formats.files import write_text_atomic
 
     write_text_atomic(args.output, text, overwrite=args.overwrite)
     if not args.quiet:
@@ -907,8 +907,8 @@ def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launc
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from tcover.files import check_output_file, write_bytes_atomic
-    from tcover.plot import plot_map
+    from tcover.formats.files import check_output_file, write_bytes_atomic
+    from tcover.formats.plot import plot_map
 
     check_output_file(args.output, args.overwrite)  # before the model is built
     if args.coverage_by_uav and not args.solution:
@@ -923,7 +923,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     uavs = len(solution.uavs) if solution is not None and solution.uavs else None
     problem = build_problem(instance, uavs=uavs)
     if args.output.lower().endswith(".html"):
-        from tcover.plot import plot_html
+        from tcover.formats.plot import plot_html
 
         data = plot_html(problem, solution).encode("utf-8")
     else:

@@ -14,7 +14,7 @@ How it reaches the work:
 * Solvers poll ``current()`` in their loops (``expired()``), hand ``remaining()`` to the time
   limits of the libraries they call, and narrow it for a sub-step with :meth:`Deadline.within`
   (a heuristic's own cap): a narrowed deadline shares the interrupt flag of its parent.
-* The distance oracle (:mod:`tcover.distances`) checks ``current()`` before each batch of
+* The distance oracle (:mod:`tcover.model.distances`) checks ``current()`` before each batch of
   Dijkstra rows and raises :class:`DeadlineExpired`; rows finished before stay cached.  Solvers
   catch it where a partial result still makes a plan.
 * A blocking C call (HiGHS, CP-SAT) runs through :func:`wait_for`: in a worker thread while this

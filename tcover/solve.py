@@ -1,7 +1,7 @@
-"""Run a solver and turn its viewpoint orders into a :class:`~tcover.solution.Solution`.
+"""Run a solver and turn its viewpoint orders into a :class:`~tcover.formats.solution.Solution`.
 
 Solvers return candidate orders only; here they become flight polylines (the hidden shortest
-paths between consecutive stops, from :mod:`tcover.distances`), lengths (recomputed from the
+paths between consecutive stops, from :mod:`tcover.model.distances`), lengths (recomputed from the
 polylines) and coverage (what the visited viewpoints see of ``S_c``).  Orders that break the
 model — an unknown candidate, a route across components, a wrong number of UAVs — are a bug
 in the solver and raise :class:`SolverError`.
@@ -27,15 +27,15 @@ from typing import Any
 import numpy as np
 
 from tcover import deadline as deadlines
-from tcover.coverage import coverable_by
 from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
-from tcover.fleet import makespan
-from tcover.instance import Instance
-from tcover.missions import mission_plan, unreached_figures
-from tcover.problem import Problem
+from tcover.formats.instance import Instance
+from tcover.formats.solution import CoverageFigures, Solution, UAVPlan, polyline_length
+from tcover.model.coverage import coverable_by
+from tcover.model.fleet import makespan
+from tcover.model.missions import mission_plan, unreached_figures
+from tcover.model.problem import Problem
 from tcover.registry import get_solver, solver_names
-from tcover.solution import CoverageFigures, Solution, UAVPlan, polyline_length
 from tcover.solver import Solver, SolverResult, resolve_params
 
 
@@ -124,8 +124,8 @@ def check_before_build(solver: Solver, instance: Instance,
     warnings = []
     limit = values.get("max_viewpoints")
     if isinstance(limit, int):
-        from tcover.problem import candidate_budget
-        from tcover.terrain import terrain_shape
+        from tcover.model.problem import candidate_budget
+        from tcover.model.terrain import terrain_shape
 
         shape = terrain_shape(instance.terrain, instance.base_dir)  # the header only
         budget = candidate_budget(shape, instance)
@@ -204,7 +204,7 @@ def _jsonable(value: Any) -> Any:
 
 
 def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[UAVPlan, ...]:
-    """A fleet plan's sorties flown (:mod:`tcover.missions`), each checked against the limits
+    """A fleet plan's sorties flown (:mod:`tcover.model.missions`), each checked against the limits
     (a sortie that breaks one is a bug in the solver)."""
     fleet, starts = problem.instance.fleet, problem.start_nodes
     sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]

@@ -1,6 +1,6 @@
 """What a solver is: a small protocol that plug-ins match without inheriting (DESIGN.md §6).
 
-A solver takes the built :class:`~tcover.problem.Problem`, the number of UAVs, its parameters, a
+A solver takes the built :class:`~tcover.model.problem.Problem`, the number of UAVs, its parameters, a
 seed and a time limit, and returns for each UAV the ordered candidate viewpoints it visits.  It
 never computes geometry: :mod:`tcover.solve` turns the orders into flight polylines, lengths and
 coverage.  Solvers declare what they support and their parameters, so the CLI can refuse what a
@@ -132,7 +132,7 @@ class SolverResult:
     sorties
         For a fleet instance: one list per UAV of its sorties, each a list of candidate indices
         in visiting order (where each sortie takes off and lands follows from the fleet's rules,
-        :mod:`tcover.missions`); ``None`` makes every UAV fly one sortie, its route.
+        :mod:`tcover.model.missions`); ``None`` makes every UAV fly one sortie, its route.
     """
 
     routes: list[list[int]]

@@ -4,7 +4,7 @@ Nothing in the solution is trusted but its flight polylines and viewpoints.  Fro
 this recomputes, with the *plain reference* implementations (never the fast kernels):
 
 * every vertex is finite and inside the terrain — checked first, before any other work;
-* every flight segment, at *every* point (decided exactly, :mod:`tcover.hidden`), is at least
+* every flight segment, at *every* point (decided exactly, :mod:`tcover.model.hidden`), is at least
   ``clearance`` and at most ``max_agl`` above the bilinear terrain, and hidden from every
   outpost in range even ``margin`` higher up (less :data:`MARGIN_SLACK`); a point within the
   margin but still hidden is reported as a margin violation, a point in view as seen;
@@ -12,7 +12,7 @@ this recomputes, with the *plain reference* implementations (never the fast kern
   its start;
 * each UAV's length and the total, from the polylines;
 * what the viewpoints see (range, cones and sight lines by the reference rule, the 120° rule for
-  partial pairs by :func:`~tcover.visibility.views_opposite`), and so the coverage of ``S_c``
+  partial pairs by :func:`~tcover.model.visibility.views_opposite`), and so the coverage of ``S_c``
   for the instance's UAV count (or the count the caller gives), never the solution's own;
 * the claims: no more UAVs than that count, a lower bound no larger than the length, a gap that
   is the one the bound gives, ``optimal`` only with a bound equal to the length from a solver
@@ -32,12 +32,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcover.errors import InputError
-from tcover.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
-from tcover.instance import Instance
-from tcover.problem import Problem, build_problem, placed_sites
-from tcover.registry import get_solver
-from tcover.solution import Solution, polyline_length, viewpoint_vertices
-from tcover.visibility import (
+from tcover.formats.instance import Instance
+from tcover.formats.solution import Solution, polyline_length, viewpoint_vertices
+from tcover.model.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
+from tcover.model.problem import Problem, build_problem, placed_sites
+from tcover.model.visibility import (
     NORMAL_VIEW,
     PARTIAL_VIEW,
     terrain_targets,
@@ -45,11 +44,12 @@ from tcover.visibility import (
     view_kinds_reference_batch,
     views_opposite,
 )
+from tcover.registry import get_solver
 
 #: Metres of slack for comparing positions and corridor bounds.
 TOLERANCE = 1e-6
 #: Metres less than the margin by which flights are raised for the margin test: twice the
-#: build's (:data:`tcover.hidden.RAISE_SLACK`), so rounding differences between the two
+#: build's (:data:`tcover.model.hidden.RAISE_SLACK`), so rounding differences between the two
 #: implementations never turn a flight-graph edge into a violation.
 MARGIN_SLACK = 2e-6
 

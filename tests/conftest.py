@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from tcover.instance import parse_instance
-from tcover.problem import build_problem
-from tcover.terrain import Terrain, fill_nodata
+from tcover.formats.instance import parse_instance
+from tcover.model.problem import build_problem
+from tcover.model.terrain import Terrain, fill_nodata
 
 # Same input, same output: hypothesis draws the same examples on every run.
 settings.register_profile("tcover", derandomize=True, deadline=None, max_examples=60,
@@ -70,7 +70,7 @@ def build(inst: dict, **kwargs):
 @pytest.fixture(scope="session")
 def demo_problem():
     """The shipped demo instance, built."""
-    from tcover.instance import read_instance
+    from tcover.formats.instance import read_instance
 
     return build_problem(read_instance(ROOT / "instances" / "demo.json"))
 

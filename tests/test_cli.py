@@ -113,7 +113,7 @@ def test_solvers_lists_each_with_capabilities(capsys):
 
 
 def test_solve_prints_the_table_and_writes_the_solution(tmp_path, capsys):
-    from tcover.solution import read_solution
+    from tcover.formats.solution import read_solution
 
     out_file = tmp_path / "demo.solution.json"
     args = ["solve", str(ROOT / "instances" / "demo.json"), "--solver", "pdv", "--quiet",
@@ -400,13 +400,13 @@ def demo_solution(tmp_path_factory):
 
 
 def _geo_dem(path):
-    """The 20 × 24 GeoTIFF of tests/test_make_instance.py's ``geo`` (EPSG:4326)."""
+    """The 20 × 24 GeoTIFF of tests/formats/test_make_instance.py's ``geo`` (EPSG:4326)."""
     import numpy as np
 
     rasterio = pytest.importorskip("rasterio")
     from rasterio.transform import Affine
 
-    from tcover.generate import generate_heights
+    from tcover.model.generate import generate_heights
 
     heights = generate_heights("hills", 20, 24, relief=40, seed=3).astype(np.float32)
     with rasterio.open(path, "w", driver="GTiff", width=24, height=20, count=1,
@@ -521,8 +521,8 @@ def test_uncoverable_targets_lost_to_the_candidate_budget_are_counted_exactly(
             "(now 12) covers them")
     assert captured.err.splitlines() == [line]
     # Exactly those: with every flyable node a candidate they become coverable.
-    from tcover.instance import read_instance
-    from tcover.problem import build_problem
+    from tcover.formats.instance import read_instance
+    from tcover.model.problem import build_problem
 
     dense = build_problem(read_instance(_variant(tmp_path, "dense",
                                                  candidates={"stride": 1})))
@@ -566,7 +566,7 @@ def test_progress_is_at_most_one_line_a_second_and_says_it_is_still_working():
 
 
 def test_progress_does_not_change_the_plan_and_quiet_silences_it(tmp_path, capsys):
-    from tcover.solution import read_solution
+    from tcover.formats.solution import read_solution
 
     loud, quiet = tmp_path / "loud.json", tmp_path / "quiet.json"
     assert main(["solve", DEMO, "--solver", "decoupled-a", "-o", str(loud)]) == 0
@@ -589,7 +589,7 @@ def test_pdv_and_alns_say_how_far_they_got(tmp_path, capsys):
 
 
 def test_export_simplify_writes_the_flown_flight_as_a_solution(tmp_path, capsys, demo_solution):
-    from tcover.solution import read_solution
+    from tcover.formats.solution import read_solution
 
     kept = tmp_path / "simplified.solution.json"
     assert main(["export", DEMO, str(demo_solution), "--format", "geojson", "-o",

@@ -14,7 +14,7 @@ import instances
 from conftest import build
 from tcover import deadline
 from tcover.deadline import Deadline, DeadlineExpired, sigint_interrupts, wait_for
-from tcover.distances import DistanceOracle
+from tcover.model.distances import DistanceOracle
 
 
 def test_a_deadline_expires_by_time_or_by_interrupt():

@@ -177,7 +177,7 @@ def test_ctrl_c_stops_pdv_on_a_real_dem(tmp_path):
     lasts about 10 s and a Ctrl-C after 1 s lands inside the greedy; the geometry stays fast."""
     slow_searches = "\n".join([
         "import sys, time",
-        "from tcover.distances import DistanceOracle",
+        "from tcover.model.distances import DistanceOracle",
         "def slowed(real):",
         "    def method(self, *args, **kwargs):",
         "        time.sleep(0.03)",

@@ -13,7 +13,7 @@ from conftest import build
 from tcover import deadline
 from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
-from tcover.solution import format_solution
+from tcover.formats.solution import format_solution
 from tcover.solve import SolverError, solve, uav_plan
 from tcover.solver import Capabilities, Param, SolverResult
 

@@ -12,8 +12,8 @@ import instances
 from conftest import ROOT, build
 from tcover.cli import main
 from tcover.errors import InputError
-from tcover.instance import parse_instance
-from tcover.solution import UAVPlan, write_solution
+from tcover.formats.instance import parse_instance
+from tcover.formats.solution import UAVPlan, write_solution
 from tcover.solve import solve
 from tcover.verify import verify_solution
 
@@ -264,7 +264,7 @@ def test_optimal_needs_a_bound_equal_to_the_length(demo):
 
 
 def test_a_sliver_in_view_between_samples_is_a_violation():
-    """The range-circle case of tests/test_hidden.py as a plan: the verifier's own plain
+    """The range-circle case of tests/model/test_hidden.py as a plan: the verifier's own plain
     implementation finds the point in view."""
     heights = np.zeros((11, 31))
     heights[:, 10] = 10.0

@@ -45,7 +45,7 @@ def exhaustive_optimum(problem, uavs: int) -> float:
     """The shortest total length of at most ``uavs`` open paths (from the start positions,
     if any) whose viewpoints see all of ``S_c``, by enumerating every subset of the active
     candidates and every way to split and order it."""
-    from tcover.coverage import coverable_by
+    from tcover.model.coverage import coverable_by
 
     cands = problem.candidates
     coverage = problem.coverage_for(uavs)
@@ -146,7 +146,7 @@ def flow_optimum(problem, uavs: int) -> float:
     targets = np.flatnonzero(coverage.coverable)
     normal = vis.dense()[:, targets][nodes]
     partial = vis.dense(partial=True)[:, targets][nodes]
-    from tcover.visibility import views_opposite
+    from tcover.model.visibility import views_opposite
 
     for t, p in enumerate(targets):
         terms = [(y[k], 1.0) for k in np.flatnonzero(normal[:, t])]

@@ -70,10 +70,10 @@ def launch_site(instance_path: Path) -> tuple[float, float]:
     """Longitude and latitude (rounded to 1e-5°, about a metre) of the shared launch site of
     an instance's mission variants: the flyable node of its largest flight-graph component
     nearest that component's centroid (ties: the lowest node index)."""
-    from tcover.exposure import compute_exposure
-    from tcover.flight import build_flight_graph
-    from tcover.instance import read_instance
-    from tcover.terrain import load_terrain
+    from tcover.formats.instance import read_instance
+    from tcover.model.exposure import compute_exposure
+    from tcover.model.flight import build_flight_graph
+    from tcover.model.terrain import load_terrain
 
     instance = read_instance(instance_path)
     terrain = load_terrain(instance.terrain, instance.base_dir)

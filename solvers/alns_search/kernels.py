@@ -33,8 +33,8 @@ from numba import njit
 @njit(cache=True, inline="always")
 def opposite(a, b, opp):
     """Whether azimuths ``a`` and ``b`` (degrees, in ``[-180, 180]`` as
-    :func:`tcover.visibility.azimuths` gives them) are more than ``opp`` apart around the
-    circle — the arithmetic of :mod:`tcover.coverage`, whose ``% 360`` changes nothing for
+    :func:`tcover.model.visibility.azimuths` gives them) are more than ``opp`` apart around the
+    circle — the arithmetic of :mod:`tcover.model.coverage`, whose ``% 360`` changes nothing for
     such azimuths (a difference of 360 gives 0 either way) and is left out."""
     diff = abs(a - b)
     return min(diff, 360.0 - diff) > opp

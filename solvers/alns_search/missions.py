@@ -8,15 +8,15 @@ UAV time (``makespan``; length breaks ties) or the least length (``length``; tim
 among those whose every sortie keeps both limits.  A route no split fits is *infeasible*: the
 search rejects the move that made it.
 
-Sorties are flown as :mod:`tcover.missions` flies them: a UAV's first sortie takes off at its
+Sorties are flown as :mod:`tcover.model.missions` flies them: a UAV's first sortie takes off at its
 launch site, or without one at its first viewpoint; every later one where the previous landed
 (its base with ``return``); with ``return`` a sortie lands where it took off, else at its last
-viewpoint.  A sortie's seconds are :func:`tcover.fleet.sortie_time`'s: the take-off climb, the
+viewpoint.  A sortie's seconds are :func:`tcover.model.fleet.sortie_time`'s: the take-off climb, the
 legs, the landing descent and a capture per viewpoint.  The legs' metres and seconds come from
 the oracle's rows of the leg's first stop (``site_row``, ``site_time_rows``) — the polyline
 the library draws — except that a leg *into* a launch site is the launch site's tree reversed,
 as the library draws it.  Those figures are the library's to rounding; the plan the search
-returns is nevertheless checked with the library's own :func:`tcover.missions.mission_plan`
+returns is nevertheless checked with the library's own :func:`tcover.model.missions.mission_plan`
 (:meth:`Missions.exact_ok`), so a wrong figure can cost a move, never a limit.
 """
 
@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tcover.fleet import sortie_time  # noqa: F401  (the rule the figures here follow)
+from tcover.model.fleet import sortie_time  # noqa: F401  (the rule the figures here follow)
 
 #: Slack of the library's own limit check (:func:`tcover.solve._mission_plans`).
 REL_SLACK, ABS_SLACK = 1e-9, 1e-9
@@ -105,7 +105,7 @@ class Missions:
     """The fleet's rules for one search model (module docstring)."""
 
     def __init__(self, problem, model):
-        from tcover.missions import ground_height
+        from tcover.model.missions import ground_height
 
         fleet = problem.instance.fleet
         self.problem = problem
@@ -259,9 +259,9 @@ class Missions:
 
     def exact_key(self, sorties_orig) -> tuple[float, float] | None:
         """The key of a plan given as problem candidates per UAV per sortie, flown by
-        :func:`tcover.missions.mission_plan`; ``None`` when a sortie breaks a limit."""
-        from tcover.fleet import makespan
-        from tcover.missions import mission_plan
+        :func:`tcover.model.missions.mission_plan`; ``None`` when a sortie breaks a limit."""
+        from tcover.model.fleet import makespan
+        from tcover.model.missions import mission_plan
 
         self.exact_checks += 1
         starts = self.problem.start_nodes

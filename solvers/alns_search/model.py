@@ -6,7 +6,7 @@ components, :attr:`SearchModel.orig` maps them back) and *compact* target indice
 
 Views are kept as compressed lists both ways (:class:`Views`): per viewpoint the targets it sees
 normally and those it sees partially with the azimuth of the view on the target's tangent plane
-(the same :func:`tcover.visibility.azimuths` the library's coverage uses), and per target its
+(the same :func:`tcover.model.visibility.azimuths` the library's coverage uses), and per target its
 normal and partial viewers.  The 120° rule is then decided per target from the azimuths of its
 chosen partial viewers (:mod:`~solvers.alns_search.state`); pairs are never listed.
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tcover.visibility import azimuths
+from tcover.model.visibility import azimuths
 
 
 @dataclass

@@ -16,9 +16,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 sys.path.insert(0, str(ROOT))
 
-from tcover.instance import read_instance  # noqa: E402
-from tcover.problem import build_problem  # noqa: E402
-from tcover.solution import write_solution  # noqa: E402
+from tcover.formats.instance import read_instance  # noqa: E402
+from tcover.formats.solution import write_solution  # noqa: E402
+from tcover.model.problem import build_problem  # noqa: E402
 from tcover.solve import solve  # noqa: E402
 
 

@@ -1,0 +1,471 @@
+"""Ground-station missions and map files from a solution (``tcover export``).
+
+One file per mission, in WGS 84 longitude/latitude, with altitudes in one of three references
+(:data:`ALTITUDES`, ``--altitude``):
+
+- ``relative`` (the default; MAVLink frame 3, ``MAV_FRAME_GLOBAL_RELATIVE_ALT``): metres above
+  the mission's *home*, the ground under its take-off vertex -- where the vehicle is armed,
+  which is where PX4 and ArduPilot set home.  That is a fleet's launch site for a UAV's first
+  sortie (and, with ``return``, for every sortie); a later sortie without ``return`` takes off,
+  after its battery swap, where the previous one landed, and its altitudes are relative to that
+  ground.  The model's heights are differences of the DEM's own heights here, so the DEM's
+  vertical datum does not matter.
+- ``terrain`` (frame 10, ``MAV_FRAME_GLOBAL_TERRAIN_ALT``): metres above the terrain, the
+  vertex's altitude minus the DEM's height there (the model's AGL).  The autopilot follows its
+  own terrain data (ArduPilot: SRTM tiles from the ground station, or a rangefinder), not this
+  DEM; PX4 refuses the frame.
+- ``amsl`` (frame 0, ``MAV_FRAME_GLOBAL``): the DEM's heights, read by MAVLink as above mean
+  sea level -- only where the DEM's vertical datum is known (:mod:`tcover.formats.geo`).
+
+Each mission's home (the ``.plan``'s ``plannedHomePosition``, the WPL's row 0, GeoJSON's
+``home_ground_m``) carries the DEM's height of that ground, for display.  A plan without sorties
+(the paper's problem) has one mission per flying UAV, ``uav<k>.<ext>`` (k from 1); a fleet plan
+(DESIGN.md §9) one per sortie, ``uav<k>-s<j>.<ext>`` (sortie j of UAV k, both from 1), since
+each sortie is one battery and one upload.
+
+Every mission takes off vertically at its first flight vertex (a fleet's launch site for a
+UAV's first sortie), flies through every vertex of the hidden flight polyline (the corridor is
+hidden from the ground up to its ceiling, so the vertical climb and descent are hidden too),
+triggers the camera once at each viewpoint (``MAV_CMD_IMAGE_START_CAPTURE``), and lands at its
+last vertex (``MAV_CMD_NAV_LAND``).  With the fleet's ``return`` that last vertex is where it
+took off: the return leg is flown as waypoints along the hidden path, never as
+``MAV_CMD_NAV_RETURN_TO_LAUNCH``, whose straight line home at the autopilot's return altitude
+would leave the hidden corridor.  A fleet mission sets its cruise speed right after the
+take-off (``MAV_CMD_DO_CHANGE_SPEED``, ground speed, the fleet's ``speed.cruise``: the speed its
+flight time assumes); climb and descent rates are the autopilot's own parameters.
+
+- ``plan``: QGroundControl's JSON plan (``fileType: Plan``, version 1); NaN parameters are
+  written as ``null``, as QGroundControl does; the no-fly area (:mod:`tcover.formats.nofly`) as the
+  ``geoFence``'s exclusion polygons.
+- ``waypoints``: ``QGC WPL 110`` text (tab-separated; row 0 the home position), which
+  QGroundControl, Mission Planner and pymavlink read; unused parameters are 0.
+- ``geojson``: RFC 7946, one ``LineString`` (lon, lat, altitude) and one ``Point`` per viewpoint,
+  the reference in their properties.
+- ``kml``: a ``LineString`` and viewpoint placemarks, ``altitudeMode`` ``absolute`` for
+  ``amsl``, else ``relativeToGround`` with the model's height above the ground (KML has no
+  "above the launch point").
+
+Beside the missions, ``no-fly.geojson`` (and for KML ``no-fly.kml``) holds the same no-fly
+polygons as the ``.plan``'s fence.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import escape
+
+import numpy as np
+
+from tcover.errors import InputError
+from tcover.formats.files import write_text_atomic
+from tcover.formats.geo import Georeference
+from tcover.formats.solution import Solution, viewpoint_vertices
+from tcover.model.terrain import Terrain
+
+#: The formats, each also its files' extension.
+FORMATS = ("plan", "waypoints", "geojson", "kml")
+
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_MISSION = 2
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
+SPEED_TYPE_GROUNDSPEED = 1
+MAV_CMD_IMAGE_START_CAPTURE = 2000
+MAV_TYPE_QUADROTOR = 2
+FIRMWARE = {"px4": 12, "ardupilot": 3, "generic": 0}
+
+#: The altitude references (``--altitude``) and their MAVLink frames.
+ALTITUDES = {"relative": MAV_FRAME_GLOBAL_RELATIVE_ALT, "terrain": MAV_FRAME_GLOBAL_TERRAIN_ALT,
+             "amsl": MAV_FRAME_GLOBAL}
+#: KML's altitude mode per reference (KML cannot say "above the launch point").
+KML_MODES = {"relative": "relativeToGround", "terrain": "relativeToGround", "amsl": "absolute"}
+#: The name of the no-fly files beside the missions.
+NOFLY_NAME = "no-fly"
+
+
+def altitude_note(altitude: str, datum: str | None) -> str:
+    """One sentence: what a mission's altitudes are (written into the map files)."""
+    known = f"vertical datum {datum}" if datum else "vertical datum unknown"
+    if altitude == "relative":
+        return ("altitudes are metres above the mission's take-off point, its home where the "
+                "vehicle arms (MAVLink frame 3, MAV_FRAME_GLOBAL_RELATIVE_ALT); home_ground_m is "
+                f"the DEM's height there ({known})")
+    if altitude == "terrain":
+        return ("altitudes are metres above the terrain, the model's height above this DEM "
+                "(MAVLink frame 10, MAV_FRAME_GLOBAL_TERRAIN_ALT; the autopilot flies them over "
+                f"its own terrain data; DEM {known})")
+    return (f"altitudes are metres above mean sea level in the DEM's {known} (MAVLink frame 0, "
+            "MAV_FRAME_GLOBAL)")
+
+
+#: Kept for callers of the time before ``--altitude``: the ``amsl`` sentence.
+ALTITUDE_NOTE = altitude_note("amsl", None)
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One mission command; ``params`` are MAVLink's seven (NaN: unused/unchanged)."""
+
+    command: int
+    frame: int
+    params: tuple[float, float, float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Mission:
+    """One flight in WGS 84 (a UAV's, or one sortie of it): home on the ground, then the
+    items.  ``sortie`` (from 1) and ``flight_time_s`` only for a fleet plan's sorties."""
+
+    uav: int
+    home: tuple[float, float, float]  # lat, lon, the DEM's ground height there
+    items: tuple[MissionItem, ...]
+    path: np.ndarray  # (n, 3) lon, lat, altitude (in the reference) of the flight vertices
+    viewpoints: np.ndarray  # (k, 3) lon, lat, altitude (in the reference)
+    length_m: float
+    sortie: int | None = None
+    flight_time_s: float | None = None
+    cruise_speed: float | None = None
+    altitude: str = "relative"  # the reference, a key of ALTITUDES
+    datum: str | None = None  # the DEM's vertical datum, when known
+    path_agl: np.ndarray | None = None  # (n,) height above the DEM of each flight vertex
+    viewpoints_agl: np.ndarray | None = None  # (k,)
+
+    @property
+    def frame(self) -> int:
+        """The MAVLink frame of the mission's positions."""
+        return ALTITUDES[self.altitude]
+
+    @property
+    def name(self) -> str:
+        """``uav<k>`` or ``uav<k>-s<j>``: the file's name without its extension."""
+        return f"uav{self.uav}" + ("" if self.sortie is None else f"-s{self.sortie}")
+
+    @property
+    def title(self) -> str:
+        """``UAV k`` or ``UAV k sortie j``, for map files."""
+        return f"UAV {self.uav}" + ("" if self.sortie is None else f" sortie {self.sortie}")
+
+
+def item_count(vertices: int, viewpoints: int, change_speed: bool) -> int:
+    """Mission items (the home position not counted) of a flight with ``vertices`` vertices and
+    ``viewpoints`` camera triggers: take-off, the speed item of a fleet mission, a waypoint per
+    vertex, a trigger per viewpoint, landing."""
+    return 2 + int(change_speed) + vertices + viewpoints
+
+
+def _lonlatalt(points: np.ndarray, georef: Georeference) -> np.ndarray:
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    lon, lat = georef.to_lonlat(points[:, 0], points[:, 1])
+    return np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat), points[:, 2]])
+
+
+def _flights(solution: Solution):
+    """``(uav, sortie or None, flight, viewpoints, length, flight time or None)`` of every
+    mission: a plan's sorties when it states them, else each UAV that visits a viewpoint."""
+    for u, plan in enumerate(solution.uavs):
+        if plan.sorties is not None:
+            for k, sortie in enumerate(plan.sorties):
+                yield u, k, sortie.flight, sortie.viewpoints, sortie.length, sortie.flight_time_s
+        elif len(plan.viewpoints):
+            flight = plan.flight if len(plan.flight) else plan.viewpoints[:1]
+            yield u, None, flight, plan.viewpoints, plan.length, None
+
+
+def mission_paths(solution: Solution, fmt: str, folder: str | os.PathLike, *,
+                  overwrite: bool = False) -> list[Path]:
+    """The files :func:`write_missions` will write for this solution, refused now (before any
+    work) when one exists and not ``overwrite``."""
+    paths = [Path(folder) / (f"uav{u + 1}" + ("" if k is None else f"-s{k + 1}") + f".{fmt}")
+             for u, k, *_ in _flights(solution)]
+    if not overwrite:
+        for path in paths:
+            if path.exists():
+                raise InputError(str(path), "already exists (pass --overwrite to replace it)")
+    return paths
+
+
+def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *,
+                   fleet_cruise: float | None = None, altitude: str = "relative",
+                   datum: str | None = None) -> list[Mission]:
+    """The missions of a solution: one per sortie of a fleet plan, else one per UAV that flies
+    (a UAV with no viewpoints gets none).  ``fleet_cruise`` (m/s, the fleet's
+    ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off.  ``altitude`` is the
+    reference (module docstring; the caller checks that ``amsl`` has a ``datum``)."""
+    if altitude not in ALTITUDES:
+        raise InputError("--altitude", f"must be one of {', '.join(ALTITUDES)}, not {altitude!r}")
+    frame = ALTITUDES[altitude]
+    nan = float("nan")
+    missions = []
+    for u, k, flight, viewpoints, length, seconds in _flights(solution):
+        name = f"UAV {u + 1}" + ("" if k is None else f" sortie {k + 1}")
+        if not len(flight):
+            raise InputError("solution", f"{name}: the flight is empty")
+        shots = viewpoint_vertices(flight, viewpoints)
+        if None in shots:
+            raise InputError("solution", f"{name}: a viewpoint is not a vertex of its flight")
+        ground = terrain.height_at(flight[:, 0], flight[:, 1])
+        home_ground = float(ground[0])
+        path_agl = flight[:, 2] - ground
+        views_agl = viewpoints[:, 2] - terrain.height_at(viewpoints[:, 0], viewpoints[:, 1]) \
+            if len(viewpoints) else np.zeros(0)
+        # altitude of a point in the reference: absolute, above home, or above the ground
+        shift = {"amsl": np.zeros(len(flight)), "relative": np.full(len(flight), home_ground),
+                 "terrain": ground}[altitude]
+        alt_path = flight.copy()
+        alt_path[:, 2] = flight[:, 2] - shift
+        alt_views = viewpoints.copy()
+        if len(viewpoints):
+            alt_views[:, 2] = {"amsl": viewpoints[:, 2],
+                               "relative": viewpoints[:, 2] - home_ground,
+                               "terrain": views_agl}[altitude]
+        path = _lonlatalt(alt_path, georef)
+        views = _lonlatalt(alt_views, georef)
+        first, last = path[0], path[-1]
+        land_alt = float(ground[-1] - shift[-1]) if altitude != "terrain" else 0.0
+        items = [MissionItem(MAV_CMD_NAV_TAKEOFF, frame,
+                             (0.0, 0.0, 0.0, nan, first[1], first[0], first[2]))]
+        if fleet_cruise is not None:
+            items.append(MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
+                                     (float(SPEED_TYPE_GROUNDSPEED), float(fleet_cruise), -1.0,
+                                      0.0, 0.0, 0.0, 0.0)))
+        for v, (lon, lat, alt) in enumerate(path):
+            items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, frame,
+                                     (0.0, 0.0, 0.0, nan, lat, lon, alt)))
+            for _ in range(shots.count(v)):
+                items.append(MissionItem(MAV_CMD_IMAGE_START_CAPTURE, MAV_FRAME_MISSION,
+                                         (0.0, 0.0, 1.0, 0.0, nan, nan, nan)))
+        items.append(MissionItem(MAV_CMD_NAV_LAND, frame,
+                                 (0.0, 0.0, 0.0, nan, last[1], last[0], land_alt)))
+        missions.append(Mission(uav=u + 1, home=(first[1], first[0], home_ground),
+                                items=tuple(items), path=path, viewpoints=views,
+                                length_m=length, sortie=None if k is None else k + 1,
+                                flight_time_s=seconds, cruise_speed=fleet_cruise,
+                                altitude=altitude, datum=datum, path_agl=path_agl,
+                                viewpoints_agl=views_agl))
+    return missions
+
+
+def check_items(missions: list[Mission], max_items: int, *, simplified: bool = False) -> None:
+    """Refuse missions with more than ``max_items`` items, naming the first and its count.
+
+    Raises
+    ------
+    InputError
+        Naming ``--max-items``.
+    """
+    over = [m for m in missions if len(m.items) > max_items]
+    if not over:
+        return
+    first = over[0]
+    more = f" (and {len(over) - 1} more mission{'s' if len(over) > 2 else ''})" \
+        if len(over) > 1 else ""
+    hint = "even simplified as far as hidden chords go" if simplified else \
+        "--simplify replaces runs of vertices by hidden chords"
+    raise InputError("--max-items", f"{first.name} has {len(first.items):,} items, more than "
+                     f"{max_items:,}{more}; {hint}")
+
+
+def _json_number(value: float):
+    return None if np.isnan(value) else float(value)
+
+
+def fence_polygons(nofly, georef: Georeference) -> list[np.ndarray]:
+    """The no-fly polygons (:class:`tcover.formats.nofly.NoFly`, frame metres) as ``(n, 2)``
+    longitude/latitude rings, counter-clockwise, not closed."""
+    out = []
+    for ring in nofly.polygons:
+        lon, lat = georef.to_lonlat(ring[:, 0], ring[:, 1])
+        out.append(np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)]))
+    return out
+
+
+def format_plan(mission: Mission, *, firmware: str = "px4", cruise_speed: float = 15.0,
+                hover_speed: float = 5.0, fence: list[np.ndarray] | None = None) -> str:
+    """QGroundControl ``.plan`` JSON of one mission (a fleet mission's own cruise speed
+    replaces ``cruise_speed``); ``fence`` (longitude/latitude rings) become the geofence's
+    exclusion polygons."""
+    if mission.cruise_speed is not None:
+        cruise_speed = mission.cruise_speed
+    items = [{"type": "SimpleItem", "autoContinue": True, "command": item.command,
+              "doJumpId": k + 1, "frame": item.frame,
+              "params": [_json_number(p) for p in item.params]}
+             for k, item in enumerate(mission.items)]
+    polygons = [{"inclusion": False, "polygon": [[float(lat), float(lon)] for lon, lat in ring],
+                 "version": 1} for ring in (fence or [])]
+    plan = {"fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+            "mission": {"version": 2, "firmwareType": FIRMWARE[firmware],
+                        "vehicleType": MAV_TYPE_QUADROTOR, "cruiseSpeed": float(cruise_speed),
+                        "hoverSpeed": float(hover_speed), "plannedHomePosition": list(mission.home),
+                        "items": items},
+            "geoFence": {"version": 2, "circles": [], "polygons": polygons},
+            "rallyPoints": {"version": 2, "points": []}}
+    return json.dumps(plan, indent=1) + "\n"
+
+
+def format_waypoints(mission: Mission) -> str:
+    """``QGC WPL 110`` text of one mission: home in row 0 (frame 0, the DEM's ground height,
+    as QGroundControl writes it), then the items in the mission's frame."""
+    def row(seq, current, item):
+        params = [0.0 if np.isnan(p) else p for p in item.params]
+        cells = [seq, current, item.frame, item.command, *(repr(float(p)) for p in params), 1]
+        return "\t".join(str(c) for c in cells)
+
+    lat, lon, alt = mission.home
+    home = MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, (0, 0, 0, 0, lat, lon, alt))
+    lines = ["QGC WPL 110", row(0, 1, home)]
+    lines += [row(k + 1, 0, item) for k, item in enumerate(mission.items)]
+    return "\n".join(lines) + "\n"
+
+
+def _altitude_properties(mission: Mission) -> dict:
+    return {"altitude": altitude_note(mission.altitude, mission.datum),
+            "altitude_reference": mission.altitude, "mavlink_frame": mission.frame,
+            "home_ground_m": mission.home[2], "vertical_datum": mission.datum}
+
+
+def format_geojson(mission: Mission, crs_name: str) -> str:
+    """RFC 7946 GeoJSON of one mission: the path and its viewpoints, altitudes in the
+    mission's reference (its properties say which)."""
+    common = {"uav": mission.uav, **_altitude_properties(mission), "source_crs": crs_name}
+    if mission.sortie is not None:
+        common["sortie"] = mission.sortie
+    timing = {} if mission.flight_time_s is None else {"flight_time_s": mission.flight_time_s,
+                                                        "cruise_speed": mission.cruise_speed}
+    features = [{"type": "Feature", "geometry": {"type": "LineString",
+                                                 "coordinates": mission.path.tolist()},
+                 "properties": {**common, "kind": "path", "length_m": mission.length_m,
+                                "viewpoints": len(mission.viewpoints), **timing}}]
+    features += [{"type": "Feature", "geometry": {"type": "Point", "coordinates": v.tolist()},
+                  "properties": {**common, "kind": "viewpoint", "order": k + 1}}
+                 for k, v in enumerate(mission.viewpoints)]
+    return json.dumps({"type": "FeatureCollection", "features": features}, indent=1) + "\n"
+
+
+def _kml_points(mission: Mission, points: np.ndarray, agl: np.ndarray | None) -> np.ndarray:
+    """KML coordinates: absolute altitudes for ``amsl``, else heights above the ground."""
+    if mission.altitude == "amsl" or agl is None:
+        return points
+    return np.column_stack([points[:, :2], agl]) if len(points) else points
+
+
+def format_kml(mission: Mission) -> str:
+    """KML of one mission: the path and its viewpoints (``altitudeMode`` per reference)."""
+    def coords(points):
+        return " ".join(f"{lon!r},{lat!r},{alt!r}" for lon, lat, alt in points.tolist())
+
+    mode = KML_MODES[mission.altitude]
+    path = _kml_points(mission, mission.path, mission.path_agl)
+    views = _kml_points(mission, mission.viewpoints, mission.viewpoints_agl)
+    marks = [f"""  <Placemark><name>{mission.title} path ({mission.length_m:.1f} m)</name>
+   <LineString><altitudeMode>{mode}</altitudeMode><coordinates>{coords(path)}</coordinates></LineString>
+  </Placemark>"""]
+    marks += [f"""  <Placemark><name>{mission.title} viewpoint {k + 1}</name>
+   <Point><altitudeMode>{mode}</altitudeMode><coordinates>{coords(v[None])}</coordinates></Point>
+  </Placemark>""" for k, v in enumerate(views)]
+    shown = ("" if mission.altitude == "amsl" else
+             " This KML draws the same flight at its height above the ground (relativeToGround).")
+    return ("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n <Document>\n"
+            f"  <name>tcover {mission.title}</name>\n"
+            f"  <description>{escape(altitude_note(mission.altitude, mission.datum) + '.' + shown)}"
+            "</description>\n"
+            + "\n".join(marks) + "\n </Document>\n</kml>\n")
+
+
+def format_nofly_geojson(fence: list[np.ndarray], nofly, crs_name: str) -> str:
+    """RFC 7946 GeoJSON of the no-fly polygons: one ``Polygon`` feature each (closed,
+    counter-clockwise), the same as the ``.plan``'s geofence."""
+    features = []
+    for k, ring in enumerate(fence):
+        closed = np.vstack([ring, ring[:1]])
+        features.append({"type": "Feature",
+                         "geometry": {"type": "Polygon", "coordinates": [closed.tolist()]},
+                         "properties": {"kind": "no-fly", "inclusion": False, "polygon": k + 1,
+                                        "vertices": len(ring),
+                                        "tolerance_m": nofly.tolerances[k],
+                                        "source_crs": crs_name,
+                                        "meaning": "exposed ground: no altitude between the "
+                                        "floor and the ceiling is hidden from every outpost"}})
+    return json.dumps({"type": "FeatureCollection", "features": features}, indent=1) + "\n"
+
+
+def format_nofly_kml(fence: list[np.ndarray]) -> str:
+    """KML of the no-fly polygons, clamped to the ground."""
+    def coords(ring):
+        closed = np.vstack([ring, ring[:1]])
+        return " ".join(f"{lon!r},{lat!r}" for lon, lat in closed.tolist())
+
+    marks = [f"""  <Placemark><name>no-fly {k + 1}</name><styleUrl>#nofly</styleUrl>
+   <Polygon><altitudeMode>clampToGround</altitudeMode><outerBoundaryIs><LinearRing><coordinates>{coords(r)}</coordinates></LinearRing></outerBoundaryIs></Polygon>
+  </Placemark>""" for k, r in enumerate(fence)]
+    return ("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n <Document>\n"
+            "  <name>tcover no-fly area</name>\n"
+            "  <description>Exposed ground: outside the hidden corridor.</description>\n"
+            "  <Style id=\"nofly\"><LineStyle><color>ff1c1cd0</color><width>2</width></LineStyle>"
+            "<PolyStyle><color>551c1cd0</color></PolyStyle></Style>\n"
+            + "\n".join(marks) + "\n </Document>\n</kml>\n")
+
+
+def nofly_paths(fmt: str, folder: str | os.PathLike) -> list[Path]:
+    """The no-fly files written beside the missions of format ``fmt``."""
+    folder = Path(folder)
+    return [folder / f"{NOFLY_NAME}.geojson"] + ([folder / f"{NOFLY_NAME}.kml"]
+                                                  if fmt == "kml" else [])
+
+
+def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike, *,
+                   crs_name: str = "", overwrite: bool = False, nofly=None,
+                   georef: Georeference | None = None, **plan_options) -> list[Path]:
+    """Write ``<mission name>.<fmt>`` for every mission into ``folder``; returns the paths.
+    With ``nofly`` (:class:`tcover.formats.nofly.NoFly`, and the ``georef`` to place it), the
+    ``.plan``'s geofence holds its polygons and :func:`nofly_paths` are written too (not
+    among the returned paths).  Nothing is written when one of the files exists (unless
+    ``overwrite``)."""
+    if fmt not in FORMATS:
+        raise InputError("--format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
+    if not missions:
+        raise InputError("solution", "no UAV visits a viewpoint; there is nothing to export")
+    folder = Path(folder)
+    paths = [folder / f"{m.name}.{fmt}" for m in missions]
+    extra = nofly_paths(fmt, folder) if nofly is not None else []
+    if not overwrite:
+        for path in paths + extra:
+            if path.exists():
+                raise InputError(str(path), "already exists (pass --overwrite to replace it)")
+    fence = fence_polygons(nofly, georef) if nofly is not None else None
+    folder.mkdir(parents=True, exist_ok=True)
+    for mission, path in zip(missions, paths, strict=True):
+        text = {"plan": lambda m: format_plan(m, fence=fence, **plan_options),
+                "waypoints": format_waypoints,
+                "geojson": lambda m: format_geojson(m, crs_name),
+                "kml": format_kml}[fmt](mission)
+        write_text_atomic(path, text, overwrite=True)
+    if fence is not None:
+        write_text_atomic(extra[0], format_nofly_geojson(fence, nofly, crs_name), overwrite=True)
+        if fmt == "kml":
+            write_text_atomic(extra[1], format_nofly_kml(fence), overwrite=True)
+    return paths
+
+
+def export(solution: Solution, terrain: Terrain, georef: Georeference, fmt: str,
+           folder: str | os.PathLike, *, overwrite: bool = False,
+           fleet_cruise: float | None = None, altitude: str = "relative",
+           datum: str | None = None, nofly=None, **plan_options) -> list[Path]:
+    """Write one file per mission into ``folder`` (module docstring); returns the paths.
+    ``fleet_cruise`` is a fleet's cruise speed (it adds the speed item and replaces the
+    ``.plan``'s ``cruise_speed``); ``nofly`` the no-fly polygons for the geofence."""
+    if fmt not in FORMATS:
+        raise InputError("--format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
+    missions = build_missions(solution, terrain, georef, fleet_cruise=fleet_cruise,
+                              altitude=altitude, datum=datum)
+    return write_missions(missions, fmt, folder, crs_name=georef.crs_name, overwrite=overwrite,
+                          nofly=nofly, georef=georef, **plan_options)

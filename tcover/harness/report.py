@@ -1,0 +1,428 @@
+"""The benchmark report (``tcover report``): tables and figures recomputed from ``results.jsonl``.
+
+Only verified rows count.  Every comparison is *paired*: a case (instance, seed) enters a table
+row of ``m`` UAVs only when every method of that table verified on it, so all methods are
+averaged over the same terrains; the cases left out are counted in the report.
+
+- Table 1 (full visibility) and Table 2 (cones): per UAV count and method, the mean and sample
+  standard deviation of the total length, the mean coverage (seen / ``|S_c|``) and how much
+  shorter the method is than A (``decoupled-a``), as ``100 (mean_A - mean) / mean_A``, and
+  also as the mean of the per-case ratios, and the share of cases where it is shorter.  One
+  parameter setting per solver (:func:`one_setting`).
+- Fig. 4: mean total length against UAVs per method.
+- Figs. 5 and 6 (rows of ``pdv`` with an ``alpha`` override): per case (instance, UAVs, seed,
+  cone model) the alphas within 1e-9 relative of the shortest are *best* (ties count for each);
+  Fig. 5 the share of cases each alpha is best, Fig. 6 the distribution of the increase
+  ``100 (L(0.7) - L_best) / L_best``.
+- Runtime: per method and UAV count, mean, median and maximum solver seconds.
+- Gaps: where rows carry a certified optimum, ``(L - L*) / L*`` per method.
+
+A run retried after it erred has two rows; only the last row of each run counts
+(:func:`tcover.harness.bench.current_rows`): a superseded erred row is neither averaged nor listed as
+failed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+from tcover.errors import InputError
+from tcover.formats.files import write_bytes_atomic, write_text_atomic
+from tcover.harness.bench import CONFIG, current_rows, read_results
+
+#: The paper's names for the methods.
+PAPER_NAMES = {"decoupled-a": "A", "decoupled-b": "B", "pdv": "C"}
+BASELINE = "decoupled-a"
+FIXED_ALPHA = 0.7
+TIE = 1e-9
+FIG6_BINS = (0, 5, 10, 15, 20, 25, 30, math.inf)
+
+
+def label(solver: str) -> str:
+    return f"{solver} ({PAPER_NAMES[solver]})" if solver in PAPER_NAMES else solver
+
+
+def _order(solvers) -> list[str]:
+    """Methods in the paper's order A, B, C, then the others by name."""
+    rank = {"decoupled-a": 0, "decoupled-b": 1, "pdv": 2}
+    return sorted(set(solvers), key=lambda s: (rank.get(s, 3), s))
+
+
+def one_setting(rows: Sequence[dict]) -> list[dict]:
+    """The rows of one parameter setting per solver: its defaults (``params == {}``) if run,
+    else its only setting; a solver swept over several settings without its defaults is left
+    out (the alpha study reads those)."""
+    settings = defaultdict(set)
+    for r in rows:
+        settings[r["solver"]].add(json.dumps(r["params"], sort_keys=True))
+    chosen = {}
+    for solver, found in settings.items():
+        if "{}" in found:
+            chosen[solver] = "{}"
+        elif len(found) == 1:
+            chosen[solver] = next(iter(found))
+    return [r for r in rows if chosen.get(r["solver"]) == json.dumps(r["params"], sort_keys=True)]
+
+
+def settings_of(rows: Sequence[dict]) -> dict[str, dict]:
+    """The parameter values each solver's rows were run with (for the table notes)."""
+    return {r["solver"]: r["params"] for r in rows if r["params"]}
+
+
+def comparison(rows: Sequence[dict], cones: bool) -> dict:
+    """Table 1 (``cones`` False) or Table 2 (True): per UAV count, per method figures.
+
+    Returns ``{uavs: {"cases": n, "dropped": k, "methods": {solver: {...}}}}``.
+    """
+    chosen = one_setting([r for r in rows if r["cones"] == cones])
+    solvers = _order(r["solver"] for r in chosen)
+    table = {}
+    for m in sorted({r["uavs"] for r in chosen}):
+        by_case = defaultdict(dict)
+        for r in chosen:
+            if r["uavs"] == m:
+                by_case[(r["instance"], r["seed"])][r["solver"]] = r
+        complete = {c: runs for c, runs in by_case.items()
+                    if all(s in runs and runs[s]["verified"] for s in solvers)}
+        methods = {}
+        for s in solvers:
+            lengths = [runs[s]["length"] for runs in complete.values()]
+            if not lengths:
+                continue
+            cover = [runs[s]["seen"] / runs[s]["coverable"] if runs[s]["coverable"] else 1.0
+                     for runs in complete.values()]
+            entry = {"mean": statistics.mean(lengths),
+                     "std": statistics.stdev(lengths) if len(lengths) > 1 else 0.0,
+                     "coverage": statistics.mean(cover)}
+            if BASELINE in solvers:
+                base = [runs[BASELINE]["length"] for runs in complete.values()]
+                mean_base = statistics.mean(base)
+                entry["shorter_than_a"] = (100 * (mean_base - entry["mean"]) / mean_base
+                                           if mean_base > 0 else 0.0)
+                ratios = [100 * (b - x) / b for b, x in zip(base, lengths, strict=True) if b > 0]
+                entry["shorter_than_a_per_case"] = statistics.mean(ratios) if ratios else 0.0
+                entry["wins_vs_a"] = 100 * sum(x < b * (1 - TIE) for b, x in
+                                               zip(base, lengths, strict=True)) / len(base)
+            methods[s] = entry
+        coverable = [next(iter(runs.values()))["coverable"] for runs in complete.values()]
+        table[m] = {"cases": len(complete), "dropped": len(by_case) - len(complete),
+                    "coverable": statistics.mean(coverable) if coverable else 0.0,
+                    "methods": methods}
+    return table
+
+
+def by_family(rows: Sequence[dict], cones: bool) -> dict:
+    """Per terrain family and method, over every UAV count: cases, mean length, and against A
+    the mean per-case ratio and the share of cases shorter (rows without a family are left
+    out)."""
+    chosen = [r for r in one_setting([r for r in rows if r["cones"] == cones])
+              if r.get("family")]
+    solvers = _order(r["solver"] for r in chosen)
+    cases = defaultdict(dict)
+    for r in chosen:
+        cases[(r["family"], r["instance"], r["uavs"], r["seed"])][r["solver"]] = r
+    out: dict[str, dict] = {}
+    for family in sorted({k[0] for k in cases}):
+        complete = [runs for k, runs in cases.items() if k[0] == family
+                    and all(s in runs and runs[s]["verified"] for s in solvers)]
+        if not complete:
+            continue
+        out[family] = {}
+        for s in solvers:
+            entry = {"cases": len(complete),
+                     "mean": statistics.mean(runs[s]["length"] for runs in complete)}
+            if BASELINE in solvers and s != BASELINE:
+                pairs = [(runs[BASELINE]["length"], runs[s]["length"]) for runs in complete]
+                ratios = [100 * (b - x) / b for b, x in pairs if b > 0]
+                entry["shorter_than_a_per_case"] = statistics.mean(ratios) if ratios else 0.0
+                entry["wins_vs_a"] = 100 * sum(x < b * (1 - TIE) for b, x in pairs) / len(pairs)
+            out[family][s] = entry
+    return out
+
+
+def _alpha_cases(rows: Sequence[dict]) -> dict[tuple, dict[float, float]]:
+    cases: dict[tuple, dict[float, float]] = defaultdict(dict)
+    for r in rows:
+        if r["solver"] == "pdv" and set(r["params"]) == {"alpha"} and r["verified"]:
+            cases[(r["instance"], r["uavs"], r["seed"], r["cones"])][r["params"]["alpha"]] = \
+                r["length"]
+    alphas = {a for c in cases.values() for a in c}
+    return {k: v for k, v in cases.items() if set(v) == alphas}
+
+
+def alpha_study(rows: Sequence[dict]) -> dict | None:
+    """Figs. 5 and 6 from the ``alpha`` sweep, or ``None`` without one."""
+    cases = _alpha_cases(rows)
+    if not cases:
+        return None
+    alphas = sorted({a for c in cases.values() for a in c})
+    wins = dict.fromkeys(alphas, 0)
+    increases = []
+    for lengths in cases.values():
+        best = min(lengths.values())
+        for a, length in lengths.items():
+            if length <= best * (1 + TIE):
+                wins[a] += 1
+        if FIXED_ALPHA in lengths:
+            increases.append(100 * (lengths[FIXED_ALPHA] - best) / best if best > 0 else 0.0)
+    n = len(cases)
+    bins = []
+    for lo, hi in zip(FIG6_BINS, FIG6_BINS[1:], strict=False):
+        count = sum(lo <= x < hi for x in increases)
+        bins.append({"from": lo, "to": hi, "share": 100 * count / len(increases)
+                     if increases else 0.0})
+    return {"cases": n, "alphas": alphas,
+            "best_share": {a: 100 * wins[a] / n for a in alphas},
+            "increase_bins": bins,
+            "mean_increase": statistics.mean(increases) if increases else None,
+            "max_increase": max(increases) if increases else None}
+
+
+def runtimes(rows: Sequence[dict]) -> dict:
+    """Per (solver, UAVs, cone model): mean, median and max solver seconds of verified runs."""
+    groups = defaultdict(list)
+    for r in rows:
+        if r["verified"] and r.get("runtime_s") is not None:
+            groups[(r["solver"], r["uavs"], r["cones"])].append(r["runtime_s"])
+    return {k: {"runs": len(v), "mean": statistics.mean(v), "median": statistics.median(v),
+                "max": max(v)} for k, v in sorted(groups.items())}
+
+
+def gaps(rows: Sequence[dict]) -> dict | None:
+    """Per solver: mean and max gap to the certified optimum, or ``None`` without optima."""
+    groups = defaultdict(list)
+    for r in one_setting(rows):
+        if r["verified"] and r.get("optimum") is not None:
+            groups[r["solver"]].append((r["length"] - r["optimum"]) / r["optimum"]
+                                       if r["optimum"] > 0 else 0.0)
+    if not groups:
+        return None
+    return {s: {"runs": len(v), "mean": statistics.mean(v), "max": max(v)}
+            for s, v in ((s, groups[s]) for s in _order(groups))}
+
+
+def failures(rows: Sequence[dict]) -> list[dict]:
+    return [r for r in rows if not r["verified"]]
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+
+
+def _png(figure) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
+    return buffer.getvalue()
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def trend_figure(table: dict, title: str) -> bytes:
+    """Fig. 4: mean total length (with one standard deviation) against UAVs per method."""
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    markers = {"decoupled-a": "o", "decoupled-b": "s", "pdv": "^"}
+    solvers = _order(s for row in table.values() for s in row["methods"])
+    for k, s in enumerate(solvers):
+        ms = [m for m in table if s in table[m]["methods"]]
+        means = [table[m]["methods"][s]["mean"] for m in ms]
+        stds = [table[m]["methods"][s]["std"] for m in ms]
+        shift = 0.06 * (k - (len(solvers) - 1) / 2)  # side by side, so the bars stay readable
+        ax.errorbar([m + shift for m in ms], means, yerr=stds, marker=markers.get(s, "d"),
+                    capsize=3, elinewidth=1, alpha=0.9, label=label(s))
+    ax.set_xlabel("UAVs")
+    ax.set_ylabel("mean total length (m), ± one std")
+    ax.set_xticks(sorted(table))
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    data = _png(fig)
+    plt.close(fig)
+    return data
+
+
+def alpha_figures(study: dict) -> tuple[bytes, bytes]:
+    """Figs. 5 and 6 as PNG bytes."""
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    alphas = study["alphas"]
+    ax.bar([f"{a:g}" for a in alphas], [study["best_share"][a] for a in alphas],
+           color=["tab:orange" if a == FIXED_ALPHA else "tab:blue" for a in alphas])
+    ax.set_xlabel("alpha")
+    ax.set_ylabel("% of cases best (ties count for each)")
+    ax.set_title(f"Fig. 5: how often each alpha is best ({study['cases']} cases)")
+    ax.grid(axis="y", alpha=0.3)
+    fig5 = _png(fig)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    bins = study["increase_bins"]
+    names = [f"{b['from']:g}–{b['to']:g}" if math.isfinite(b["to"]) else f"≥{b['from']:g}"
+             for b in bins]
+    ax.bar(names, [b["share"] for b in bins])
+    ax.set_xlabel("% increase of alpha = 0.7 over the best alpha")
+    ax.set_ylabel("% of cases")
+    ax.set_title("Fig. 6: cost of fixing alpha = 0.7")
+    ax.grid(axis="y", alpha=0.3)
+    fig6 = _png(fig)
+    plt.close(fig)
+    return fig5, fig6
+
+
+# --------------------------------------------------------------------------------------------
+# Markdown
+
+
+def _comparison_md(table: dict, title: str, figure: str, settings: dict) -> list[str]:
+    has_base = any("shorter_than_a" in e for row in table.values() for e in row["methods"].values())
+    head = "| method | UAVs | cases | mean \\|S_c\\| | mean length m | std m | coverage |"
+    rule = "|---|---:|---:|---:|---:|---:|---:|"
+    if has_base:
+        head += " shorter than A (of means) | shorter than A (mean per case) | cases shorter than A |"
+        rule += "---:|---:|---:|"
+    lines = [f"## {title}", "", head, rule]
+    for m, row in table.items():
+        for s, e in row["methods"].items():
+            line = (f"| {label(s)} | {m} | {row['cases']} | {row['coverable']:.0f} | "
+                    f"{e['mean']:.1f} | {e['std']:.1f} | {100 * e['coverage']:.1f}% |")
+            if has_base:
+                line += (f" {e['shorter_than_a']:+.1f}% | {e['shorter_than_a_per_case']:+.1f}% | "
+                         f"{e['wins_vs_a']:.0f}% |" if s != BASELINE else " — | — | — |")
+            lines.append(line)
+    dropped = sum(row["dropped"] for row in table.values())
+    for s, params in settings.items():
+        given = ", ".join(f"{k} = {v}" for k, v in params.items())
+        lines += ["", f"{label(s)} ran with {given} (its other parameters at their defaults)."]
+    lines += ["", "`|S_c|` (targets to see) is the same for every method of a row; it grows with "
+              "the UAVs where the hidden region has several components, since each UAV flies "
+              "one component and more UAVs make more components active.",
+              "", f"Cases where some method failed to verify and so left out of the means: "
+              f"{dropped}.", "", f"![{title}]({figure})", ""]
+    return lines
+
+
+def _family_md(families: dict, title: str) -> list[str]:
+    lines = [f"## By terrain family ({title}, all UAV counts)", "",
+             "| family | method | cases | mean length m | shorter than A (mean per case) | "
+             "cases shorter than A |", "|---|---|---:|---:|---:|---:|"]
+    for family, methods in families.items():
+        for s, e in methods.items():
+            versus = (f"{e['shorter_than_a_per_case']:+.1f}% | {e['wins_vs_a']:.0f}%"
+                      if "wins_vs_a" in e else "— | —")
+            lines.append(f"| {family} | {label(s)} | {e['cases']} | {e['mean']:.1f} | {versus} |")
+    return lines + [""]
+
+
+def format_report(rows: Sequence[dict], commands: Sequence[dict], figures: dict[str, str]) -> str:
+    """The Markdown report; ``figures`` maps a section to its PNG file name."""
+    lines = ["# Benchmark report", "",
+             "Recomputed by `tcover report` from `results.jsonl`; lengths are verified total "
+             "path lengths in metres, runtimes the solver's seconds (model build excluded). "
+             "Means are over the same cases for every method (paired).", ""]
+    if commands:
+        lines += ["Written by:", ""]
+        for c in commands:
+            mach = c.get("machine", {})
+            lines.append(f"- `{c['command']}` ({c.get('engine', '?')}; {mach.get('host', '?')}, "
+                         f"{mach.get('cpus', '?')} CPUs, {mach.get('platform', '?')}, Python "
+                         f"{mach.get('python', '?')}; started {c.get('started', '?')})")
+        lines.append("")
+    verified = sum(r["verified"] for r in rows)
+    capped = sum(r["verified"] and r["status"] == "time_limit" for r in rows)
+    lines += [f"Runs: {len(rows)}; verified {verified} (of which {capped} stopped by a time "
+              f"limit, which makes them depend on the machine's speed); failed or erred "
+              f"{len(rows) - verified}.", ""]
+    for cones, title in ((False, "Table 1: full visibility"), (True, "Table 2: viewing cones")):
+        table = comparison(rows, cones)
+        if any(row["methods"] for row in table.values()):
+            chosen = one_setting([r for r in rows if r["cones"] == cones])
+            lines += _comparison_md(table, title, figures[f"trend-{cones}"], settings_of(chosen))
+    for cones, title in ((False, "full visibility"), (True, "viewing cones")):
+        families = by_family(rows, cones)
+        if len(families) > 1:
+            lines += _family_md(families, title)
+    study = alpha_study(rows)
+    if study:
+        lines += ["## The effect of alpha (Figs. 5 and 6)", "",
+                  f"{study['cases']} cases (instance, UAVs, seed) with every alpha verified.", "",
+                  "| alpha | % of cases best |", "|---:|---:|"]
+        lines += [f"| {a:g} | {study['best_share'][a]:.1f}% |" for a in study["alphas"]]
+        lines += ["", "| increase of alpha = 0.7 over the best | % of cases |", "|---|---:|"]
+        for b in study["increase_bins"]:
+            span = f"{b['from']:g}–{b['to']:g}%" if math.isfinite(b["to"]) else f"≥ {b['from']:g}%"
+            lines.append(f"| {span} | {b['share']:.1f}% |")
+        if study["mean_increase"] is not None:
+            lines += ["", f"Mean increase {study['mean_increase']:.2f}%, largest "
+                      f"{study['max_increase']:.2f}%."]
+        lines += ["", f"![Fig. 5]({figures['fig5']}) ![Fig. 6]({figures['fig6']})", ""]
+    found = gaps(rows)
+    if found:
+        lines += ["## Optimality gaps", "", "`(length - optimum) / optimum` against the "
+                  "certified optima.", "", "| method | runs | mean gap | max gap |",
+                  "|---|---:|---:|---:|"]
+        lines += [f"| {label(s)} | {g['runs']} | {100 * g['mean']:.2f}% | {100 * g['max']:.2f}% |"
+                  for s, g in found.items()]
+        lines.append("")
+    times = runtimes(rows)
+    if times:
+        lines += ["## Runtime", "", "| method | UAVs | cones | runs | mean s | median s | max s |",
+                  "|---|---:|---|---:|---:|---:|---:|"]
+        lines += [f"| {label(s)} | {m} | {'yes' if c else 'no'} | {t['runs']} | {t['mean']:.3f} | "
+                  f"{t['median']:.3f} | {t['max']:.3f} |" for (s, m, c), t in times.items()]
+        lines.append("")
+    bad = failures(rows)
+    if bad:
+        lines += ["## Failed runs", "", "| instance | method | params | UAVs | seed | why |",
+                  "|---|---|---|---:|---:|---|"]
+        for r in bad:
+            why = r.get("error") or "; ".join(r.get("violations", [])) or r["status"]
+            lines.append(f"| {r['instance']} | {r['solver']} | {r['params']} | {r['uavs']} | "
+                         f"{r['seed']} | {why} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(folder: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
+    """Write ``report.md`` and its figures into ``folder``; returns the paths written."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(str(folder), "is not a bench folder (tcover bench -o writes one)")
+    rows = current_rows(read_results(folder))  # a retried run: its last row supersedes
+    if not rows:
+        raise InputError(str(folder / "results.jsonl"), "has no results (run tcover bench first)")
+    if (folder / "report.md").exists() and not overwrite:
+        raise InputError(str(folder / "report.md"), "already exists (pass --overwrite to "
+                         "replace it)")
+    config = folder / CONFIG
+    commands = json.loads(config.read_text())["commands"] if config.exists() else []
+    figures, written = {}, []
+    for cones, name, title in ((False, "fig4.png", "Fig. 4: full visibility"),
+                               (True, "fig4-cones.png", "Fig. 4: viewing cones")):
+        table = comparison(rows, cones)
+        if any(row["methods"] for row in table.values()):
+            figures[f"trend-{cones}"] = name
+            write_bytes_atomic(folder / name, trend_figure(table, title), overwrite=True)
+            written.append(folder / name)
+    study = alpha_study(rows)
+    if study:
+        for name, data in zip(("fig5.png", "fig6.png"), alpha_figures(study), strict=True):
+            figures[name[:4]] = name
+            write_bytes_atomic(folder / name, data, overwrite=True)
+            written.append(folder / name)
+    write_text_atomic(folder / "report.md", format_report(rows, commands, figures),
+                      overwrite=True)
+    return [folder / "report.md", *written]
