@@ -1120,6 +1120,80 @@ def finish(tour, V, S, D, opp, active, m, mode, max_moves):
 
 
 @njit(cache=True)
+def transfer(tour, D, comp, m):
+    """Join the two paths of one component whose ends are closest, end to end (either one
+    reversed), and split the longest edge of any path, when the edge is longer than the join;
+    with an idle UAV only the split.  Free take-offs and landings only (``SYMMETRIC``: every
+    separator edge costs 0).  Returns ``(tour, changed)``; the viewpoints stay."""
+    K = D[0]
+    flat, offs = paths_of(tour, K, m)
+    idle = -1
+    for u in range(m):
+        if offs[u + 1] == offs[u]:
+            idle = u
+            break
+    ju, jv, a_last, b_first, join_cost = -1, -1, True, True, 0.0
+    if idle < 0:
+        join_cost = np.inf
+        for u in range(m):
+            s_u, e_u = flat[offs[u]], flat[offs[u + 1] - 1]
+            for v in range(u + 1, m):
+                s_v, e_v = flat[offs[v]], flat[offs[v + 1] - 1]
+                if comp[s_u] != comp[s_v]:
+                    continue
+                for ai in range(2):
+                    a = e_u if ai == 0 else s_u
+                    for bi in range(2):
+                        b = s_v if bi == 0 else e_v
+                        c = dist(a, b, D)
+                        if c < join_cost:
+                            join_cost, ju, jv, a_last, b_first = c, u, v, ai == 0, bi == 0
+        if ju < 0:
+            return tour, False
+        idle = jv
+    # The paths after the join (path jv empty, path ju = ju then jv), as flat2/offs2.
+    flat2 = np.empty(flat.size, dtype=np.int64)
+    offs2 = np.zeros(m + 1, dtype=np.int64)
+    n = 0
+    for w in range(m):
+        if w == ju:
+            for i in range(offs[ju + 1] - offs[ju]):
+                flat2[n] = flat[offs[ju] + i] if a_last else flat[offs[ju + 1] - 1 - i]
+                n += 1
+            for i in range(offs[jv + 1] - offs[jv]):
+                flat2[n] = flat[offs[jv] + i] if b_first else flat[offs[jv + 1] - 1 - i]
+                n += 1
+        elif w != jv:
+            for i in range(offs[w], offs[w + 1]):
+                flat2[n] = flat[i]
+                n += 1
+        offs2[w + 1] = n
+    su, si, gain = -1, -1, 0.0
+    for w in range(m):
+        for i in range(offs2[w], offs2[w + 1] - 1):
+            e = dist(flat2[i], flat2[i + 1], D)
+            if e > gain:
+                su, si, gain = w, i, e
+    if su < 0 or gain - join_cost <= EPS * max(1.0, gain):
+        return tour, False
+    out = np.empty(tour.size, dtype=np.int64)
+    n = 0
+    for w in range(m):
+        out[n] = K + w
+        n += 1
+        if w == su:
+            lo, hi = offs2[w], si + 1
+        elif w == idle:
+            lo, hi = si + 1, offs2[su + 1]
+        else:
+            lo, hi = offs2[w], offs2[w + 1]
+        for i in range(lo, hi):
+            out[n] = flat2[i]
+            n += 1
+    return out, True
+
+
+@njit(cache=True)
 def set_chosen(target, V, S, opp):
     """Make the chosen set equal ``target``; ``False`` when a coverage list must grow first
     (call again after growing)."""

@@ -175,10 +175,29 @@ class Plan:
                                    self.mode, True, True, True, MAX_MOVES))
 
     def finish(self) -> float:
-        """Drop the redundant viewpoints and run the local search; returns the cost."""
-        self.tour, cost = kn.finish(self.tour, self.cov.V, self.cov.S, self.D, self.cov.opp,
-                                  self.active, self.model.m, self.mode, MAX_MOVES)
-        return float(cost)
+        """Drop the redundant viewpoints and run the local search, then move UAVs between
+        components while that shortens the plan (:meth:`transfer`); returns the cost."""
+        while True:
+            self.tour, cost = kn.finish(self.tour, self.cov.V, self.cov.S, self.D,
+                                        self.cov.opp, self.active, self.model.m, self.mode,
+                                        MAX_MOVES)
+            if not self.transfer():
+                return float(cost)
+
+    def transfer(self) -> bool:
+        """One UAV leaves a component for another, or a component's paths are cut elsewhere
+        (:func:`~solvers.alns_search.kernels.transfer`): two paths of one component joined end
+        to end, a path split at its longest edge, when that is shorter.  The local search
+        cannot find this when every UAV flies (the join alone costs, and the two paths need not
+        be neighbours in the giant tour).  Free take-offs and landings only.  Returns whether
+        the plan changed (then its every node is active)."""
+        if self.mode != kn.SYMMETRIC or self.model.m < 2:
+            return False
+        self.tour, changed = kn.transfer(self.tour, self.D, self.model.component,
+                                         self.model.m)
+        if changed:
+            self.active[self.tour] = True
+        return bool(changed)
 
     def activate_all(self) -> None:
         self.active[self.tour] = True

@@ -223,6 +223,49 @@ def test_a_path_split_by_moving_its_separator_reaches_the_proven_optimum():
     assert solution.total_length == pytest.approx(1496.919367036796, rel=1e-9)
 
 
+def three_component_model(m=4, starts=None):
+    """Component 0: five points on a line with one 48 m gap; component 1: four points 1 m
+    apart; component 2: one point; no flight between components (``inf``)."""
+    pts = np.array([(0, 0), (1, 0), (2, 0), (50, 0), (51, 0),
+                    (1000, 0), (1001, 0), (1002, 0), (1003, 0), (5000, 0)], dtype=float)
+    component = np.array([0] * 5 + [1] * 4 + [2])
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    d[component[:, None] != component[None]] = np.inf
+    sep_out = None
+    if starts is not None:
+        sep_out = np.linalg.norm(np.asarray(starts, float)[:, None] - pts[None], axis=2)
+    model = SearchModel.from_matrix(d, [np.array([k]) for k in range(10)], 10, m=m,
+                                    sep_out=sep_out)
+    model.component = component
+    return model
+
+
+def test_a_uav_moves_to_the_component_where_it_saves_more():
+    """Every UAV flies: one path over the gap in component 0 (51 m), two in component 1
+    (1 m each, not neighbours in the giant tour), one in component 2.  Joining component 1's
+    paths costs 1 m and splitting the gap saves 48 m, but no move of the local search does
+    both (the join alone costs): the transfer does."""
+    model = three_component_model()
+    start = [[5, 6], [0, 1, 2, 3, 4], [7, 8], [9]]
+    plan = Plan(model, start)
+    plan.activate_all()
+    plan.improve()
+    assert plan.cost() == pytest.approx(53.0)
+    assert plan.transfer()
+    plan.improve()
+    assert plan.cost() == pytest.approx(6.0)
+    assert sorted(sorted(r) for r in plan.routes()) == [[0, 1, 2], [3, 4], [5, 6, 7, 8], [9]]
+    assert not plan.transfer()  # nothing left to gain
+    again = Plan(model, start)
+    assert again.finish() == pytest.approx(6.0)  # finish() transfers until nothing gains
+
+
+def test_no_transfer_when_uavs_start_at_given_positions():
+    model = three_component_model(starts=[(1000, 0), (0, 0), (1003, 0), (5000, 0)])
+    plan = Plan(model, [[5, 6], [0, 1, 2, 3, 4], [7, 8], [9]])
+    assert not plan.transfer()
+
+
 def test_exchange_between_paths():
     # each UAV holds a point of the other's cluster: exchanging them fixes both
     points = [(0, 0), (1, 0), (100, 0), (101, 0)]
