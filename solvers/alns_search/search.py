@@ -47,7 +47,7 @@ class Settings:
     iterations: int = 2000
     ruin: float = 0.2
     ruin_max: int = 12
-    ruin_min: int = 3
+    ruin_min: int = 6
     k: int = 8
     noise: float = 0.1
     accept: str = "annealing"
