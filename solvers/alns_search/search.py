@@ -91,17 +91,38 @@ def _descend(plan: Plan, settings: Settings, clock: Deadline, out: SearchResult)
         out.exchanges[key] += value
 
 
+def _operators(settings: Settings):
+    """The destroy and repair operators, their roulette wheel and their outcome counts."""
+    destroy = destroy_operators(settings.k)
+    repair = repair_operators(settings.noise)
+    wheel = RouletteWheel(len(destroy), len(repair), decay=settings.decay)
+    stats = {"destroy": {op.name: [0, 0, 0, 0] for op in destroy},
+             "repair": {op.name: [0, 0, 0, 0] for op in repair}}
+    return destroy, repair, wheel, stats
+
+
+def _operator_report(stats: dict, destroy, repair, wheel: RouletteWheel) -> dict:
+    """Per operator its uses and outcomes, and the final weights (for the statistics)."""
+    report = {
+        kind: {name: {"used": sum(c), "best": c[BEST], "better": c[BETTER],
+                      "accepted": c[ACCEPTED], "rejected": c[REJECTED]}
+               for name, c in table.items()}
+        for kind, table in stats.items()}
+    report["weights"] = {
+        "destroy": {op.name: round(float(w), 6) for op, w in zip(destroy, wheel.destroy,
+                                                                 strict=True)},
+        "repair": {op.name: round(float(w), 6) for op, w in zip(repair, wheel.repair,
+                                                                strict=True)}}
+    return report
+
+
 def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Deadline,
            started: float | None = None) -> SearchResult:
     """Improve ``plan`` (feasible: it sees every coverable target); on return it holds the
     best plan found."""
     started = time.perf_counter() if started is None else started
     out = SearchResult()
-    destroy = destroy_operators(settings.k)
-    repair = repair_operators(settings.noise)
-    wheel = RouletteWheel(len(destroy), len(repair), decay=settings.decay)
-    stats = {"destroy": {op.name: [0, 0, 0, 0] for op in destroy},
-             "repair": {op.name: [0, 0, 0, 0] for op in repair}}
+    destroy, repair, wheel, stats = _operators(settings)
     best_snap = plan.snapshot()
     best = current = plan.cost()
     accept = _acceptance(settings, current)
@@ -169,16 +190,7 @@ def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Dead
     plan.restore(best_snap)
     out.best = best
     out.seconds = time.perf_counter() - started
-    out.operators = {
-        kind: {name: {"used": sum(c), "best": c[BEST], "better": c[BETTER],
-                      "accepted": c[ACCEPTED], "rejected": c[REJECTED]}
-               for name, c in table.items()}
-        for kind, table in stats.items()}
-    out.operators["weights"] = {
-        "destroy": {op.name: round(float(w), 6) for op, w in zip(destroy, wheel.destroy,
-                                                                 strict=True)},
-        "repair": {op.name: round(float(w), 6) for op, w in zip(repair, wheel.repair,
-                                                                strict=True)}}
+    out.operators = _operator_report(stats, destroy, repair, wheel)
     return out
 
 
@@ -218,11 +230,7 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
     out = SearchResult()
     out.rejected_limits = 0
     out.balanced = 0
-    destroy = destroy_operators(settings.k)
-    repair = repair_operators(settings.noise)
-    wheel = RouletteWheel(len(destroy), len(repair), decay=settings.decay)
-    stats = {"destroy": {op.name: [0, 0, 0, 0] for op in destroy},
-             "repair": {op.name: [0, 0, 0, 0] for op in repair}}
+    destroy, repair, wheel, stats = _operators(settings)
     best_snap = plan.snapshot()
     best = current = best_key
     accept = _acceptance(settings, _scalar(current))
@@ -325,14 +333,5 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
     plan.restore(best_snap)
     out.best = best
     out.seconds = time.perf_counter() - started
-    out.operators = {
-        kind: {name: {"used": sum(c), "best": c[BEST], "better": c[BETTER],
-                      "accepted": c[ACCEPTED], "rejected": c[REJECTED]}
-               for name, c in table.items()}
-        for kind, table in stats.items()}
-    out.operators["weights"] = {
-        "destroy": {op.name: round(float(w), 6) for op, w in zip(destroy, wheel.destroy,
-                                                                 strict=True)},
-        "repair": {op.name: round(float(w), 6) for op, w in zip(repair, wheel.repair,
-                                                                strict=True)}}
+    out.operators = _operator_report(stats, destroy, repair, wheel)
     return out
