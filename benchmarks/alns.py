@@ -26,9 +26,9 @@ Parts (``--parts``, all by default):
 ``real``
     The real DEM ``instances/real/jacksboro.json`` from a cold start (model built, not timed;
     an empty distance cache for each solver): ``pdv``, ``decoupled-a`` and ``alns`` with a
-    120 s limit on the whole solve (``--real-seconds``); ``alns`` with a budget of 15,000
-    iterations (``--real-iterations``), which ends within the limit here, so that its plan does
-    not depend on the machine.
+    120 s limit on the whole solve (``--real-seconds``); ``alns`` at its default budget (three
+    starts of 2,000 iterations; ``--real-iterations`` sets the iterations per start), which ends
+    within the limit here, so that its plan does not depend on the machine.
 
 Every plan is verified with ``tcover verify``'s rules (:func:`tcover.verify.verify_solution`)
 and the report counts only verified lengths.  Runs are in one process, one after the other;
@@ -155,6 +155,7 @@ def run_one(store: Store, part: str, name: str, problem, instance, uavs: int, so
            "time_limit": time_limit}
     if solver == "alns":
         row |= {"iterations": stats.get("iterations"), "stopped_by": stats.get("stopped_by"),
+                "starts": len(stats.get("starts") or [None]),
                 "search_seconds": stats.get("search_seconds"),
                 "init_seconds": stats.get("init_seconds"), "init": stats.get("init"),
                 "init_lengths": stats.get("init_lengths"),
@@ -253,7 +254,7 @@ def run_real(store, seconds, iterations, progress):
     for solver in (*BASELINES, "alns"):
         if store.get("real", REAL.stem, instance.uavs, solver, 0) is None:
             problem.distances = DistanceOracle(problem.graph, problem.candidates.graph_node)
-        params = {"iterations": iterations} if solver == "alns" else {}
+        params = {"iterations": iterations} if solver == "alns" and iterations else {}
         run_one(store, "real", REAL.stem, problem, instance, instance.uavs, solver,
                 time_limit=seconds, params=params, progress=progress)
 
@@ -376,7 +377,9 @@ def report_suite(store, part) -> list[str]:
             "three verified); *shorter* compares the means; *longer* counts the cases where "
             "`alns` is longer than the better of `pdv` and `decoupled-a`; *it/s* is search "
             "iterations per second; *to 1%* the seconds from the start of the solve until the "
-            "best plan was within 1% of the final length.", "",
+            "best plan was within 1% of the final length; *last new best* counts the "
+            "iterations of the starts one after the other (each start has the whole budget).",
+            "",
             *_table(["UAVs", "cases", "pdv m", "decoupled-a m", "alns m", "shorter than pdv",
                      "shorter than decoupled-a", "longer", "alns viewpoints",
                      "pdv viewpoints", "alns s", "it/s", "to 1% s"], summary), "",
@@ -489,7 +492,8 @@ def report_real(store) -> list[str]:
     if "pdv" in rows and a["verified"]:
         lines += ["", f"`alns` is **{_shorter(a['length'], rows['pdv']['length'])}** shorter "
                   f"than `pdv` and {_shorter(a['length'], rows['decoupled-a']['length'])} "
-                  f"shorter than `decoupled-a`; {a['iterations']} iterations "
+                  f"shorter than `decoupled-a`; {a['iterations']} iterations in "
+                  f"{a.get('starts', 1)} starts "
                   f"({a['iterations'] / a['search_seconds']:.1f} per second) after "
                   f"{a['init_seconds']:.1f} s of initial plans (start: {a['init']}), "
                   f"{a['distance_rows']} distance rows; within 1% of its final length after "
@@ -525,8 +529,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=1,
                         help="milp and bounds runs at a time (processes)")
     parser.add_argument("--real-seconds", type=float, default=120.0)
-    parser.add_argument("--real-iterations", type=int, default=15000,
-                        help="alns's budget on the real DEM (sized to end within the limit)")
+    parser.add_argument("--real-iterations", type=int, default=None,
+                        help="alns's iterations per start on the real DEM (default: its own)")
     parser.add_argument("--cones-from", default=None, metavar="FOLDER",
                         help="take the cones part from this tcover bench folder "
                              "(reports/table2) instead of running it")

@@ -22,6 +22,13 @@ them shorter while they keep seeing every coverable target.
    record-to-record) acceptance, adaptive operator weights; the set-exchange descent on new
    best plans.
 
+5. **Independent starts** (``starts``): the search runs that many times from the polished
+   plan, each with its own random stream and the whole ``iterations``, and the best plan is
+   kept (:func:`~solvers.alns_search.search.best_of_starts`).  A search that settles in a poor
+   basin tends to stay there however long it runs (s45-37-undulations-r80 with 5 UAVs: 10%
+   above ``milp``'s proven optimum at 2,000 and at 8,000 iterations from seed 0); another
+   stream from the same plan often does not.  Start 0 is the single search itself.
+
 Distances come from the model's oracle only, as rows from the viewpoints that enter a tour
 (:class:`~solvers.alns_search.model.DistanceRows`), never a matrix over all candidates.
 
@@ -44,7 +51,8 @@ from solvers.alns_search.missions import Missions
 from solvers.alns_search.model import SearchModel
 from solvers.alns_search.operators import exchange_descent
 from solvers.alns_search.plan import Plan
-from solvers.alns_search.search import Settings, search, search_missions
+from solvers.alns_search.routing import EPS
+from solvers.alns_search.search import Settings, best_of_starts, search, search_missions
 from solvers.decoupled_a import DecoupledASolver
 from solvers.pdv import PDVSolver
 from tcover import deadline
@@ -88,6 +96,8 @@ class ALNSSolver:
         Param("decay", float, 0.8, "operator weights: share kept at each update", 0.0, 1.0),
         Param("restart", int, 0, "back to the best plan after this many iterations without "
               "a new one (0: never)", 0, 100_000_000),
+        Param("starts", int, 3, "independent searches from the polished plan, each with its "
+              "own random stream and the full iterations; the best is kept", 1, 10_000),
     )
 
     def available(self) -> bool:
@@ -177,9 +187,11 @@ class _Run:
                 start_worse=float(self.params["start_worse"]),
                 end_worse=float(self.params["end_worse"]), decay=float(self.params["decay"]),
                 restart=int(self.params["restart"]))
-            rng = np.random.default_rng(self.seed)
             self.clock.note("alns: search")
-            result = search(plan, settings, rng, search_clock, started=start)
+            result = best_of_starts(
+                plan, int(self.params["starts"]), self.seed, search_clock,
+                lambda p, rng: search(p, settings, rng, search_clock, started=start),
+                lambda a, b: a < b - EPS)
         except DeadlineExpired:  # in the polish: the best complete plan as it stands
             plan = min(feasible.values(), key=lambda p: p.cost())
             result = None
@@ -190,7 +202,8 @@ class _Run:
                          accepted=result.accepted, operators=result.operators,
                          exchanges=result.exchanges, trajectory=result.trajectory,
                          trajectory_seconds=result.trajectory_seconds,
-                         search_seconds=result.seconds - init_seconds)
+                         search_seconds=result.seconds - init_seconds,
+                         starts=result.starts, best_start=result.winner)
         else:
             stats.update(iterations=0, stopped_by="time_limit")
         stats.update(length=plan.cost(), distance_rows=model.rows.count - 2 * model.m)
@@ -332,10 +345,13 @@ class _MissionRun:
                 confirmed = self._exact(missions, plan)
                 if confirmed is not None:
                     self.clock.note("alns: search")
-                    result = search_missions(plan, missions, self._settings(),
-                                             np.random.default_rng(self.seed), search_clock,
-                                             confirmed, lambda p: self._exact(missions, p),
-                                             started=start)
+                    settings = self._settings()
+                    result = best_of_starts(
+                        plan, int(self.params["starts"]), self.seed, search_clock,
+                        lambda p, rng: search_missions(
+                            p, missions, settings, rng, search_clock, confirmed,
+                            lambda q: self._exact(missions, q), started=start),
+                        _lex_better)
             except DeadlineExpired:
                 result = None
             if result is not None:
@@ -351,7 +367,8 @@ class _MissionRun:
                          trajectory_seconds=result.trajectory_seconds,
                          search_seconds=result.seconds - init_seconds,
                          rejected_by_limits=result.rejected_limits,
-                         balance_moves=result.balanced)
+                         balance_moves=result.balanced, starts=result.starts,
+                         best_start=result.winner)
         else:
             stats.update(iterations=0, stopped_by="time_limit" if self.clock.expired()
                          else "no search")

@@ -2101,7 +2101,8 @@ class _MILPRun:
     def _heuristic_routes(self, data: CoverData, pdv: SolverResult):
         """The covering plans of ``pdv`` (run before, with the run's deadline: it is the
         fallback), then ``decoupled-b``, a short ``decoupled-a`` and ``alns`` at its default
-        budget while time is left, in model indices: candidates for the first incumbent (an
+        budget but one start (one search: the other starts would take a share of the limit
+        the proof needs) while time is left, in model indices: candidates for the first incumbent (an
         upper bound for reduced-cost fixing and for pruning: the closer it is to the optimum,
         the sooner the proof).  Plans that do not see all of ``S_c`` are skipped."""
         from solvers.alns import ALNSSolver
@@ -2111,7 +2112,7 @@ class _MILPRun:
         index = {int(c): k for k, c in enumerate(data.cand)}
         runs = [("decoupled-b", DecoupledBSolver(), {}),
                 ("decoupled-a", DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0}),
-                ("alns", ALNSSolver(), resolve_params(ALNSSolver()))]
+                ("alns", ALNSSolver(), resolve_params(ALNSSolver(), {"starts": 1}))]
         results = [("pdv", pdv)]
         for name, solver, params in runs:
             if self.clock.expired():

@@ -11,6 +11,10 @@ descent (:func:`~solvers.alns_search.operators.exchange_descent`), at most once 
 many iterations without a new best.  With closed paths and no launch sites, a tenth of the
 iterations first move an anchor along its tour (:meth:`~solvers.alns_search.plan.Plan.rebase`).
 
+:func:`best_of_starts` runs several such searches from the same plan, each with its own random
+stream (:func:`start_rng`), and keeps the best: one search that settles in a poor basin stays
+there however long it runs, while another stream from the same start often does not.
+
 The iteration budget decides the work; the deadline only caps it (``stopped_by:
 "time_limit"``).  Distance rows asked for by an insertion may raise
 :class:`~tcover.deadline.DeadlineExpired`: the iteration is undone and the search ends.
@@ -69,6 +73,8 @@ class SearchResult:
     accepted: int = 0
     exchanges: dict = field(default_factory=lambda: {"swaps": 0, "merges": 0})
     seconds: float = 0.0
+    starts: list = field(default_factory=list)  # per start, by best_of_starts
+    winner: int = 0  # the start whose plan is kept
 
 
 def _acceptance(settings: Settings, reference: float):
@@ -191,6 +197,79 @@ def search(plan: Plan, settings: Settings, rng: np.random.Generator, clock: Dead
     out.best = best
     out.seconds = time.perf_counter() - started
     out.operators = _operator_report(stats, destroy, repair, wheel)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Independent starts
+
+
+def start_rng(seed: int, start: int) -> np.random.Generator:
+    """The random stream of start ``start``: start 0 draws from ``seed`` itself (one start is
+    exactly the single search), start ``s > 0`` from ``SeedSequence([seed, s])``."""
+    return np.random.default_rng(seed if start == 0 else [seed, start])
+
+
+def best_of_starts(plan: Plan, starts: int, seed: int, clock: Deadline, run, better
+                   ) -> SearchResult:
+    """Up to ``starts`` searches ``run(plan, rng)`` (:func:`search` or
+    :func:`search_missions` with their other arguments bound), each from ``plan`` as given and
+    with :func:`start_rng`'s stream; on return ``plan`` holds the best one's plan
+    (``better(a, b)``: result ``a``'s best beats ``b``'s; the earlier start on a tie).
+
+    The clock caps them all together: a start that it stops ends the run.  The statistics are
+    :func:`merge_starts`'s.
+    """
+    base = plan.snapshot()
+    results: list[SearchResult] = []
+    kept = None  # (index, snapshot) of the best start so far
+    for s in range(starts):
+        if s:
+            if clock.expired():
+                results[-1].stopped_by = "time_limit"
+                break
+            plan.restore(base)
+        result = run(plan, start_rng(seed, s))
+        results.append(result)
+        if kept is None or better(result.best, results[kept[0]].best):
+            kept = (s, plan.snapshot())
+        if result.stopped_by == "time_limit":
+            break
+    plan.restore(kept[1])
+    return merge_starts(results, kept[0], better)
+
+
+def merge_starts(results: list[SearchResult], winner: int, better) -> SearchResult:
+    """One :class:`SearchResult` for several starts: iterations, acceptances, exchanges and
+    operator outcomes summed; the trajectory is the best so far over all of them, its
+    iterations counted on from start to start; the operator weights are the winner's; and
+    ``starts`` lists each start's iterations, best and why it stopped."""
+    out = SearchResult(best=results[winner].best, seconds=results[-1].seconds)
+    out.stopped_by = "time_limit" if any(r.stopped_by == "time_limit" for r in results) \
+        else results[-1].stopped_by
+    done = 0
+    for result in results:
+        for (it, value), seconds in zip(result.trajectory, result.trajectory_seconds,
+                                        strict=True):
+            if not out.trajectory or better(value, out.trajectory[-1][1]):
+                out.trajectory.append([done + it, value])
+                out.trajectory_seconds.append(seconds)
+        done += result.iterations
+        out.accepted += result.accepted
+        for key, value in result.exchanges.items():
+            out.exchanges[key] += value
+    out.iterations = done
+    out.operators = {kind: {name: {what: sum(r.operators[kind][name][what] for r in results)
+                                   for what in counts}
+                            for name, counts in table.items()}
+                     for kind, table in results[winner].operators.items() if kind != "weights"}
+    out.operators["weights"] = results[winner].operators["weights"]
+    for extra in ("rejected_limits", "balanced"):
+        if hasattr(results[0], extra):
+            setattr(out, extra, sum(getattr(r, extra) for r in results))
+    out.starts = [{"iterations": r.iterations, "best": r.best, "stopped_by": r.stopped_by}
+                  for r in results]
+    out.winner = winner
     return out
 
 

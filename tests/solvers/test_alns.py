@@ -24,6 +24,7 @@ from solvers.alns_search.accept import (
 from solvers.alns_search.model import SearchModel, Views
 from solvers.alns_search.operators import exchange_descent, try_exchange
 from solvers.alns_search.plan import Infeasible, Plan
+from solvers.alns_search.search import start_rng
 from solvers.alns_search.state import CoverageState, recount
 from tcover.errors import InputError
 from tcover.formats.instance import read_instance
@@ -465,7 +466,8 @@ def test_plans_verify_see_everything_and_are_no_longer_than_the_start(case):
     stats = solution.statistics
     assert solution.total_length <= min(stats["init_lengths"].values()) + 1e-6
     assert solution.total_length == pytest.approx(stats["length"], rel=1e-9)
-    assert stats["iterations"] == 300 and stats["stopped_by"] == "iterations"
+    assert stats["iterations"] == 3 * 300  # the default: three starts of 300
+    assert stats["stopped_by"] == "iterations"
     assert set(stats["operators"]["destroy"]) == {"random", "related", "worst", "segment",
                                                   "overlap", "swap", "merge"}
 
@@ -496,11 +498,64 @@ def test_iterations_zero_is_the_polished_start():
     assert polished.statistics["init"] == "pdv"
 
 
+def test_start_zero_draws_from_the_seed_itself_and_the_others_from_their_own_streams():
+    first = [start_rng(7, s).random() for s in range(3)]
+    assert first[0] == np.random.default_rng(7).random()
+    assert len(set(first)) == 3
+    assert start_rng(7, 2).random() == first[2]  # deterministic
+
+
+def test_more_starts_keep_the_best_search_and_report_each():
+    problem = build(instances.NAMED["cones"]())
+    one = solve(problem, "alns", seed=5, params={"iterations": 150, "starts": 1})
+    three = solve(problem, "alns", seed=5, params={"iterations": 150, "starts": 3})
+    stats = three.statistics
+    assert [s["iterations"] for s in stats["starts"]] == [150, 150, 150]
+    assert stats["iterations"] == 450 and stats["stopped_by"] == "iterations"
+    # start 0 is the single search, to the last digit; the plan kept is the best start's
+    assert stats["starts"][0]["best"] == one.statistics["length"]
+    bests = [s["best"] for s in stats["starts"]]
+    assert stats["length"] == min(bests) == bests[stats["best_start"]]
+    assert three.total_length <= one.total_length + 1e-9
+    assert verify_solution(problem.instance, three, problem).valid
+    lengths = [value for _, value in stats["trajectory"]]
+    its = [it for it, _ in stats["trajectory"]]
+    assert lengths == sorted(lengths, reverse=True) and len(set(lengths)) == len(lengths)
+    assert its == sorted(its) and its[-1] <= 450
+    assert lengths[-1] == pytest.approx(stats["length"])
+    def used(solution):
+        return sum(v["used"] for v in solution.statistics["operators"]["destroy"].values())
+
+    assert used(one) < used(three) <= 450  # summed over the starts
+
+
+def test_a_second_start_leaves_the_basin_the_first_stays_in():
+    """suite45's s45-37 with 5 UAVs: the search from seed 0 stays 10% above milp's proven
+    optimum (715.88 m, reports/alns.md) whatever its iterations; another stream reaches it."""
+    problem = build_problem(read_instance(ROOT / "instances" / "suite45" /
+                                          "s45-37-undulations-r80.json"))
+    one = solve(problem, "alns", uavs=5, seed=0, params={"starts": 1})
+    three = solve(problem, "alns", uavs=5, seed=0)  # the default: 3 starts
+    assert one.total_length > 780.0
+    assert three.total_length == pytest.approx(715.88, abs=0.01)
+    assert three.statistics["best_start"] > 0
+
+
+def test_the_clock_caps_all_starts_together():
+    problem = build(instances.NAMED["small-hills"]())
+    capped = solve(problem, "alns", params={"iterations": 10**7, "max_seconds": 0.3,
+                                            "starts": 4})
+    assert capped.status == "time_limit"
+    assert len(capped.statistics["starts"]) == 1  # the first start had the whole budget
+    assert verify_solution(problem.instance, capped, problem).valid
+
+
 @pytest.mark.parametrize("given, key", [(["init=greedy"], "--param init"),
                                         (["iterations=-1"], "--param iterations"),
                                         (["accept=tabu"], "--param accept"),
                                         (["ruin=1.5"], "--param ruin"),
-                                        (["k=0"], "--param k")])
+                                        (["k=0"], "--param k"),
+                                        (["starts=0"], "--param starts")])
 def test_parameters_are_range_checked(given, key):
     problem = build(instances.NAMED["small-hills-25"]())
     with pytest.raises(InputError, match=key):

@@ -201,6 +201,19 @@ def test_the_same_seed_gives_the_same_plan():
     assert text(first) == text(again)
 
 
+@pytest.mark.parametrize("objective", ["length", "makespan"])
+def test_more_starts_give_a_mission_no_worse_and_start_zero_is_the_single_search(objective):
+    fleet = {"launch": [150, 10], "return": True, "endurance": 70, "sorties": 3,
+             "objective": objective}
+    _, one = run(line(fleet, uavs=2), params={**FEW, "starts": 1})
+    _, three = run(line(fleet, uavs=2), params={**FEW, "starts": 3})
+    starts = three.statistics["starts"]
+    assert len(starts) == 3 and three.statistics["iterations"] == 450
+    assert starts[0]["best"] == one.statistics["key"]
+    assert no_worse(key(three, objective), key(one, objective))
+    assert all(s.flight_time_s <= 70 for p in three.uavs for s in p.sorties)
+
+
 # --------------------------------------------------------------------------------------------
 # Every capability on random instances: verified, never worse than pdv on the objective
 

@@ -101,9 +101,10 @@ def test_statistics_report_cuts_and_bounds():
 
 def test_the_first_incumbent_is_the_shortest_heuristic_plan_alns_included():
     """small-13-hills: pdv is 63% and decoupled-a 22% above the optimum, alns at it; milp
-    starts from alns's plan (a better first incumbent fixes more columns and prunes more)."""
+    starts from alns's plan (a better first incumbent fixes more columns and prunes more),
+    alns's at one start."""
     problem = build(instances.small_suite("small-13-hills")())
-    alns = solve(problem, "alns")
+    alns = solve(problem, "alns", params={"starts": 1})
     solution = solve(problem, "milp", time_limit=60)
     first = solution.statistics["first_incumbent"]
     assert first["solver"] == "alns"
