@@ -179,14 +179,7 @@ class _Run:
             except DeadlineExpired:
                 plan.restore(snap)
             self.stats["init_polished_length"] = plan.cost()
-            settings = Settings(
-                iterations=int(self.params["iterations"]), ruin=float(self.params["ruin"]),
-                ruin_max=int(self.params["ruin_max"]), ruin_min=int(self.params["ruin_min"]),
-                k=int(self.params["k"]),
-                noise=float(self.params["noise"]), accept=self.params["accept"],
-                start_worse=float(self.params["start_worse"]),
-                end_worse=float(self.params["end_worse"]), decay=float(self.params["decay"]),
-                restart=int(self.params["restart"]))
+            settings = search_settings(self.params)
             self.clock.note("alns: search")
             result = best_of_starts(
                 plan, int(self.params["starts"]), self.seed, search_clock,
@@ -345,7 +338,7 @@ class _MissionRun:
                 confirmed = self._exact(missions, plan)
                 if confirmed is not None:
                     self.clock.note("alns: search")
-                    settings = self._settings()
+                    settings = search_settings(self.params)
                     result = best_of_starts(
                         plan, int(self.params["starts"]), self.seed, search_clock,
                         lambda p, rng: search_missions(
@@ -386,14 +379,6 @@ class _MissionRun:
             stats["stopped_by"] = "time_limit"
         return self._result(sorties, capped, complete, stats)
 
-    def _settings(self) -> Settings:
-        p = self.params
-        return Settings(iterations=int(p["iterations"]), ruin=float(p["ruin"]),
-                        ruin_max=int(p["ruin_max"]), ruin_min=int(p["ruin_min"]), k=int(p["k"]),
-                        noise=float(p["noise"]), accept=p["accept"],
-                        start_worse=float(p["start_worse"]), end_worse=float(p["end_worse"]),
-                        decay=float(p["decay"]), restart=int(p["restart"]))
-
     @staticmethod
     def _sorties(missions: Missions, plan: Plan) -> list[list[list[int]]]:
         got = missions.evaluate(plan.routes())
@@ -405,6 +390,16 @@ class _MissionRun:
     def _exact(self, missions: Missions, plan: Plan):
         sorties = self._sorties(missions, plan)
         return None if sorties is None else missions.exact_key(sorties)
+
+
+def search_settings(params: dict) -> Settings:
+    """The search loop's settings from the solver's resolved parameters."""
+    p = params
+    return Settings(iterations=int(p["iterations"]), ruin=float(p["ruin"]),
+                    ruin_max=int(p["ruin_max"]), ruin_min=int(p["ruin_min"]), k=int(p["k"]),
+                    noise=float(p["noise"]), accept=p["accept"],
+                    start_worse=float(p["start_worse"]), end_worse=float(p["end_worse"]),
+                    decay=float(p["decay"]), restart=int(p["restart"]))
 
 
 def _lex_better(a, b) -> bool:

@@ -75,6 +75,8 @@ class SearchResult:
     seconds: float = 0.0
     starts: list = field(default_factory=list)  # per start, by best_of_starts
     winner: int = 0  # the start whose plan is kept
+    rejected_limits: int = 0  # search_missions: moves whose routes fit no split
+    balanced: int = 0  # search_missions: makespan balance moves
 
 
 def _acceptance(settings: Settings, reference: float):
@@ -264,9 +266,8 @@ def merge_starts(results: list[SearchResult], winner: int, better) -> SearchResu
                             for name, counts in table.items()}
                      for kind, table in results[winner].operators.items() if kind != "weights"}
     out.operators["weights"] = results[winner].operators["weights"]
-    for extra in ("rejected_limits", "balanced"):
-        if hasattr(results[0], extra):
-            setattr(out, extra, sum(getattr(r, extra) for r in results))
+    out.rejected_limits = sum(r.rejected_limits for r in results)
+    out.balanced = sum(r.balanced for r in results)
     out.starts = [{"iterations": r.iterations, "best": r.best, "stopped_by": r.stopped_by}
                   for r in results]
     out.winner = winner
@@ -307,8 +308,6 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
     """
     started = time.perf_counter() if started is None else started
     out = SearchResult()
-    out.rejected_limits = 0
-    out.balanced = 0
     destroy, repair, wheel, stats = _operators(settings)
     best_snap = plan.snapshot()
     best = current = best_key
