@@ -319,20 +319,30 @@ def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> 
 # Plain reference (numpy): every grid line, every piece, intervals swept.
 
 
-def _where_positive(c0, c1, lo, hi):
-    """Elementwise ``[lo', hi']``: where ``c0 + c1 s >= 0`` within ``[lo, hi]`` (empty:
-    ``lo' > hi'``)."""
+def _where_positive(c0, c1, lo, hi, lo_open, hi_open, strict):
+    """Elementwise: where ``c0 + c1 s >= 0`` (``> 0`` when ``strict``) within the interval from
+    ``lo`` to ``hi`` (each end open where its flag says so).  Returns the new ends and their
+    flags; an empty result has ``lo' > hi'``."""
     with np.errstate(divide="ignore", invalid="ignore"):
         root = -c0 / c1
-    new_lo = np.where(c1 > 0, np.maximum(lo, root), lo)
-    new_hi = np.where(c1 < 0, np.minimum(hi, root), hi)
-    never = (c1 == 0) & (c0 < 0)
-    return np.where(never, np.inf, new_lo), np.where(never, -np.inf, new_hi)
+    cut_lo = (c1 > 0) & (root >= lo)
+    cut_hi = (c1 < 0) & (root <= hi)
+    new_lo = np.where(cut_lo, root, lo)
+    new_hi = np.where(cut_hi, root, hi)
+    # a root equal to an end that is already open stays open; a strict root is open itself
+    new_lo_open = np.where(cut_lo, strict | ((root == lo) & lo_open), lo_open)
+    new_hi_open = np.where(cut_hi, strict | ((root == hi) & hi_open), hi_open)
+    never = (c1 == 0) & ((c0 <= 0) if strict else (c0 < 0))
+    return (np.where(never, np.inf, new_lo), np.where(never, -np.inf, new_hi),
+            new_lo_open, new_hi_open)
 
 
 def _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps):
-    """``(starts, ends)`` of the parameter intervals on which some ``x = x_j`` line blocks the
-    sight line from ``eye`` to ``a + s (b - a)`` (within ``[lo, hi]``)."""
+    """``(starts, ends, start_open, end_open)`` of the parameter intervals on which some
+    ``x = x_j`` line blocks the sight line from ``eye`` to ``a + s (b - a)`` (within
+    ``[lo, hi]``).  Blocking is strict, as the rule says: the crossing strictly inside the sight
+    line and the terrain strictly above it, so the ends those conditions make are open; the
+    ends of a piece (a grid node) are closed."""
     ny, nx = hl.shape
     ex, ey, ez = eye
     ax, ay, az = a
@@ -343,10 +353,13 @@ def _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps):
     j, w = j[near], w[near]
     sig, aw = np.sign(w), np.abs(w)
     d0, d1 = ax - ex, bx - ax
+    closed = np.zeros(j.size, dtype=bool)
+    lo_all, hi_all = np.full(j.size, lo), np.full(j.size, hi)
     # the crossing lies strictly inside the sight line: t = w / D(s) in (eps, 1 - eps)
-    lo1, hi1 = _where_positive(sig * d0 - aw / (1 - eps), sig * d1, lo, hi)
-    lo2, hi2 = _where_positive(aw / eps - sig * d0, -sig * d1, lo, hi)
-    valid_lo, valid_hi = np.maximum(lo1, lo2), np.minimum(hi1, hi2)
+    valid = _where_positive(sig * d0 - aw / (1 - eps), sig * d1, lo_all, hi_all, closed, closed,
+                            True)
+    valid = _where_positive(aw / eps - sig * d0, -sig * d1, *valid, True)
+    valid_lo, valid_hi, valid_lo_open, valid_hi_open = valid
     f0 = ((ey - y0) * d0 + w * (ay - ey)) / dy
     f1 = ((ey - y0) * d1 + w * (by - ay)) / dy
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -356,7 +369,7 @@ def _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps):
     f_lo, f_hi = np.where(ok, f_lo, 0.0), np.where(ok, f_hi, 0.0)
     first = np.clip(np.floor(np.minimum(f_lo, f_hi)), 0, ny - 2).astype(np.int64)
     last = np.clip(np.floor(np.maximum(f_lo, f_hi)), 0, ny - 2).astype(np.int64)
-    starts, ends = [], []
+    parts = []
     for k in range(int((last - first)[ok].max(initial=-1)) + 1):
         i = first + k
         m = ok & (i <= last)
@@ -367,27 +380,46 @@ def _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps):
         dh = hl[ii + 1, jj] - h0
         g0 = (h0 - ez) * d0 + (f0[m] - ii * d0) * dh - w[m] * (az - ez)
         g1 = (h0 - ez) * d1 + (f1[m] - ii * d1) * dh - w[m] * (bz - az)
-        p_lo, p_hi = valid_lo[m], valid_hi[m]
-        for c0, c1 in ((s_w * (f0[m] - ii * d0), s_w * (f1[m] - ii * d1)),    # f >= i
-                       (s_w * ((ii + 1) * d0 - f0[m]), s_w * ((ii + 1) * d1 - f1[m])),  # f <= i+1
-                       (s_w * g0, s_w * g1)):                                  # blocked
-            q_lo, q_hi = _where_positive(c0, c1, p_lo, p_hi)
-            p_lo, p_hi = np.maximum(p_lo, q_lo), np.minimum(p_hi, q_hi)
-        keep = p_lo <= p_hi
-        starts.append(p_lo[keep])
-        ends.append(p_hi[keep])
-    if not starts:
-        return np.zeros(0), np.zeros(0)
-    return np.concatenate(starts), np.concatenate(ends)
+        piece = valid_lo[m], valid_hi[m], valid_lo_open[m], valid_hi_open[m]
+        for c0, c1, strict in ((s_w * (f0[m] - ii * d0), s_w * (f1[m] - ii * d1), False),  # f >= i
+                               (s_w * ((ii + 1) * d0 - f0[m]), s_w * ((ii + 1) * d1 - f1[m]),
+                                False),                                              # f <= i+1
+                               (s_w * g0, s_w * g1, True)):                           # blocked
+            piece = _where_positive(c0, c1, *piece, strict)
+        p_lo, p_hi, p_lo_open, p_hi_open = piece
+        keep = (p_lo < p_hi) | ((p_lo == p_hi) & ~p_lo_open & ~p_hi_open)
+        parts.append(tuple(v[keep] for v in piece))
+    if not parts:
+        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))
+
+
+def _first_uncovered(lo, hi, starts, ends, start_open, end_open):
+    """The first ``s`` of ``[lo, hi]`` (closed; a single point when ``lo == hi``) that no
+    interval covers, or ``None`` when they cover all of it.  An open end does not cover its
+    own point, so a point where the blocking only touches zero (the terrain exactly on the
+    sight line) is uncovered: decisions lean to exposed."""
+    covered, included = lo, False  # everything before `covered` is covered; `included`: it too
+    for k in np.lexsort((start_open, starts)):  # by start, a closed start before an open one
+        if starts[k] > covered or (starts[k] == covered and start_open[k] and not included):
+            return covered
+        if ends[k] > covered:
+            covered, included = ends[k], not end_open[k]
+        elif ends[k] == covered:
+            included = included or not end_open[k]
+        if covered >= hi and included:
+            return None
+    return covered
 
 
 def exposed_parameter_reference(hl, x0, y0, dx, dy, a, b, eye, reach, eps=LOS_EPS):
     """The first ``s`` in ``[0, 1]`` at which the outpost at ``eye`` (horizontal range
-    ``reach``) sees the point ``a + s (b - a)`` (metres, already raised as wanted), or ``None``
-    when every point of the segment is hidden from it.
+    ``reach``, inclusive) sees the point ``a + s (b - a)`` (metres, already raised as wanted),
+    or ``None`` when every point of the segment is hidden from it.
 
     Every grid line in reach and every piece of it (module docstring) gives the interval on
-    which it blocks; the in-range interval is swept for the first point no interval covers.
+    which it blocks; the in-range interval — a single point where the segment only touches the
+    range circle — is swept for the first point no interval covers.
     """
     a = [float(v) for v in a]
     b = [float(v) for v in b]
@@ -399,16 +431,7 @@ def exposed_parameter_reference(hl, x0, y0, dx, dy, a, b, eye, reach, eps=LOS_EP
     swap = [1, 0, 2]
     ys = _blocked_intervals_reference(hl.T, y0, x0, dy, dx, [eye[k] for k in swap],
                                       [a[k] for k in swap], [b[k] for k in swap], lo, hi, eps)
-    starts = np.concatenate([xs[0], ys[0]])
-    ends = np.concatenate([xs[1], ys[1]])
-    covered = lo
-    for k in np.argsort(starts, kind="stable"):
-        if starts[k] > covered:
-            return covered
-        covered = max(covered, ends[k])
-        if covered >= hi:
-            return None
-    return covered if covered < hi else None
+    return _first_uncovered(lo, hi, *(np.concatenate([x, y]) for x, y in zip(xs, ys, strict=True)))
 
 
 def corridor_violation_reference(hl, x0, y0, dx, dy, a, b, clearance, max_agl, slack):

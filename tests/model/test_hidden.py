@@ -190,3 +190,39 @@ def test_kernel_and_reference_agree_on_the_demos_candidate_edges(demo_problem):
                  for k in range(len(a))]
     assert kernel.tolist() == reference
     assert 0.5 < kernel.mean() < 1.0
+
+
+def _both_decide(t, eye, reach, a, b):
+    """(reference exposed?, kernel exposed?) for one outpost and one segment."""
+    reference = exposed_parameter_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, a, b, eye,
+                                            reach)
+    kernel = not outpost_hides_segment(t.los_heights, t.x0, t.y0, t.dx, t.dy, *eye, reach, *a,
+                                       *b, LOS_EPS)
+    return reference, kernel
+
+
+def test_a_segment_touching_the_range_circle_in_plain_view_is_exposed():
+    # flat ground, the segment y = 3 touches the 1 m range circle around (2, 2) at (2, 3) only
+    t = make_terrain(np.zeros((5, 5)))
+    reference, kernel = _both_decide(t, (2.0, 2.0, 1.0), 1.0, (1.0, 3.0, 0.5), (3.0, 3.0, 0.5))
+    assert reference == 0.5
+    assert kernel
+
+
+def test_a_point_exactly_at_the_lowest_visible_altitude_is_exposed():
+    # a ridge of height 1 on x = 2; the eye at height 1 sees along the ridge's top: terrain
+    # exactly on the sight line does not block it (the rule needs it strictly above)
+    heights = np.zeros((5, 5))
+    heights[:, 2] = 1.0
+    t = make_terrain(heights)
+    eye = (0.5, 2.0, 1.0)
+    need = required_height_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, eye, 3.5, 2.0)
+    assert need == 1.0
+    for a, b in (((3.5, 2.0, 1.0), (3.5, 2.0, 1.0)), ((3.2, 2.0, 1.0), (3.8, 2.0, 1.0))):
+        reference, kernel = _both_decide(t, eye, math.inf, a, b)
+        assert reference == 0.0
+        assert kernel
+    # a micrometre lower it is hidden, by both
+    reference, kernel = _both_decide(t, eye, math.inf, (3.2, 2.0, 1.0 - 1e-6),
+                                     (3.8, 2.0, 1.0 - 1e-6))
+    assert reference is None and not kernel
