@@ -7,6 +7,8 @@ is imported only when that solver is asked for (or listed).
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 
@@ -23,6 +25,28 @@ def _entry_points() -> dict[str, EntryPoint]:
 def solver_names() -> list[str]:
     """Names of the registered solvers, sorted."""
     return sorted(_entry_points())
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``"; did you mean 'pdv'?"`` for the nearest of ``choices`` (``difflib``), or ``""``."""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def check_solver_name(name: str) -> None:
+    """Refuse a name no solver is registered under, suggesting the nearest one
+    (``--solver: unknown solver 'pvd'; did you mean 'pdv'? (registered: ...)``).  Reads the
+    entry points only: no solver module is imported.
+
+    Raises
+    ------
+    InputError
+        Naming ``--solver``.
+    """
+    names = solver_names()
+    if name not in names:
+        raise InputError("--solver", f"unknown solver {name!r}{did_you_mean(name, names)} "
+                         f"(registered: {', '.join(names) or 'none'})")
 
 
 @cache

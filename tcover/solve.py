@@ -18,7 +18,6 @@ far with status ``time_limit`` and ``statistics.interrupted: true``.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -35,7 +34,7 @@ from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, unreached_figures
 from tcover.model.problem import Problem
-from tcover.registry import get_solver, solver_names
+from tcover.registry import check_solver_name, did_you_mean, get_solver
 from tcover.solver import Solver, SolverResult, resolve_params
 
 
@@ -76,19 +75,10 @@ def check_support(solver: Solver, instance: Instance) -> None:
             raise InputError("--solver", f"{solver.name} does not support {what}")
 
 
-def did_you_mean(name: str, choices: Iterable[str]) -> str:
-    """``"; did you mean 'pdv'?"`` for the nearest of ``choices`` (``difflib``), or ``""``."""
-    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def named_solver(name: str) -> Solver:
     """The registered solver ``name``; an unknown name is refused suggesting the nearest one
-    (``--solver: unknown solver 'pvd'; did you mean 'pdv'? (registered: ...)``)."""
-    names = solver_names()
-    if name not in names:
-        raise InputError("--solver", f"unknown solver {name!r}{did_you_mean(name, names)} "
-                         f"(registered: {', '.join(names) or 'none'})")
+    (:func:`tcover.registry.check_solver_name`)."""
+    check_solver_name(name)
     return get_solver(name)
 
 

@@ -327,7 +327,8 @@ def no_building(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("a model was built before the output was checked")
 
-    monkeypatch.setattr("tcover.cli.build_problem", refuse)
+    for command in ("info", "solve", "export", "plot", "make_instance"):
+        monkeypatch.setattr(f"tcover.cli.{command}.build_problem", refuse)
 
 
 @pytest.fixture
@@ -461,7 +462,7 @@ def test_solver_limits_are_warned_before_the_model_is_built(capsys, monkeypatch)
         print("BUILD", file=sys.stderr)
         raise Built
 
-    monkeypatch.setattr("tcover.cli.build_problem", build)
+    monkeypatch.setattr("tcover.cli.solve.build_problem", build)
     with pytest.raises(Built):
         main(["solve", DEMO, "--solver", "milp", "--quiet"])
     lines = capsys.readouterr().err.splitlines()
@@ -504,7 +505,7 @@ def test_info_and_solve_warn_when_s_c_is_a_small_share_of_the_targets(tmp_path, 
 
 def test_uncoverable_targets_lost_to_the_candidate_budget_are_counted_exactly(
         tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("tcover.cli.BUDGET_SAMPLE", 10**6)  # every flyable node: exact
+    monkeypatch.setattr("tcover.model.coverage_check.BUDGET_SAMPLE", 10**6)  # every flyable node: exact
     coarse = _variant(tmp_path, "coarse", candidates={"stride": 12})
     assert main(["info", coarse, "--json", "--quiet"]) == 0
     captured = capsys.readouterr()
@@ -544,7 +545,7 @@ def test_uncoverable_targets_lost_to_the_candidate_budget_are_counted_exactly(
 def test_progress_is_at_most_one_line_a_second_and_says_it_is_still_working():
     import io
 
-    from tcover.cli import SolveProgress
+    from tcover.cli.solve import SolveProgress
 
     stream = io.StringIO()
     problem = type("P", (), {"distances": type("D", (), {"dijkstra_runs": 7})()})()

@@ -284,7 +284,7 @@ def test_existing_files_are_kept_and_an_invalid_plan_is_not_exported(tmp_path, c
 
 from test_simplify import fleet_case  # noqa: E402
 
-from tcover.cli import _clock  # noqa: E402
+from tcover.cli.common import clock as _clock  # noqa: E402
 
 ORIGIN = ["--origin", "8.5,47.4"]
 

@@ -268,8 +268,8 @@ def test_make_instance_says_what_it_built(utm, tmp_path, capsys):
 
 
 def test_make_instance_on_a_large_grid_says_how_to_get_s_c(geo, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("tcover.cli.MAKE_INSTANCE_BUILD_NODES", 100)  # 20 × 24 is "large"
-    monkeypatch.setattr("tcover.cli.build_problem", lambda *a, **k: pytest.fail("built"))
+    monkeypatch.setattr("tcover.cli.make_instance.MAKE_INSTANCE_BUILD_NODES", 100)  # 20 × 24 is "large"
+    monkeypatch.setattr("tcover.cli.make_instance.build_problem", lambda *a, **k: pytest.fail("built"))
     out = tmp_path / "geo.json"
     assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1", "--stride", "3",
                  "--max-candidates", "50", "--outpost=14.003,46.505,5"]) == 0

@@ -1,0 +1,33 @@
+"""``tcover verify``: check a solution against its instance with the reference rules."""
+
+from __future__ import annotations
+
+import argparse
+
+from tcover.cli.common import EXIT_INVALID, EXIT_OK, clock
+from tcover.cli.inputs import read_pair
+from tcover.formats.solution import Solution
+from tcover.verify import Verification, verify_solution
+
+
+def format_verification(report: Verification, solution: Solution) -> str:
+    if report.valid:
+        return (f"valid: {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
+                f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
+                f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
+                f"hidden along every segment ({report.segments} segments, every point checked, "
+                "the margin held) and in the corridor"
+                + ("" if report.makespan_s is None else
+                   f"; sorties within the fleet's limits, makespan {clock(report.makespan_s)}"))
+    lines = [f"invalid: {len(report.violations)} violation"
+             f"{'s' if len(report.violations) != 1 else ''}"]
+    lines += [f"- {v.message}" for v in report.violations]
+    return "\n".join(lines)
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    instance, solution = read_pair(args, "verify")
+    report = verify_solution(instance, solution, uavs=args.uavs,
+                             check_digest=not args.any_instance)
+    print(format_verification(report, solution))
+    return EXIT_OK if report.valid else EXIT_INVALID
