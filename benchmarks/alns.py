@@ -147,8 +147,8 @@ def run_one(store: Store, part: str, name: str, problem, instance, uavs: int, so
     report = verify_solution(instance, solution, problem, uavs=uavs)
     stats = solution.statistics
     row = {"part": part, "instance": name, "uavs": uavs, "solver": solver, "seed": seed,
-           "status": solution.status, "verified": bool(report.valid),
-           "length": report.total_length if report.valid else None,
+           "status": solution.status, "verified": bool(report.complete),
+           "length": report.total_length if report.complete else None,
            "seen": report.seen, "coverable": report.coverable,
            "runtime_s": solution.runtime_s, "wall_s": wall,
            "viewpoints": solution.viewpoint_count, "lower_bound": solution.lower_bound,

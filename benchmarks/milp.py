@@ -109,7 +109,7 @@ def part_scaling(time_limit: float, failures: int = 2) -> list[str]:
                 solution = solve(problem, "milp", time_limit=time_limit,
                                  params={"max_viewpoints": 2000})
                 seconds = time.perf_counter() - start
-                valid = verify_solution(problem.instance, solution, problem).valid
+                valid = verify_solution(problem.instance, solution, problem).complete
                 stats = solution.statistics
                 ratio = (stats.get("root_bound", 0) / solution.total_length
                          if solution.total_length else 1.0)

@@ -78,7 +78,11 @@ to the last digit).  Decisions:
   search.
 * **Coverage first.**  With a limit per sortie every guard is optional (``AddDisjunction``):
   dropping one costs more than any plan's whole objective, times the targets it saw first in
-  the greedy cover.  A plan that misses part of ``S_c`` is ``partial``.
+  the greedy cover.  A plan that misses part of ``S_c`` then flies the sorties it has left while
+  one more sortie can see more (:func:`solvers.sortie_fill.fill_sorties`: the guards were
+  chosen within one sortie of the launch sites, but an open sortie takes off where the last
+  one landed, and routing may drop a guard it could still fly), and is ``partial``: the
+  fleet's limits, not the routing, left the rest unseen (``statistics.sorties_filled``).
 * **Search.**  The first solution is :func:`greedy_fleet` (nearest guard that still fits,
   a swap when none does), then guided local search, stopped after ``solutions`` solutions
   as above; routing found nothing in time, or the deadline struck in the rows: that greedy's
@@ -96,6 +100,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solvers.guards import exact_guards, greedy_guards, nearest_chain
+from solvers.sortie_fill import fill_sorties
 from tcover import deadline
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import SeenTracker, coverable_by
@@ -1045,6 +1050,13 @@ class DecoupledASolver:
         status = self._fleet_status(problem, uavs, sorties, short)
         if route_stats["routing_stopped_by"] in ("time", "deadline"):
             status = "time_limit"
+        elif status == "partial":  # the sorties left, flown while one can see more
+            try:
+                sorties, stats["sorties_filled"] = fill_sorties(problem, sorties, uavs)
+            except DeadlineExpired:
+                status = "time_limit"
+            else:
+                status = self._fleet_status(problem, uavs, sorties, short)
         self._fleet_statistics(stats, model, sorties)
         return SolverResult.of_sorties(sorties, status, statistics=stats)
 

@@ -32,7 +32,7 @@ from tcover.formats.instance import Instance
 from tcover.formats.solution import CoverageFigures, Solution, UAVPlan, polyline_length
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
-from tcover.model.missions import mission_plan, unreached_figures
+from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
 from tcover.model.problem import Problem
 from tcover.registry import check_solver_name, did_you_mean, get_solver
 from tcover.solver import Solver, SolverResult, resolve_params
@@ -210,6 +210,19 @@ def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[U
     return plans
 
 
+def _check_partial(problem: Problem, result: SolverResult, uavs: int, name: str) -> None:
+    """A ``partial`` plan is one the fleet's limits cut short: no UAV with a sortie left could
+    see more in one more sortie (:func:`tcover.model.missions.one_more_sortie_sees`); one that
+    could is a bug in the solver."""
+    if problem.instance.fleet is None:
+        raise SolverError(f"{name} returned status partial for an instance without a fleet")
+    sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]
+    more = one_more_sortie_sees(problem, sorties, uavs)
+    if more:
+        raise SolverError(f"{name} returned status partial, but one more sortie of a UAV with "
+                          f"a sortie left would see {more} of the targets it leaves unseen")
+
+
 def make_solution(problem: Problem, result: SolverResult, *, solver: str, params: Mapping,
                   seed: int, runtime_s: float) -> Solution:
     """The solution of a solver's result: geometry, lengths, coverage, bounds and gap (and for
@@ -232,6 +245,8 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
     statistics["active_components"] = list(coverage.active_components)
     statistics["uncoverable_inactive_components"] = coverage.n_lost_to_inactive
     figures = coverage_figures(problem, result.routes, uavs)
+    if result.status == "partial":
+        _check_partial(problem, result, uavs, solver)
     if fleet is not None:
         figures = dataclasses.replace(figures,
                                       unreached=unreached_figures(problem, result.routes, uavs))

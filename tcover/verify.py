@@ -34,6 +34,7 @@ import numpy as np
 from tcover.errors import InputError
 from tcover.formats.instance import Instance
 from tcover.formats.solution import Solution, polyline_length, viewpoint_vertices
+from tcover.model.coverage import coverable_by
 from tcover.model.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
 from tcover.model.problem import Problem, build_problem, placed_sites
 from tcover.model.visibility import (
@@ -81,10 +82,18 @@ class Verification:
     uncoverable: int = 0
     segments: int = 0
     makespan_s: float | None = None
+    incomplete: str | None = None
 
     @property
     def valid(self) -> bool:
+        """No violation: hidden, in the corridor, within the limits, and every claim true —
+        including, for a plan that sees only part of ``S_c``, why (:attr:`incomplete`)."""
         return not self.violations
+
+    @property
+    def complete(self) -> bool:
+        """Valid and seeing every coverable target (what a comparison of lengths counts)."""
+        return self.valid and self.seen == self.coverable
 
     @property
     def total_length(self) -> float:
@@ -377,29 +386,24 @@ def _check_makespan(report: Verification, solution: Solution, uav_times: list[fl
 
 
 def _check_coverage(report: Verification, problem: Problem, solution: Solution, uavs: int):
-    """What the viewpoints see of ``S_c`` for ``uavs`` UAVs, and the coverage the file states."""
+    """What the viewpoints see of ``S_c`` for ``uavs`` UAVs, and the coverage the file states.
+
+    A plan that leaves targets unseen is valid only as what it says it is: stopped by the
+    time limit (``time_limit``), or cut short by a fleet's limits (``partial``, whose
+    ``coverage.unreached`` is then decided from the instance: :func:`_check_unreached`).
+    """
     coverage = problem.coverage_for(uavs)
     viewpoints = np.concatenate([p.viewpoints for p in solution.uavs]) \
         if solution.viewpoint_count else np.zeros((0, 3))
     seen = reference_seen(problem, np.unique(viewpoints, axis=0), coverage.coverable)
-    report.seen = int((seen & coverage.coverable).sum())
+    seen &= coverage.coverable
+    report.seen = int(seen.sum())
     report.coverable = coverage.n_coverable
     report.targets = problem.visibility.n_targets
     report.uncoverable = coverage.n_uncoverable
     missing = report.coverable - report.seen
     unreached = solution.coverage.unreached
-    if missing and solution.status == "partial" and problem.instance.fleet is not None:
-        # a plan the fleet's limits cut short: what is left must be stated, and right
-        if unreached is None or unreached.targets != missing or \
-                unreached.beyond_one_sortie + unreached.not_flown != unreached.targets:
-            report.add("coverage", f"coverage: {missing} of {report.coverable} coverable targets "
-                       "are not seen, and coverage.unreached does not say so")
-    elif missing:
-        report.add("coverage", f"coverage: {missing} of {report.coverable} coverable targets are "
-                   f"not seen ({report.seen / max(report.coverable, 1):.1%} seen)")
-    if not missing and unreached is not None:
-        report.add("coverage", f"coverage.unreached counts {unreached.targets} targets, but every "
-                   "coverable target is seen")
+    fleet = problem.instance.fleet
     stated = solution.coverage
     if (stated.seen, stated.coverable, stated.targets, stated.uncoverable) != \
             (report.seen, report.coverable, report.targets, report.uncoverable):
@@ -407,6 +411,161 @@ def _check_coverage(report: Verification, problem: Problem, solution: Solution, 
                    f"{stated.coverable} seen of {stated.targets} targets ({stated.uncoverable} "
                    f"uncoverable), the verifier counts {report.seen}/{report.coverable} of "
                    f"{report.targets} ({report.uncoverable} uncoverable)")
+    if not missing:
+        if unreached is not None:
+            report.add("coverage", f"coverage.unreached counts {unreached.targets} targets, but "
+                       "every coverable target is seen")
+        return
+    unseen = coverage.coverable & ~seen
+    if solution.status == "time_limit" or (solution.status == "partial" and fleet is not None):
+        if fleet is not None and (unreached is not None or solution.status == "partial"):
+            _check_unreached(report, problem, solution, unseen, viewpoints)
+        report.incomplete = (f"{missing} of {report.coverable} coverable targets unseen, "
+                             + ("stopped by the time limit" if solution.status == "time_limit"
+                                else "cut short by the fleet's limits")
+                             + (f" ({unreached.reason(solution.status)})"
+                                if unreached is not None else ""))
+        return
+    what = ("status partial needs a fleet section; " if solution.status == "partial" else "")
+    report.add("coverage", f"coverage: {what}{missing} of {report.coverable} coverable targets "
+               f"are not seen ({report.seen / max(report.coverable, 1):.1%} seen)")
+
+
+# --------------------------------------------------------------------------------------------
+# What a fleet plan leaves unseen, and why (decided from the instance)
+
+
+def _node_at(problem: Problem, point: np.ndarray) -> int | None:
+    """The flight-graph node at ``point`` (metres), or ``None`` when no node is there."""
+    near = np.flatnonzero(np.abs(problem.graph.xyz - point).max(axis=1) <= TOLERANCE)
+    return int(near[0]) if near.size else None
+
+
+def _candidates_at(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """Indices of the candidates at ``points`` (metres; points that are not candidates are
+    left out)."""
+    index = {tuple(p): k for k, p in enumerate(problem.candidates.xyz.tolist())}
+    return np.array(sorted({index[tuple(p)] for p in np.asarray(points).tolist()
+                            if tuple(p) in index}), dtype=np.int64)
+
+
+def _one_sortie_reach(problem: Problem, takeoff: int | None) -> np.ndarray:
+    """``(n_candidates,)`` bool: the candidates one sortie taking off at graph node
+    ``takeoff`` can visit within the fleet's endurance and length (both inclusive), by the
+    flight-time rule of DESIGN.md §9 over the hidden flight distances; ``takeoff=None``: a
+    sortie that takes off and lands at the candidate itself."""
+    fleet, cand = problem.instance.fleet, problem.candidates
+    speed = fleet.speed
+    ground = problem.terrain.heights.ravel()[problem.graph.node_flat[
+        cand.graph_node % problem.graph.n_flyable]]
+    up = np.maximum(cand.xyz[:, 2] - ground, 0.0)
+    if takeoff is None:
+        length, seconds = np.zeros(cand.count), up / speed.climb + up / speed.descent
+    else:
+        rise = max(problem.graph.xyz[takeoff, 2] - float(problem.terrain.heights.ravel()[
+            problem.graph.node_flat[takeoff % problem.graph.n_flyable]]), 0.0)
+        out, back = problem.distances.site_time_rows(takeoff)
+        dist = np.asarray(problem.distances.site_row(takeoff))
+        if fleet.return_to_launch:
+            length, seconds = 2 * dist, rise / speed.climb + out + back + rise / speed.descent
+        else:
+            length, seconds = dist, rise / speed.climb + out + up / speed.descent
+    seconds = seconds + speed.capture
+    ok = np.isfinite(length) & np.isfinite(seconds)
+    if fleet.max_length is not None:
+        ok &= length <= fleet.max_length
+    if fleet.endurance is not None:
+        ok &= seconds <= fleet.endurance
+    return ok
+
+
+def _seen_from(problem: Problem, chosen: np.ndarray) -> np.ndarray:
+    """Targets the candidates ``chosen`` see together, by the model's rows and rules."""
+    return coverable_by(problem.visibility, problem.candidates, chosen)
+
+
+def _takeoffs(problem: Problem, solution: Solution) -> tuple[list, list]:
+    """The plan's bases (where its sorties take off from when they return, or its launch
+    sites; ``[None]`` when a sortie may take off at any viewpoint) and, per UAV with a sortie
+    left, ``(uav, sorties flown, where its next sortie would take off)``.
+
+    A take-off that is not a flight-graph node is ``"off"`` (its reach cannot be read from the
+    distance rows)."""
+    fleet, starts = problem.instance.fleet, problem.start_nodes
+
+    def node(point):
+        found = _node_at(problem, point)
+        return "off" if found is None else found
+
+    bases, left = [], []
+    for u, plan in enumerate(solution.uavs):
+        sorties = plan.sorties or ()
+        launch = None if starts is None or u >= len(starts) else int(starts[u])
+        first = node(sorties[0].flight[0]) if sorties else None
+        base = launch if launch is not None else (first if fleet.return_to_launch else None)
+        if launch is not None or (base is not None and fleet.return_to_launch):
+            bases.append(base)
+        if len(sorties) < fleet.sorties:
+            nxt = base if fleet.return_to_launch or not sorties else node(sorties[-1].flight[-1])
+            left.append((u, len(sorties), nxt))
+    return (list(dict.fromkeys(bases)) or [None]), left
+
+
+def _check_unreached(report: Verification, problem: Problem, solution: Solution,
+                     unseen: np.ndarray, viewpoints: np.ndarray) -> None:
+    """A fleet plan's account of what it leaves unseen, decided from the instance (one line
+    for the first claim that is false):
+
+    * ``coverage.unreached`` counts the unseen targets;
+    * ``beyond_one_sortie`` is exactly the number of them that no viewpoint within one sortie
+      of the plan's bases sees (the bases' distance rows and the fleet's limits tell);
+    * for a ``partial`` plan, the rest (``not_flown``) is left only because the sorties ran
+      out: a UAV with a sortie left whose next sortie (from where it would take off) reaches a
+      viewpoint that sees one of them — alone or with the plan's own viewpoints — makes the
+      plan incomplete, not partial.
+
+    Reach is a fact of the model, as ``S_c`` is: the hidden flight distances from the take-off
+    nodes and the visibility rows of the candidates.
+    """
+    unreached, status = solution.coverage.unreached, solution.status
+    missing = int(unseen.sum())
+    if unreached is None or unreached.targets != missing or \
+            unreached.beyond_one_sortie + unreached.not_flown != unreached.targets:
+        report.add("coverage", f"coverage: {missing} of {report.coverable} coverable targets are "
+                   "not seen, and coverage.unreached does not say so (targets = beyond_one_sortie"
+                   f" + not_flown = {missing})")
+        return
+    bases, left = _takeoffs(problem, solution)
+    if "off" in bases or any(nxt == "off" for _, _, nxt in left):
+        report.add("coverage", "coverage.unreached: a sortie takes off away from every node of "
+                   "the flight graph, so what one sortie from there reaches cannot be decided")
+        return
+    reach = np.zeros(problem.candidates.count, dtype=bool)
+    for base in bases:
+        reach |= _one_sortie_reach(problem, base)
+    beyond = int((unseen & ~_seen_from(problem, np.flatnonzero(reach))).sum())
+    if unreached.beyond_one_sortie != beyond:
+        where = ("the launch sites" if problem.start_nodes is not None else
+                 "the UAVs' bases" if bases != [None] else "any viewpoint")
+        report.add("coverage", f"coverage.unreached: {unreached.beyond_one_sortie} of the "
+                   f"{missing} unseen targets are said to be beyond one sortie's reach, but "
+                   f"{beyond} are: the other {missing - beyond} are seen from viewpoints one "
+                   f"sortie from {where} reaches")
+        return
+    if status != "partial" or beyond == missing:
+        return
+    visited = _candidates_at(problem, viewpoints)
+    for u, flown, takeoff in left:
+        within = np.flatnonzero(_one_sortie_reach(problem, takeoff))
+        could = unseen & _seen_from(problem, np.union1d(visited, within))
+        if could.any():
+            where = ("anywhere" if takeoff is None else
+                     _fmt(problem.graph.xyz[takeoff]))
+            report.add("coverage", f"status partial, but UAV {u + 1} has flown {flown} of "
+                       f"{problem.instance.fleet.sorties} sorties, and one more from {where} "
+                       f"reaches viewpoints that see {int(could.sum())} of the unseen targets: "
+                       "the plan is incomplete, not cut short by the fleet's limits", u)
+            return
 
 
 def _proves_bounds(solver: str) -> bool:

@@ -385,6 +385,29 @@ def test_an_output_folder_that_cannot_be_written_is_refused_first(command, kind,
     _refused(FOLDER_OUTPUT_COMMANDS[command] + [str(out)], capsys, tmp_path, message)
 
 
+#: What an argument error must not wait for: the model's libraries.
+HEAVY_MODULES = ("numba", "scipy", "tcover.model.problem", "solvers.pdv")
+
+
+@pytest.mark.parametrize("argv", [
+    ["solve", DEMO, "--solver", "pvd"],
+    ["solve", "missing.json", "--solver", "pdv"],
+    ["solve", DEMO, "--solver", "pdv", "--time-limit", "0"],
+    ["verify", DEMO, "missing.json"],
+    ["export", DEMO, DEMO, "--format", "kmz", "-o", "out"],
+])
+def test_an_argument_error_is_answered_before_the_models_libraries_load(argv):
+    """Argument errors (issue 20): the parser and its checks import nothing of the model, so
+    the answer does not wait for numba and scipy (measured: 0.2 s of CPU, was 1.9 s)."""
+    code = ("import sys; from tcover.cli import main; status = main(sys.argv[1:]); "
+            f"loaded = [m for m in {HEAVY_MODULES!r} if m in sys.modules]; "
+            "print(status, loaded)")
+    result = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True,
+                            text=True, cwd=ROOT, timeout=120)
+    assert result.stdout.split("\n")[-2] == "2 []", result.stdout + result.stderr
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("tcover: error: ")
+
+
 # --------------------------------------------------------------------------------------------
 # Fail fast, talk while working (issue 15). tests/data/mistakes.json: command-line mistakes and
 # the exact line each gets; refused before any model is built, nothing written.
@@ -426,7 +449,7 @@ def test_command_line_mistakes_get_their_one_line_before_any_build(name, tmp_pat
     inputs = tmp_path / "inputs"
     inputs.mkdir()
     values = {"{DEMO}": DEMO, "{SOLUTION}": str(demo_solution),
-              "{OUT}": str(tmp_path / "out"), "{SOLVERS}": ", ".join(solver_names())}
+              "{OUT}": str(tmp_path / "out"), "{INPUTS}": str(inputs), "{SOLVERS}": ", ".join(solver_names())}
     if any("{GEO}" in a for a in case["argv"]):
         values["{GEO}"] = str(_geo_dem(inputs / "geo.tif"))
 

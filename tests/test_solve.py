@@ -124,3 +124,25 @@ def test_a_deadline_a_solver_lets_through_gives_an_empty_time_limit_plan(hills):
     solution = solve(hills, Recorder([[0, 1], []], expire=True), time_limit=5)
     assert solution.status == "time_limit" and solution.viewpoint_count == 0
     assert solution.total_length == 0 and solution.coverage.seen == 0
+
+
+def test_a_partial_plan_a_sortie_left_could_extend_is_a_solver_error():
+    """instances.line from its west end, 70 s per battery, three returning sorties: one sortie
+    to viewpoint 1 leaves two sorties that reach viewpoints 0 and 2 — that is no partial plan;
+    the plan that also flies them is (viewpoint 3 is beyond every sortie)."""
+    problem = build(instances.line({"launch": [0, 10], "return": True, "endurance": 70,
+                                    "sorties": 3}))
+    missions = Capabilities(cones=False, starts=False, exact=False, launch=True, returns=True,
+                            endurance=True, sorties=True)
+
+    class Sorties(FixedRoutes):
+        capabilities = missions
+
+        def solve(self, problem, uavs, params, seed, time_limit):
+            return SolverResult.of_sorties(self.routes, self.status)
+
+    with pytest.raises(SolverError, match="one more sortie of a UAV with a sortie left would "
+                                          "see 45 of the targets it leaves unseen"):
+        solve(problem, Sorties([[[1]]], status="partial"))
+    solution = solve(problem, Sorties([[[1], [0], [2]]], status="partial"))
+    assert solution.coverage.unreached.beyond_one_sortie == 15

@@ -13,9 +13,10 @@ from conftest import ROOT, build
 from tcover.cli import main
 from tcover.errors import InputError
 from tcover.formats.instance import parse_instance
-from tcover.formats.solution import UAVPlan, write_solution
+from tcover.formats.solution import UAVPlan, Unreached, write_solution
+from tcover.model.missions import plan_of_sorties
 from tcover.solve import solve
-from tcover.verify import verify_solution
+from tcover.verify import Violation, verify_solution
 
 
 @pytest.fixture(scope="module")
@@ -280,3 +281,99 @@ def test_a_sliver_in_view_between_samples_is_a_violation():
     report = verify_solution(instance, dataclasses.replace(solution, uavs=(plan,)), problem)
     assert ("UAV 1, segment 1 (210.0, 50.0, 20.0) → (200.0, 50.0, 5.0) is seen by outpost 1 at "
             "(204.5, 50.0, 11.8)") in [v.message for v in report.violations]
+
+
+# --------------------------------------------------------------------------------------------
+# A plan that sees only part of S_c is valid only as what it says it is (issue 20)
+
+
+@pytest.fixture(scope="module")
+def cut_short():
+    """instances.line from its west end, 70 s per battery, three returning sorties: the far
+    viewpoint is beyond any sortie, so pdv's honest plan (two sorties) leaves 15 targets
+    unseen, all beyond one sortie's reach."""
+    problem = build(instances.line({"launch": [0, 10], "return": True, "endurance": 70,
+                                    "sorties": 3}))
+    return problem, solve(problem, "pdv")
+
+
+def _forged(problem, solution, sorties, beyond, not_flown):
+    """``solution`` with UAV 1 flying only ``sorties`` and its coverage restated to add up."""
+    plan = plan_of_sorties(list(sorties), problem.instance.fleet.turnaround)
+    forged = dataclasses.replace(solution, uavs=(plan,), total_length=plan.length,
+                                 makespan_s=plan.flight_time_s)
+    seen = verify_solution(problem.instance, forged, problem).seen
+    coverage = dataclasses.replace(solution.coverage, seen=seen,
+                                   unreached=Unreached(beyond + not_flown, beyond, not_flown))
+    return dataclasses.replace(forged, coverage=coverage)
+
+
+def _coverage_lines(report):
+    return [v.message for v in report.violations if v.kind == "coverage"]
+
+
+def test_an_honest_partial_plan_is_valid_and_says_why(cut_short):
+    problem, solution = cut_short
+    report = verify_solution(problem.instance, solution, problem)
+    assert report.valid and not report.complete
+    assert report.incomplete == ("15 of 93 coverable targets unseen, cut short by the fleet's "
+                                 "limits (15 beyond one sortie's reach)")
+
+
+def test_a_plan_in_which_no_uav_flies_cannot_claim_everything_is_out_of_reach(cut_short):
+    problem, solution = cut_short
+    report = verify_solution(problem.instance, _forged(problem, solution, [], 93, 0), problem)
+    assert _coverage_lines(report) == [
+        "coverage.unreached: 93 of the 93 unseen targets are said to be beyond one sortie's "
+        "reach, but 15 are: the other 78 are seen from viewpoints one sortie from the launch "
+        "sites reaches"]
+    assert len(report.violations) == 1
+
+
+def test_a_dropped_sortie_makes_the_plan_incomplete_not_partial(cut_short):
+    problem, solution = cut_short
+    (plan,) = solution.uavs
+    forged = _forged(problem, solution, plan.sorties[:1], 15, 30)
+    report = verify_solution(problem.instance, forged, problem)
+    assert report.violations == [
+        Violation("coverage", "status partial, but UAV 1 has flown 1 of 3 sorties, and one more "
+                  "from (0.0, 10.0, 5.0) reaches viewpoints that see 30 of the unseen targets: "
+                  "the plan is incomplete, not cut short by the fleet's limits", 0)]
+
+
+def test_targets_beyond_reach_cannot_be_claimed_as_not_flown(cut_short):
+    problem, solution = cut_short
+    (plan,) = solution.uavs
+    report = verify_solution(problem.instance, _forged(problem, solution, plan.sorties, 0, 15),
+                             problem)
+    assert _coverage_lines(report) == [
+        "coverage.unreached: 0 of the 15 unseen targets are said to be beyond one sortie's "
+        "reach, but 15 are: the other 0 are seen from viewpoints one sortie from the launch "
+        "sites reaches"]
+
+
+def test_a_plan_stopped_by_the_time_limit_verifies_as_incomplete(cut_short, tmp_path, capsys):
+    """The honest plan's first sortie only, stopped by the time limit: the 30 targets only the
+    second sortie saw were not flown, which a time limit explains (a partial plan could
+    not)."""
+    problem, solution = cut_short
+    (plan,) = solution.uavs
+    stopped = dataclasses.replace(_forged(problem, solution, plan.sorties[:1], 15, 30),
+                                  status="time_limit")
+    report = verify_solution(problem.instance, stopped, problem)
+    assert report.valid and not report.complete
+    assert report.incomplete == (
+        "45 of 93 coverable targets unseen, stopped by the time limit (15 beyond one sortie's "
+        "reach; 30 not flown: the time limit stopped the solve)")
+
+
+def test_an_incomplete_plan_without_a_fleet_is_valid_only_when_stopped(demo):
+    problem, solution = demo
+    plan = solution.uavs[0]
+    short = _replace_plan(solution, 0, viewpoints=plan.viewpoints[:1])
+    seen = verify_solution(problem.instance, short, problem).seen
+    short = dataclasses.replace(short, coverage=dataclasses.replace(short.coverage, seen=seen))
+    assert _kinds(verify_solution(problem.instance, short, problem)) == {"coverage"}
+    stopped = verify_solution(problem.instance, dataclasses.replace(short, status="time_limit"),
+                              problem)
+    assert stopped.valid and stopped.incomplete.endswith("stopped by the time limit")

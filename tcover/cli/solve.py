@@ -43,7 +43,7 @@ def _format_solution(solution: Solution, build_s: float) -> str:
     ]
     if c.unreached is not None:
         lines.append(f"unreached    {c.unreached.targets} coverable targets: "
-                     f"{c.unreached.reason()}")
+                     f"{c.unreached.reason(solution.status)}")
     if fleet:
         lines.append(f"makespan     {clock(solution.makespan_s)} (the last UAV lands)")
     lines += [

@@ -12,7 +12,9 @@ from tcover.verify import Verification, verify_solution
 
 def format_verification(report: Verification, solution: Solution) -> str:
     if report.valid:
-        return (f"valid: {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
+        return (("valid" if report.incomplete is None else
+                 f"valid, incomplete ({report.incomplete})")
+                + f": {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
                 f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
                 f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
                 f"hidden along every segment ({report.segments} segments, every point checked, "

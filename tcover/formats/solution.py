@@ -98,13 +98,16 @@ class Unreached:
     beyond_one_sortie: int
     not_flown: int
 
-    def reason(self) -> str:
-        """In words, for ``tcover solve``."""
+    def reason(self, status: str) -> str:
+        """In words, for a plan of ``status`` (``partial``: the sorties ran out;
+        ``time_limit``: the solve was stopped)."""
         parts = []
         if self.beyond_one_sortie:
             parts.append(f"{self.beyond_one_sortie} beyond one sortie's reach")
         if self.not_flown:
-            parts.append(f"{self.not_flown} left when the sorties ran out")
+            parts.append(f"{self.not_flown} " + ("not flown: the time limit stopped the solve"
+                                                 if status == "time_limit" else
+                                                 "left when the sorties ran out"))
         return "; ".join(parts)
 
 

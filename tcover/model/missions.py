@@ -186,3 +186,46 @@ def unreached_figures(problem, routes: list[list[int]], uavs: int) -> Unreached 
     reachable = coverable_by(problem.visibility, problem.candidates, np.flatnonzero(reach))
     beyond = int((coverage.coverable & ~seen & ~reachable).sum())
     return Unreached(targets=left, beyond_one_sortie=beyond, not_flown=left - beyond)
+
+
+def next_takeoffs(problem, sorties: list[list[list[int]]]) -> list[tuple[int, int | None]]:
+    """Per UAV with a sortie left (fewer than ``fleet.sorties`` flown), ``(uav, node)``: the
+    graph node its next sortie would take off at — its launch site or base with ``return`` (or
+    before its first sortie), where its last sortie landed otherwise — or ``None`` when it may
+    take off at any viewpoint (no launch site, nothing flown yet)."""
+    fleet, starts = problem.instance.fleet, problem.start_nodes
+    nodes = problem.candidates.graph_node
+    out = []
+    for u, uav in enumerate(sorties):
+        flown = [s for s in uav if len(s)]
+        if len(flown) >= fleet.sorties:
+            continue
+        launch = None if starts is None else int(starts[u])
+        if not flown or (fleet.return_to_launch and launch is not None):
+            out.append((u, launch))
+        elif fleet.return_to_launch:
+            out.append((u, int(nodes[flown[0][0]])))
+        else:
+            out.append((u, int(nodes[flown[-1][-1]])))
+    return out
+
+
+def one_more_sortie_sees(problem, sorties: list[list[list[int]]], uavs: int) -> int:
+    """How many of the coverable targets a fleet plan leaves unseen one more sortie of some UAV
+    with a sortie left could see: a viewpoint that sortie reaches from where it would take off
+    (:func:`next_takeoffs`, :func:`reachable_candidates`) sees them, alone or with the plan's
+    viewpoints.  A plan with such targets is incomplete, not cut short by the limits
+    (status ``partial`` needs 0)."""
+    coverage = problem.coverage_for(uavs)
+    visited = np.unique(np.asarray([k for uav in sorties for s in uav for k in s],
+                                   dtype=np.int64))
+    unseen = coverage.coverable & ~coverable_by(problem.visibility, problem.candidates, visited)
+    most = 0
+    for _, takeoff in next_takeoffs(problem, sorties):
+        if not unseen.any():
+            break
+        within = np.flatnonzero(reachable_candidates(problem, takeoff))
+        could = unseen & coverable_by(problem.visibility, problem.candidates,
+                                      np.union1d(visited, within))
+        most = max(most, int(could.sum()))
+    return most

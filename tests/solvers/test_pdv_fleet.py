@@ -4,40 +4,18 @@ declared capability on small random instances, exactness of the limits, deadline
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 import instances
 from conftest import build, instance_dict
+from instances import KNIGHT, SPEED, UP_DOWN, line  # noqa: F401 - alns's tests import them from here
 from solvers.pdv import PDVSolver
 from tcover.errors import InputError
 from tcover.model import distances
 from tcover.solve import solve
 from tcover.verify import verify_solution
-
-#: Speeds of the hand-made cases: 10 m/s, climb and descent 2 m/s, 10 s per photo.
-SPEED = {"cruise": 10, "climb": 2, "descent": 2, "capture": 10}
-#: The flight graph's diagonal step on the line's 10 m grid: a (2, 1) move.
-KNIGHT = 10 * math.sqrt(5)
-#: Take-off climb plus landing descent: the line is flown 5 m above flat ground.
-UP_DOWN = 5 / 2 + 5 / 2
-
-
-def line(fleet: dict, uavs: int = 1) -> dict:
-    """Flat ground 300 m × 20 m (3 × 31 nodes, 10 m apart), no outposts, flown 5 m up.
-
-    The candidates are four viewpoints on a line, at x = 0, 100, 200, 300 m (candidates 0–3,
-    y = 0); with a 55 m sensor range each sees targets no other sees (the five columns at its
-    end of the line are seen only by viewpoint 0 or 3: 15 targets each), so a plan that sees
-    everything visits all four.  Legs are flown level: a leg's time is its length / 10 m/s.
-    """
-    return instance_dict(name="line", terrain={"heights": [[0.0] * 31] * 3, "cell_size": 10},
-                         outposts=[], uavs=uavs, candidates={"stride": 10},
-                         sensor={"range": 55.0},
-                         flight={"clearance": 2, "max_agl": 6, "margin": 1, "levels": 1},
-                         fleet=dict(fleet, speed=SPEED))
 
 
 def run(data: dict, **kwargs):
@@ -135,7 +113,7 @@ def test_an_endurance_too_short_to_reach_a_viewpoint_leaves_it_unreached_and_say
     assert (coverage.seen, coverage.coverable) == (78, 93)
     assert coverage.unreached.targets == 15  # the five columns only viewpoint 3 sees
     assert coverage.unreached.beyond_one_sortie == 15 and coverage.unreached.not_flown == 0
-    assert "beyond one sortie" in coverage.unreached.reason()
+    assert "beyond one sortie" in coverage.unreached.reason("partial")
 
 
 def test_open_sorties_take_off_where_the_last_landed():
