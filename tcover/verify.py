@@ -423,7 +423,7 @@ def _check_coverage(report: Verification, problem: Problem, solution: Solution, 
         report.incomplete = (f"{missing} of {report.coverable} coverable targets unseen, "
                              + ("stopped by the time limit" if solution.status == "time_limit"
                                 else "cut short by the fleet's limits")
-                             + (f" ({unreached.reason(solution.status)})"
+                             + (f": {unreached.reason(solution.status)}"
                                 if unreached is not None else ""))
         return
     what = ("status partial needs a fleet section; " if solution.status == "partial" else "")

@@ -317,7 +317,7 @@ def test_an_honest_partial_plan_is_valid_and_says_why(cut_short):
     report = verify_solution(problem.instance, solution, problem)
     assert report.valid and not report.complete
     assert report.incomplete == ("15 of 93 coverable targets unseen, cut short by the fleet's "
-                                 "limits (15 beyond one sortie's reach)")
+                                 "limits: 15 beyond one sortie's reach")
 
 
 def test_a_plan_in_which_no_uav_flies_cannot_claim_everything_is_out_of_reach(cut_short):
@@ -363,8 +363,8 @@ def test_a_plan_stopped_by_the_time_limit_verifies_as_incomplete(cut_short, tmp_
     report = verify_solution(problem.instance, stopped, problem)
     assert report.valid and not report.complete
     assert report.incomplete == (
-        "45 of 93 coverable targets unseen, stopped by the time limit (15 beyond one sortie's "
-        "reach; 30 not flown: the time limit stopped the solve)")
+        "45 of 93 coverable targets unseen, stopped by the time limit: 15 beyond one sortie's "
+        "reach; 30 not flown: the time limit stopped the solve")
 
 
 def test_an_incomplete_plan_without_a_fleet_is_valid_only_when_stopped(demo):
