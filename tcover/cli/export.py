@@ -6,23 +6,27 @@ import argparse
 import dataclasses
 import sys
 
-from tcover.cli.common import EXIT_INVALID, EXIT_OK, clock, floats
+from tcover.cli.common import EXIT_INVALID, EXIT_OK, clock, floats, warn
 from tcover.cli.inputs import read_pair
 from tcover.cli.verify import format_verification
 from tcover.errors import InputError
 from tcover.formats.export import (
     build_missions,
     check_items,
+    check_terrain_missions,
     item_count,
+    item_limit_warnings,
     mission_paths,
     nofly_paths,
     write_missions,
 )
 from tcover.formats.files import check_output_file
 from tcover.formats.geo import crs_vertical_datum, local_georeference, parse_vertical_datum
-from tcover.formats.nofly import nofly_mask, nofly_polygons
+from tcover.formats.nofly import fence_overflow, nofly_mask, nofly_polygons
 from tcover.formats.simplify import simplify_solution
 from tcover.formats.solution import write_solution
+from tcover.formats.terrain_frame import follow_flight
+from tcover.model.fleet import makespan, uav_time
 from tcover.model.problem import build_problem
 from tcover.model.terrain import load_terrain
 from tcover.verify import verify_solution
@@ -68,10 +72,11 @@ def _export_altitude(args: argparse.Namespace, terrain, margin: float):
                 "takes off" + ("" if datum else "; the DEM's vertical datum is unknown, so "
                                "--altitude amsl is not offered"))
     elif args.altitude == "terrain":
-        note = ("tcover: warning: --altitude terrain (MAVLink frame 10): the autopilot flies "
-                "these heights above its own terrain data, not this DEM; where the two differ "
-                f"by more than the hidden margin ({margin:g} m) the flight leaves the hidden "
-                "corridor")
+        note = ("tcover: warning: --altitude terrain (MAVLink frame 10): waypoints are added so "
+                "that the terrain-following path, checked exactly, stays under the verified "
+                "one over this DEM; the autopilot flies these heights above its own terrain "
+                "data, and where that differs from this DEM by more than the hidden margin "
+                f"({margin:g} m) the flight leaves the hidden corridor")
     else:
         note = (f"tcover: altitudes above mean sea level in {datum.name} ({datum.source}; "
                 "MAVLink frame 0): the autopilot's altitude must agree with it within the "
@@ -79,15 +84,75 @@ def _export_altitude(args: argparse.Namespace, terrain, margin: float):
     return datum, note
 
 
+#: Times the default fence tolerance is doubled, at most, to fit the autopilot's geofence.
+FENCE_DOUBLINGS = 6
+
+
+def _fence(args: argparse.Namespace, problem, flights):
+    """The no-fly polygons of ``tcover export`` (``None`` with ``--no-fence``): simplified to
+    ``--fence-tolerance`` (default one cell) and, for a ``.plan``, fitted to the firmware's
+    geofence (:func:`tcover.formats.nofly.fence_overflow`): a default tolerance is doubled
+    until the polygons fit (at most :data:`FENCE_DOUBLINGS` times, while that still removes
+    vertices), and a fence that does not fit is refused.
+
+    Raises
+    ------
+    InputError
+        Naming ``--fence-tolerance`` when the ``.plan``'s geofence cannot hold the polygons.
+    """
+    if args.no_fence:
+        return None
+    t = problem.terrain
+    mask = nofly_mask(problem)
+    tolerance = max(t.dx, t.dy) if args.fence_tolerance is None else args.fence_tolerance
+    nofly = nofly_polygons(t, mask, tolerance, flights)
+    if args.format != "plan":
+        return nofly
+    firmware = args.firmware or "px4"
+    why = fence_overflow(nofly, firmware)
+    if why is None:
+        return nofly
+    # a ring keeps three vertices: past that, no tolerance fits
+    floor = dataclasses.replace(nofly, polygons=tuple(p[:3] for p in nofly.polygons))
+    doublings = FENCE_DOUBLINGS if args.fence_tolerance is None else 0
+    while doublings and fence_overflow(floor, firmware) is None:
+        doublings -= 1
+        wider = nofly_polygons(t, mask, 2 * nofly.tolerance, flights)
+        if wider.vertices >= nofly.vertices:
+            break
+        nofly = wider
+        why = fence_overflow(nofly, firmware)
+        if why is None:
+            return nofly
+    size = f"{nofly.vertices:,} vertices in {len(nofly.polygons):,} polygons"
+    if fence_overflow(floor, firmware) is not None:
+        raise InputError("--fence-tolerance", f"the geofence's {len(nofly.polygons):,} no-fly "
+                         f"polygons need at least three vertices each ({size} simplified to "
+                         f"{nofly.tolerance:.4g} m), and {why}; export with --no-fence (or "
+                         "--format geojson for the no-fly map)")
+    if args.fence_tolerance is not None:
+        raise InputError("--fence-tolerance", f"the geofence needs {size} simplified to "
+                         f"{nofly.tolerance:.4g} m, and {why}; give a larger --fence-tolerance "
+                         "or --no-fence")
+    raise InputError("--fence-tolerance", f"the geofence needs {size} even simplified to "
+                     f"{nofly.tolerance:.4g} m, and {why}; export with --no-fence (or --format "
+                     "geojson for the no-fly map)")
+
+
 def cmd_export(args: argparse.Namespace) -> int:
 
+    if args.vertical_datum is not None and args.altitude != "amsl":
+        raise InputError("--vertical-datum", f"only --altitude amsl uses the DEM's vertical "
+                         f"datum; --altitude {args.altitude} heights are differences of the "
+                         "DEM's own heights, whatever its datum: drop --vertical-datum or add "
+                         "--altitude amsl")
     if args.write_solution is not None:
         if not args.simplify:
             raise InputError("--write-solution", "writes the simplified flight; add --simplify "
                              "(without it the solution file is already what is flown)")
 
         check_output_file(args.write_solution, args.overwrite)  # before any work
-    if args.altitude == "terrain" and args.format == "plan" and args.firmware == "px4":
+    if args.altitude == "terrain" and args.format == "plan" and args.firmware in (None, "px4"):
         raise InputError("--altitude", "terrain: PX4 refuses terrain-frame mission items "
                          "(MAV_FRAME_GLOBAL_TERRAIN_ALT); export for ArduPilot (--firmware "
                          "ardupilot) or fly --altitude relative")
@@ -117,9 +182,14 @@ def cmd_export(args: argparse.Namespace) -> int:
             return EXIT_INVALID
     if args.simplify:
 
+        def waypoints(flight):  # the terrain frame adds waypoints on the legs
+            if args.altitude != "terrain":
+                return len(flight)
+            return len(follow_flight(problem.terrain, flight).points)
+
         fits = None if args.max_items is None else (
-            lambda flight, views: item_count(len(flight), len(views), fleet_cruise is not None)
-            <= args.max_items)
+            lambda flight, views: item_count(waypoints(flight), len(views),
+                                             fleet_cruise is not None) <= args.max_items)
         simpler = simplify_solution(problem, solution, fits=fits)
         report = verify_solution(instance, simpler, problem)  # new geometry: checked again
         if not report.valid:
@@ -142,16 +212,18 @@ def cmd_export(args: argparse.Namespace) -> int:
                 solution, statistics={**solution.statistics,
                                       "simplified": {"from": str(args.solution)}})
     missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise,
-                              altitude=args.altitude, datum=datum.name if datum else None)
+                              altitude=args.altitude, datum=datum.name if datum else None,
+                              speed=None if fleet is None else fleet.speed)
+    if args.altitude == "terrain" and not args.no_verify:
+        check_terrain_missions(problem, missions)  # what is flown, decided exactly
     if args.max_items is not None:
         check_items(missions, args.max_items, simplified=args.simplify)
-    nofly = None
-    if not args.no_fence:
-
-        t = problem.terrain
-        tolerance = max(t.dx, t.dy) if args.fence_tolerance is None else args.fence_tolerance
-        flights = [plan.flight for plan in solution.uavs if len(plan.flight)]  # as flown
-        nofly = nofly_polygons(t, nofly_mask(problem), tolerance, flights)
+    else:
+        warn(item_limit_warnings(missions, args.firmware))
+    # as flown: a terrain frame's added waypoints lie on these horizontal tracks
+    flights = [plan.flight for plan in solution.uavs if len(plan.flight)]
+    nofly = _fence(args, problem, flights)
+    if nofly is not None:
         if nofly.conflicts:
             print(f"tcover: warning: {nofly.conflicts} flight segment"
                   f"{'s' if nofly.conflicts != 1 else ''} meet the no-fly polygons (they pass "
@@ -159,7 +231,7 @@ def cmd_export(args: argparse.Namespace) -> int:
                   "export with --no-fence", file=sys.stderr)
     plan_options = {}
     if args.format == "plan":
-        plan_options = {"firmware": args.firmware, "hover_speed": args.hover_speed,
+        plan_options = {"firmware": args.firmware or "px4", "hover_speed": args.hover_speed,
                         "cruise_speed": 15.0 if args.cruise_speed is None else args.cruise_speed}
     print(altitude_line, file=sys.stderr)
     paths = write_missions(missions, args.format, args.output, crs_name=georef.crs_name,
@@ -173,7 +245,11 @@ def cmd_export(args: argparse.Namespace) -> int:
             line += f"  {clock(mission.flight_time_s):>11}"
         print(line)
     if timed and solution.makespan_s is not None:
-        print(f"makespan {clock(solution.makespan_s)} (the last UAV lands)")
+        last = solution.makespan_s
+        if args.altitude == "terrain":  # the flown paths' times, not the chords'
+            last = makespan([uav_time([m.flight_time_s for m in missions if m.uav == u + 1],
+                                      fleet.turnaround) for u in range(len(solution.uavs))])
+        print(f"makespan {clock(last)} (the last UAV lands)")
     if args.write_solution is not None:  # what is flown is what was verified
         write_solution(solution, args.write_solution, overwrite=args.overwrite)
         print(f"wrote {args.write_solution}: the simplified flight as a solution (verified)")

@@ -1,5 +1,6 @@
 """``tcover make-instance``: an instance file for a DEM, outposts and launch sites placed by longitude
-and latitude or in the DEM's CRS."""
+and latitude or in the DEM's CRS.  A fleet's limits are checked as ``solve`` checks them before
+the file is written, or on grids too large to build here against a bound (:func:`_check_fleet`)."""
 
 from __future__ import annotations
 
@@ -18,11 +19,15 @@ from tcover.formats.instance import parse_instance, read_instance
 from tcover.formats.make_instance import frame_metres, make_instance
 from tcover.model.coverage_check import coverage_check
 from tcover.model.problem import build_problem
-from tcover.model.terrain import load_terrain
+from tcover.model.terrain import load_terrain, terrain_shape
 
-#: ``make-instance`` builds the model to state the candidates and ``|S_c|`` when the grid has
-#: at most this many nodes (a few seconds); for larger grids it says to run ``tcover info``.
+#: ``make-instance`` builds the model to state the candidates and ``|S_c|``, and to check a
+#: fleet's limits as ``solve`` will, when the grid has at most this many nodes (a few
+#: seconds); for larger grids it says to run ``tcover info`` and checks the limits against a
+#: bound (:func:`_quickest_sortie`).
 MAKE_INSTANCE_BUILD_NODES = 50_000
+#: The options of ``make-instance`` that set the fleet keys its checks name.
+FLEET_OPTIONS = {"fleet.endurance": "--endurance", "fleet.max_length": "--max-length"}
 
 
 def _dem_terrain(args: argparse.Namespace):
@@ -97,10 +102,50 @@ def _explain_outside(exc: InputError, args: argparse.Namespace, outposts, launch
     return InputError(exc.where, why)
 
 
-def _describe_instance(args: argparse.Namespace) -> list[str]:
+def _quickest_sortie(instance) -> float:
+    """Seconds no sortie of the instance's fleet can beat, without a model: it climbs from the
+    ground to at least the clearance (every flight-graph node is that high), captures at one
+    viewpoint at least, and descends from at least the clearance."""
+    fleet, floor = instance.fleet, instance.flight.clearance
+    return floor / fleet.speed.climb + fleet.speed.capture + floor / fleet.speed.descent
+
+
+def _check_fleet(instance, nodes: int):
+    """Refuse, before the instance is written, a fleet whose limits ``solve`` would refuse:
+    for a grid of at most :data:`MAKE_INSTANCE_BUILD_NODES` nodes by building the model, as
+    ``solve`` does (:func:`tcover.model.missions.check_reach`, which the build runs); for a
+    larger one against :func:`_quickest_sortie` only.  Returns the built problem (or ``None``)
+    and the lines to say on stderr.
+
+    Raises
+    ------
+    InputError
+        Naming ``--endurance`` or ``--max-length`` (or what else the build refuses).
+    """
+    fleet = instance.fleet
+    if fleet is None or not fleet.limited:
+        return None, []
+    if nodes <= MAKE_INSTANCE_BUILD_NODES:
+        try:
+            return build_problem(instance), []
+        except InputError as exc:
+            raise InputError(FLEET_OPTIONS.get(exc.where, exc.where), exc.why) from None
+    quickest = _quickest_sortie(instance)
+    if fleet.endurance is not None and fleet.endurance < quickest:
+        speed = fleet.speed
+        raise InputError("--endurance", f"{fleet.endurance:g} s is shorter than any sortie: the "
+                         f"climb to the clearance ({instance.flight.clearance:g} m at "
+                         f"{speed.climb:g} m/s), one capture ({speed.capture:g} s) and the "
+                         f"descent ({speed.descent:g} m/s) take {quickest:.1f} s")
+    return None, [f"fleet limits checked against a bound only (the grid has {nodes:,} nodes, "
+                  f"more than {MAKE_INSTANCE_BUILD_NODES:,}): every sortie takes at least "
+                  f"{quickest:.1f} s; solve checks that one reaches a viewpoint"]
+
+
+def _describe_instance(args: argparse.Namespace, problem=None) -> list[str]:
     """What ``make-instance`` built, for stderr: grid, CRS, cells, each outpost (and launch
     site) with its ground height, candidates and ``|S_c|`` (the model is built for small
-    grids only)."""
+    grids only; ``problem`` when it already was)."""
 
     instance = read_instance(args.output)
     t = load_terrain(instance.terrain, instance.base_dir)
@@ -125,7 +170,7 @@ def _describe_instance(args: argparse.Namespace) -> list[str]:
             lines.append(f"launch site {k + 1} at {where(x, y)}")
     if t.ny * t.nx <= MAKE_INSTANCE_BUILD_NODES:
         try:
-            problem = build_problem(instance)
+            problem = problem or build_problem(instance)
         except InputError as exc:
             lines.append(f"candidates and |S_c| not computed: {exc}")
         else:
@@ -151,10 +196,12 @@ def cmd_make_instance(args: argparse.Namespace) -> int:
         text = _make_instance_text(args, make_instance, outposts, launch)
     except InputError as exc:
         raise _explain_outside(exc, args, outposts, launch) from None
-
+    instance = parse_instance(text, base_dir=Path(args.output).resolve().parent)
+    rows, cols = terrain_shape(instance.terrain, instance.base_dir)
+    problem, notes = _check_fleet(instance, rows * cols)  # what solve would refuse, first
     write_text_atomic(args.output, text, overwrite=args.overwrite)
     if not args.quiet:
-        for line in _describe_instance(args):
+        for line in _describe_instance(args, problem) + notes:
             print(f"tcover: {line}", file=sys.stderr, flush=True)
     print(f"wrote {args.output}")
     return EXIT_OK

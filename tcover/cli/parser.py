@@ -200,7 +200,10 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("-o", "--output", required=True, help="folder for the files")
     exp.add_argument("--origin", default=None, metavar="LON,LAT",
                      help="for an instance without CRS: where its (0, 0) metres are")
-    exp.add_argument("--firmware", default="px4", choices=("px4", "ardupilot", "generic"))
+    exp.add_argument("--firmware", default=None, choices=("px4", "ardupilot", "generic"),
+                     help="the autopilot the missions are for: the .plan's firmware type (PX4 "
+                     "unless given), the mission items and geofence vertices it stores "
+                     "(without it: warned against the smallest of PX4's and ArduPilot's)")
     exp.add_argument("--cruise-speed", type=positive_float, default=None,
                      help="m/s (default 15) for the .plan; a fleet instance sets its own")
     exp.add_argument("--hover-speed", type=positive_float, default=5.0, help="m/s")
@@ -212,7 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "waypoints); the result is verified again")
     exp.add_argument("--max-items", type=positive_int, default=None, metavar="N",
                      help="refuse a mission of more than N items (exit 2), or with --simplify "
-                     "simplify further until it fits")
+                     "simplify further until it fits (without it: a warning per mission "
+                     "beyond what the --firmware stores)")
     exp.add_argument("--write-solution", default=None, metavar="FILE",
                      help="with --simplify: also write the simplified flight as a solution "
                      "file (verify and plot accept it)")
@@ -222,11 +226,12 @@ def build_parser() -> argparse.ArgumentParser:
                      "(frame 10, ArduPilot), or above mean sea level (frame 0; needs the DEM's "
                      "vertical datum)")
     exp.add_argument("--vertical-datum", default=None, metavar="DATUM",
-                     help="the DEM's vertical datum when its CRS does not state it (EGM96, "
-                     "EGM2008, NAVD88, EPSG:5773, ...)")
+                     help="with --altitude amsl: the DEM's vertical datum when its CRS does not "
+                     "state it (EGM96, EGM2008, NAVD88, EPSG:5773, ...)")
     exp.add_argument("--fence-tolerance", type=non_negative_float, default=None, metavar="M",
-                     help="metres the no-fly polygons may be simplified by (default: one cell; "
-                     "0: unsimplified)")
+                     help="metres the no-fly polygons may be simplified by (default: one cell, "
+                     "doubled for a .plan until the firmware's geofence holds them; 0: "
+                     "unsimplified)")
     exp.add_argument("--no-fence", action="store_true",
                      help="no geofence in the .plan and no no-fly files")
     exp.add_argument("--overwrite", action="store_true")
@@ -245,11 +250,13 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="a map of an instance and (optionally) its plan",
                           description="Hillshade, the no-fly (exposed) area, outposts, launch "
                           "sites, each UAV's path, viewpoints and landings, and coverage (seen, "
-                          "unseen, uncoverable; or by UAV) as a PNG, in the DEM's coordinates.")
+                          "unseen, uncoverable; or by UAV) as an image (PNG, JPEG, PDF, SVG, "
+                          "TIFF or WebP, by the output's extension), in the DEM's coordinates.")
     plot.add_argument("instance", help="instance file")
     plot.add_argument("solution", nargs="?", default=None, help="solution file (optional)")
     plot.add_argument("-o", "--output", required=True,
-                      help="PNG file, or .html for an interactive 3D view (needs plotly)")
+                      help="image file (.png, .jpg, .pdf, .svg, .tif, .webp: written in that "
+                      "format), or .html for an interactive 3D view (needs plotly)")
     plot.add_argument("--view", default="2d", choices=("2d", "3d"),
                       help="3d adds a perspective view beside the map")
     plot.add_argument("--coverage-by-uav", action="store_true",

@@ -11,9 +11,14 @@ One file per mission, in WGS 84 longitude/latitude, with altitudes in one of thr
   ground.  The model's heights are differences of the DEM's own heights here, so the DEM's
   vertical datum does not matter.
 - ``terrain`` (frame 10, ``MAV_FRAME_GLOBAL_TERRAIN_ALT``): metres above the terrain, the
-  vertex's altitude minus the DEM's height there (the model's AGL).  The autopilot follows its
-  own terrain data (ArduPilot: SRTM tiles from the ground station, or a rangefinder), not this
-  DEM; PX4 refuses the frame.
+  vertex's altitude minus the DEM's height there (the model's AGL).  Between two waypoints the
+  autopilot holds a height above the terrain interpolated along the leg, which is not the
+  verified straight chord, so waypoints are added on the legs
+  (:mod:`tcover.formats.terrain_frame`) until the flown path is nowhere above the verified one
+  nor below the floor, and that path is checked exactly before anything is written; its length
+  and flight time are the flown path's.  The guarantee assumes the autopilot's terrain is this
+  DEM (ArduPilot follows its own terrain data: SRTM tiles from the ground station, or a
+  rangefinder); PX4 refuses the frame.
 - ``amsl`` (frame 0, ``MAV_FRAME_GLOBAL``): the DEM's heights, read by MAVLink as above mean
   sea level -- only where the DEM's vertical datum is known (:mod:`tcover.formats.geo`).
 
@@ -46,7 +51,12 @@ flight time assumes); climb and descent rates are the autopilot's own parameters
   "above the launch point").
 
 Beside the missions, ``no-fly.geojson`` (and for KML ``no-fly.kml``) holds the same no-fly
-polygons as the ``.plan``'s fence.
+polygons as the ``.plan``'s fence: every exposed node inside, no point of these missions'
+flights (:mod:`tcover.formats.nofly`).
+
+Autopilots store few items (:data:`ITEM_LIMITS`, :func:`item_limit_warnings`) and few geofence
+vertices (:data:`tcover.formats.nofly.FENCE_LIMITS`); ``tcover export`` warns about the first
+and fits or refuses the second.
 """
 
 from __future__ import annotations
@@ -63,6 +73,7 @@ from tcover.errors import InputError
 from tcover.formats.files import write_text_atomic
 from tcover.formats.geo import Georeference
 from tcover.formats.solution import Solution, viewpoint_vertices
+from tcover.formats.terrain_frame import Followed, check_followed, follow_flight, followed_cost
 from tcover.model.terrain import Terrain
 
 #: The formats, each also its files' extension.
@@ -136,6 +147,8 @@ class Mission:
     datum: str | None = None  # the DEM's vertical datum, when known
     path_agl: np.ndarray | None = None  # (n,) height above the DEM of each flight vertex
     viewpoints_agl: np.ndarray | None = None  # (k,)
+    verified: np.ndarray | None = None  # terrain frame: the verified flight (m, 3), metres
+    followed: Followed | None = None  # terrain frame: its waypoints (the frame's module)
 
     @property
     def frame(self) -> int:
@@ -194,11 +207,15 @@ def mission_paths(solution: Solution, fmt: str, folder: str | os.PathLike, *,
 
 def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *,
                    fleet_cruise: float | None = None, altitude: str = "relative",
-                   datum: str | None = None) -> list[Mission]:
+                   datum: str | None = None, speed=None) -> list[Mission]:
     """The missions of a solution: one per sortie of a fleet plan, else one per UAV that flies
     (a UAV with no viewpoints gets none).  ``fleet_cruise`` (m/s, the fleet's
     ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off.  ``altitude`` is the
-    reference (module docstring; the caller checks that ``amsl`` has a ``datum``)."""
+    reference (module docstring; the caller checks that ``amsl`` has a ``datum``).  For
+    ``terrain`` the waypoints are :func:`tcover.formats.terrain_frame.follow_flight`'s, and
+    length and flight time (with the fleet's ``speed``, a
+    :class:`~tcover.model.fleet.Speeds`) the flown path's; :func:`check_terrain_missions`
+    checks them."""
     if altitude not in ALTITUDES:
         raise InputError("--altitude", f"must be one of {', '.join(ALTITUDES)}, not {altitude!r}")
     frame = ALTITUDES[altitude]
@@ -211,16 +228,26 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
         shots = viewpoint_vertices(flight, viewpoints)
         if None in shots:
             raise InputError("solution", f"{name}: a viewpoint is not a vertex of its flight")
+        verified = followed = None
+        if altitude == "terrain":
+            verified, followed = flight, follow_flight(terrain, flight)
+            shots = [int(followed.vertex[v]) for v in shots]
+            flight = followed.points
+            length, flown_s = followed_cost(terrain, verified, followed, speed)
+            if seconds is not None and speed is not None:
+                seconds = (float(followed.agl[0]) / speed.climb + flown_s
+                           + float(followed.agl[-1]) / speed.descent
+                           + len(viewpoints) * speed.capture)
         ground = terrain.height_at(flight[:, 0], flight[:, 1])
         home_ground = float(ground[0])
-        path_agl = flight[:, 2] - ground
+        path_agl = flight[:, 2] - ground if followed is None else followed.agl
         views_agl = viewpoints[:, 2] - terrain.height_at(viewpoints[:, 0], viewpoints[:, 1]) \
             if len(viewpoints) else np.zeros(0)
         # altitude of a point in the reference: absolute, above home, or above the ground
         shift = {"amsl": np.zeros(len(flight)), "relative": np.full(len(flight), home_ground),
                  "terrain": ground}[altitude]
         alt_path = flight.copy()
-        alt_path[:, 2] = flight[:, 2] - shift
+        alt_path[:, 2] = flight[:, 2] - shift if followed is None else followed.agl
         alt_views = viewpoints.copy()
         if len(viewpoints):
             alt_views[:, 2] = {"amsl": viewpoints[:, 2],
@@ -249,8 +276,69 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
                                 length_m=length, sortie=None if k is None else k + 1,
                                 flight_time_s=seconds, cruise_speed=fleet_cruise,
                                 altitude=altitude, datum=datum, path_agl=path_agl,
-                                viewpoints_agl=views_agl))
+                                viewpoints_agl=views_agl, verified=verified,
+                                followed=followed))
     return missions
+
+
+def check_terrain_missions(problem, missions: list[Mission]) -> None:
+    """Refuse terrain-frame missions whose flown path is not what was verified: above the
+    verified chord, below the floor, not hidden by the exact segment test
+    (:func:`tcover.formats.terrain_frame.check_followed`), or, for a fleet, beyond the
+    sortie's ``endurance`` or ``max_length`` (the flown path is longer than the chords).
+
+    Raises
+    ------
+    InputError
+        Naming ``--altitude`` and the first mission that fails.
+    """
+    fleet = problem.instance.fleet
+    for mission in missions:
+        if mission.followed is None:
+            continue
+        found = check_followed(problem, mission.verified, mission.followed)
+        if not found.ok:
+            raise InputError("--altitude", f"terrain: {mission.name}'s terrain-following path "
+                             f"does not check ({found.above_chord} legs above the verified "
+                             f"flight, {found.low} waypoints outside the corridor, "
+                             f"{found.exposed} of {found.pieces} pieces not proven hidden); "
+                             "fly --altitude relative")
+        if fleet is None or mission.sortie is None:
+            continue
+        if fleet.endurance is not None and mission.flight_time_s > fleet.endurance:
+            raise InputError("--altitude", f"terrain: {mission.name} flown terrain-following "
+                             f"takes {mission.flight_time_s:,.0f} s, more than fleet.endurance "
+                             f"{fleet.endurance:g} s; fly --altitude relative")
+        if fleet.max_length is not None and mission.length_m > fleet.max_length:
+            raise InputError("--altitude", f"terrain: {mission.name} flown terrain-following "
+                             f"is {mission.length_m:,.0f} m long, more than fleet.max_length "
+                             f"{fleet.max_length:g} m; fly --altitude relative")
+
+
+#: Mission items (the home position not counted) an autopilot stores, per ``--firmware``.
+#: PX4: ``CONFIG_NUM_MISSION_ITMES_SUPPORTED``, default 500 (src/modules/dataman/Kconfig: "This
+#: limit always applies if mission items are stored on the SD card or in RAM"; PX4 keeps home
+#: outside the mission).  ArduPilot: 718 commands in Copter's mission storage on a Pixhawk
+#: (libraries/StorageManager/StorageManager.cpp: "On Pixhawk this gives 718 waypoints", as
+#: AP_Mission stores ``(bytes - 4) / 15`` commands), command 0 being home; boards with more
+#: storage, or a mission on the SD card (``BRD_SD_MISSION``), hold more.
+ITEM_LIMITS = {"px4": 500, "ardupilot": 717}
+
+
+def item_limit_warnings(missions: list[Mission], firmware: str | None) -> list[str]:
+    """One line per mission with more items than its autopilot stores (:data:`ITEM_LIMITS`):
+    ``firmware``'s, or for ``None`` and ``generic`` the smallest of them (the mission may go to
+    either), naming the mission and its count."""
+    if firmware in ITEM_LIMITS:
+        limit, who = ITEM_LIMITS[firmware], {"px4": "PX4", "ardupilot": "ArduPilot"}[firmware]
+        holds = f"{who} stores {limit:,}"
+    else:
+        limit = min(ITEM_LIMITS.values())
+        holds = (f"PX4 stores {ITEM_LIMITS['px4']:,}, ArduPilot (Copter on a Pixhawk) "
+                 f"{ITEM_LIMITS['ardupilot']:,}")
+    return [f"{m.name} has {len(m.items):,} mission items; {holds} (--simplify replaces runs of "
+            "vertices by hidden chords, --max-items N refuses or simplifies to fit)"
+            for m in missions if len(m.items) > limit]
 
 
 def check_items(missions: list[Mission], max_items: int, *, simplified: bool = False) -> None:
@@ -392,8 +480,10 @@ def format_nofly_geojson(fence: list[np.ndarray], nofly, crs_name: str) -> str:
                                         "vertices": len(ring),
                                         "tolerance_m": nofly.tolerances[k],
                                         "source_crs": crs_name,
-                                        "meaning": "exposed ground: no altitude between the "
-                                        "floor and the ceiling is hidden from every outpost"}})
+                                        "meaning": "holds exposed ground (no altitude "
+                                        "between the floor and the ceiling is hidden from every "
+                                        "outpost), and simplified may take in hidden ground "
+                                        "these missions do not fly over"}})
     return json.dumps({"type": "FeatureCollection", "features": features}, indent=1) + "\n"
 
 

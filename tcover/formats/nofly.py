@@ -31,14 +31,22 @@ edge, at most 0.8 of the distance to the nearest flight over the longer cell sid
 1%, at most a half), and every polygon is checked against every flight segment exactly.
 
 *Simplified to a tolerance.*  Each piece's ring is simplified by Douglas-Peucker with
-``tolerance`` metres; a chord is taken only when it moves no node across the boundary (no
-no-fly node of the piece out, no flyable node in) and takes in no point of a flight, so the
-boundary moves by at most the tolerance and never over a node.  A ring that crosses itself or
-meets a flight (the checks run on each finished ring) is simplified again with half the
-tolerance, down to the unsimplified ring.  So for any tolerance, every no-fly node lies inside
-a polygon and every flyable node -- every flight vertex, take-off and landing of any plan --
-outside all of them, and the given flights' segments meet none (``NoFly.conflicts`` counts
-those that still do: only a flight between two adjacent no-fly nodes could).
+``tolerance`` metres; a chord is taken only when it moves no no-fly node of the piece out (nor
+onto the boundary) and takes in no point of a flight.  Without flights (a fence for any plan)
+it must not take in a flyable node either -- and then the tolerance hardly matters: at one cell
+the boundary already runs as close to the nodes on both sides as the node separation allows,
+and every longer chord would move a node across (``reports/hidden.md`` counts the vertices per
+tolerance on the real DEMs).  Given the missions' flights, the fence may take in hidden ground
+that no flight of them uses, so the tolerance shrinks it.  A ring that crosses itself or meets
+a flight (the checks run on each finished ring, exactly) is simplified again with half the
+tolerance, down to the unsimplified ring.  So for any tolerance every no-fly node lies inside
+a polygon, the given flights' segments meet none (``NoFly.conflicts`` counts those that still
+do: only a flight between two adjacent no-fly nodes could), and without flights every flyable
+node lies outside all of them.
+
+*What an autopilot stores* (:data:`FENCE_LIMITS`, :func:`fence_overflow`): a geofence goes to
+the vehicle vertex by vertex, and the autopilots keep few: ``tcover export`` simplifies a
+default fence further until it fits, and refuses a ``.plan`` whose fence does not.
 """
 
 from __future__ import annotations
@@ -49,6 +57,15 @@ import numpy as np
 
 #: Level of the contour: just below 0, so that a saddle's centre (0) is on the flyable side.
 LEVEL = -1e-9
+
+#: Geofence vertices an autopilot stores, per ``--firmware``.  PX4: one fence item per vertex,
+#: ``DM_KEY_FENCE_POINTS_MAX = 64`` dataman slots (src/modules/dataman/dataman.h), of which the
+#: MAVLink mission manager accepts ``DM_KEY_FENCE_POINTS_MAX - 1`` (mavlink_mission.h: "fence &
+#: safe points use the first item for the stats").  ArduPilot: Copter's fence storage on a
+#: Pixhawk is 560 bytes (libraries/StorageManager/StorageManager.cpp, 48 + 256 + 256, "70
+#: fence points"; AC_PolyFence_loader::max_items is that over 8 bytes), written as a 4-byte
+#: header, per polygon a type and a count byte and 8 bytes per vertex, and an end marker.
+FENCE_LIMITS = {"px4": 63, "ardupilot": 560}
 
 
 @dataclass(frozen=True)
@@ -73,6 +90,19 @@ class NoFly:
     @property
     def vertices(self) -> int:
         return sum(len(p) for p in self.polygons)
+
+
+def fence_overflow(nofly: NoFly, firmware: str) -> str | None:
+    """Why ``firmware``'s geofence cannot hold these polygons (:data:`FENCE_LIMITS`; for
+    ``generic`` both must), or ``None`` when it can."""
+    sizes = [len(p) for p in nofly.polygons]
+    for name in ("px4", "ardupilot") if firmware == "generic" else (firmware,):
+        if name == "px4" and sum(sizes) > FENCE_LIMITS["px4"]:
+            return f"PX4 stores {FENCE_LIMITS['px4']} fence vertices"
+        if name == "ardupilot" and 5 + sum(2 + 8 * n for n in sizes) > FENCE_LIMITS["ardupilot"]:
+            return (f"ArduPilot (Copter on a Pixhawk) stores {FENCE_LIMITS['ardupilot']} bytes of "
+                    "fence, 8 a vertex and 2 a polygon")
+    return None
 
 
 def nofly_mask(problem) -> np.ndarray:
@@ -334,13 +364,15 @@ def _segments(flights) -> tuple[np.ndarray, np.ndarray]:
 def nofly_polygons(terrain, mask: np.ndarray, tolerance: float, flights=None) -> NoFly:
     """The no-fly area ``mask`` as hole-free, counter-clockwise polygons simplified to
     ``tolerance`` metres and checked node by node (module docstring).  ``flights`` (``(n, 2+)``
-    polylines, frame metres: the missions to be flown) are kept outside every polygon."""
+    polylines, frame metres: the missions to be flown) are kept outside every polygon, which
+    may then take in hidden ground they do not use; without them every flyable node is."""
     if not mask.any():
         return NoFly(polygons=(), tolerance=tolerance, tolerances=(), nodes=0, raw_vertices=0)
     xs, ys, z = _field(terrain, mask, flights)
     nx_, ny_ = xs[1:-1], ys[1:-1]  # the nodes
     touch = 1e-6 * min(terrain.dx, terrain.dy)
-    flyable_side = terrain.valid & ~mask
+    # a fence for these flights may take in hidden ground they do not use; one for any plan not
+    flyable_side = terrain.valid & ~mask if flights is None else np.zeros_like(mask)
     points = _flight_points(flights, min(terrain.dx, terrain.dy) / 8)
     segments = _segments(flights)
     polygons, tolerances, raw_vertices, conflicts = [], [], 0, 0

@@ -373,13 +373,14 @@ def _title(problem: Problem, solution: Solution | None, grid: np.ndarray) -> str
 
 
 def plot_map(problem: Problem, solution: Solution | None = None, *, view: str = "2d",
-             dpi: int = 130, coverage_by_uav: bool = False) -> bytes:
-    """The map as PNG bytes (module docstring)."""
+             dpi: int = 130, coverage_by_uav: bool = False, fmt: str = "png") -> bytes:
+    """The map's bytes (module docstring) in the image format ``fmt``: any of matplotlib's
+    (``png``, ``jpg``, ``pdf``, ``svg``, ``tif``, ``webp``, ...)."""
     import matplotlib.pyplot as plt
 
     fig = map_figure(problem, solution, view=view, coverage_by_uav=coverage_by_uav)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buffer, format=fmt, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return buffer.getvalue()
 

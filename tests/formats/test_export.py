@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ rasterio = pytest.importorskip("rasterio")
 from pyproj import Geod, Transformer  # noqa: E402
 from rasterio.transform import Affine  # noqa: E402
 
-from conftest import instance_dict  # noqa: E402
+from conftest import ROOT, instance_dict  # noqa: E402
 from tcover.cli import main  # noqa: E402
 from tcover.formats.instance import read_instance  # noqa: E402
 from tcover.formats.solution import read_solution  # noqa: E402
@@ -348,6 +349,47 @@ def test_fleet_waypoints_load_in_pymavlink_with_the_speed_item(fleet, tmp_path):
     assert items[-1].command == 21 and (items[-1].x, items[-1].y) == (items[1].x, items[1].y)
 
 
+def test_a_fleets_terrain_missions_state_the_flown_time_and_keep_the_limits(fleet, tmp_path,
+                                                                          capsys):
+    import dataclasses
+    from types import SimpleNamespace
+
+    from tcover.errors import InputError
+    from tcover.formats.export import build_missions, check_terrain_missions
+    from tcover.formats.geo import local_georeference
+    from tcover.formats.terrain_frame import followed_cost
+    from tcover.model.fleet import makespan, uav_time
+
+    instance, _, problem, solution_path, solution = fleet
+    assert _export(instance, solution_path, "geojson", tmp_path / "gj", *ORIGIN, "--altitude",
+                   "terrain") == 0
+    out = capsys.readouterr().out
+    speed = problem.instance.fleet.speed
+    missions = build_missions(solution, problem.terrain, local_georeference(8.5, 47.4),
+                              fleet_cruise=12, altitude="terrain", speed=speed)
+    for mission in missions:
+        props = json.loads((tmp_path / "gj" / f"{mission.name}.geojson").read_text())[
+            "features"][0]["properties"]
+        sortie = solution.uavs[mission.uav - 1].sorties[mission.sortie - 1]
+        length, air = followed_cost(problem.terrain, sortie.flight, mission.followed, speed)
+        agl = mission.followed.agl
+        assert props["flight_time_s"] == pytest.approx(
+            agl[0] / speed.climb + air + agl[-1] / speed.descent
+            + len(sortie.viewpoints) * speed.capture)
+        assert props["length_m"] == pytest.approx(length) and length >= sortie.length - 1e-6
+    last = makespan([uav_time([m.flight_time_s for m in missions if m.uav == u], 0.0)
+                     for u in (1, 2)])
+    assert f"makespan {_clock(last)} (the last UAV lands)" in out  # the flown paths'
+    check_terrain_missions(problem, missions)  # within the instance's 600 s
+    longest = max(missions, key=lambda m: m.flight_time_s)
+    tight = dataclasses.replace(problem.instance.fleet, endurance=longest.flight_time_s - 0.5)
+    fake = SimpleNamespace(instance=dataclasses.replace(problem.instance, fleet=tight),
+                           terrain=problem.terrain, exposure=problem.exposure)
+    with pytest.raises(InputError, match=f"terrain: {longest.name} flown terrain-following "
+                       "takes .* s, more than fleet.endurance"):
+        check_terrain_missions(fake, missions)
+
+
 def test_open_sorties_land_where_their_path_ends(tmp_path):
     instance, _, _, solution_path, solution = fleet_case(tmp_path, launch=None, **{"return": False})
     assert _export(instance, solution_path, "geojson", tmp_path / "gj", *ORIGIN) == 0
@@ -435,6 +477,17 @@ def test_each_reference_writes_its_frame_and_its_altitudes(tmp_path, capsys):
         positions = [i for i in items if i["command"] in (16, 21, 22)]
         assert {i["frame"] for i in positions} == {frame}
         got = [i["params"][6] for i in items if i["command"] == 16]
+        if altitude == "terrain":  # the flight's vertices, in order, among added waypoints
+            lonlat = [(i["params"][5], i["params"][4]) for i in items if i["command"] == 16]
+            ref = terrain.georef
+            lon, lat = Transformer.from_crs(ref.crs, "EPSG:4326", always_xy=True).transform(
+                *ref.to_source(plan.flight[:, 0], plan.flight[:, 1]))
+            at = [-1]
+            for a, b in zip(lon, lat, strict=True):
+                at.append(lonlat.index((a, b), at[-1] + 1))
+            at = at[1:]
+            assert len(got) > len(alts)
+            got = [got[k] for k in at]
         assert np.allclose(got, alts)
         land = items[-1]["params"][6]
         assert land == pytest.approx({"relative": float(ground[-1]) - home, "terrain": 0.0,
@@ -546,9 +599,7 @@ def test_the_geofence_holds_every_exposed_node_and_no_flight_vertex(tmp_path):
     ii, jj = np.nonzero(mask)  # every no-fly node, placed on the Earth
     lon, lat = terrain.georef.to_lonlat(terrain.x0 + jj * terrain.dx, terrain.y0 + ii * terrain.dy)
     assert inside(np.column_stack([lon, lat])).all()
-    ii, jj = np.nonzero(problem.exposure.flyable)  # and every hidden one outside
-    lon, lat = terrain.georef.to_lonlat(terrain.x0 + jj * terrain.dx, terrain.y0 + ii * terrain.dy)
-    assert not inside(np.column_stack([lon, lat])).any()
+    # it may take in hidden ground these missions do not fly over, never their flights
     from tcover.formats.nofly import flights_crossing
 
     for k in (1, 2):  # the flight vertices, take-off and landing of every mission, and the
@@ -572,11 +623,103 @@ def test_no_fence_and_existing_no_fly_files(tmp_path, capsys):
     assert "no-fly.geojson: already exists" in capsys.readouterr().err
     assert (tmp_path / "b" / "no-fly.geojson").read_text() == "mine"
     assert not (tmp_path / "b" / "uav1.plan").exists()
-    assert _export(instance, solution, "plan", tmp_path / "c", "--fence-tolerance", "0") == 0
+    assert _export(instance, solution, "geojson", tmp_path / "c", "--fence-tolerance", "0") == 0
     out = capsys.readouterr().out
-    assert "no-fly: " in out and "tolerance 0 m" in out and "geoFence" in out
-    raw = json.loads((tmp_path / "c" / "uav1.plan").read_text())["geoFence"]["polygons"]
-    assert _export(instance, solution, "plan", tmp_path / "d") == 0  # one cell
+    assert "no-fly: " in out and "tolerance 0 m" in out
+    raw = json.loads((tmp_path / "c" / "no-fly.geojson").read_text())["features"]
+    assert _export(instance, solution, "plan", tmp_path / "d") == 0  # one cell, or more to fit
     simple = json.loads((tmp_path / "d" / "uav1.plan").read_text())["geoFence"]["polygons"]
-    assert sum(map(len, (p["polygon"] for p in simple))) < sum(map(len, (p["polygon"]
-                                                                         for p in raw)))
+    assert sum(map(len, (p["polygon"] for p in simple))) <= 63  # what PX4 stores
+    assert sum(map(len, (p["polygon"] for p in simple))) < sum(
+        f["properties"]["vertices"] for f in raw)
+
+
+# --------------------------------------------------------------------------------------------
+# What autopilots store (issue 20): mission items and geofence vertices
+
+DEMO_INSTANCE = str(ROOT / "instances" / "demo.json")
+
+
+@pytest.fixture(scope="module")
+def demo_plan(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demo-plan") / "demo.solution.json"
+    assert main(["solve", DEMO_INSTANCE, "--solver", "pdv", "-o", str(path), "--quiet"]) == 0
+    return path
+
+
+def test_missions_beyond_what_the_autopilot_stores_are_warned_one_line_each(
+        demo_plan, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("tcover.formats.export.ITEM_LIMITS", {"px4": 20, "ardupilot": 50})
+    demo = ["export", DEMO_INSTANCE, str(demo_plan), "--origin=14,46", "--no-fence"]
+    assert main(demo + ["--format", "plan", "-o", str(tmp_path / "a")]) == 0
+    out, err = capsys.readouterr()
+    items = {line.split()[0]: int(line.split()[1]) for line in out.splitlines()
+             if line.split()[0].endswith(".plan")}
+    over = {Path(k).stem: n for k, n in items.items() if n > 20}
+    warnings = [line for line in err.splitlines() if line.startswith("tcover: warning: ")]
+    assert len(over) >= 1 and len(warnings) == len(over)  # one line per mission, each named
+    for (name, n), line in zip(sorted(over.items()), sorted(warnings), strict=True):
+        assert line == (f"tcover: warning: {name} has {n} mission items; PX4 stores 20, "
+                        "ArduPilot (Copter on a Pixhawk) 50 (--simplify replaces runs of "
+                        "vertices by hidden chords, --max-items N refuses or simplifies to fit)")
+    # a known firmware: its own limit; --max-items: its own refusal, no warning
+    assert main(demo + ["--format", "waypoints", "-o", str(tmp_path / "b"),
+                        "--firmware", "ardupilot"]) == 0
+    err = capsys.readouterr().err
+    assert all("ArduPilot stores 50 (" in line for line in err.splitlines() if "warning" in line)
+    assert main(demo + ["--format", "geojson", "-o", str(tmp_path / "c"),
+                        "--max-items", "10000"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_the_real_limits_are_pxs_500_and_copters_718_commands_less_home():
+    from tcover.formats.export import ITEM_LIMITS
+    from tcover.formats.nofly import FENCE_LIMITS
+
+    assert ITEM_LIMITS == {"px4": 500, "ardupilot": 717}
+    assert FENCE_LIMITS == {"px4": 63, "ardupilot": 560}
+
+
+def test_a_plans_geofence_fits_the_firmware_or_is_refused(tmp_path, capsys, monkeypatch):
+    instance, solution = _mission(tmp_path, "utm")
+    raw = ["--fence-tolerance", "0"]
+    assert _export(instance, solution, "geojson", tmp_path / "g", *raw) == 0
+    vertices = sum(f["properties"]["vertices"] for f in json.loads(
+        (tmp_path / "g" / "no-fly.geojson").read_text())["features"])
+    assert vertices > 63  # unsimplified, more than PX4 stores
+    capsys.readouterr()
+    assert _export(instance, solution, "plan", tmp_path / "p", *raw) == 2
+    err = capsys.readouterr().err
+    assert err == (f"tcover: error: --fence-tolerance: the geofence needs {vertices} vertices "
+                   f"in 2 polygons simplified to 0 m, and PX4 stores 63 fence vertices; give a "
+                   "larger --fence-tolerance or --no-fence\n")
+    assert not (tmp_path / "p").exists()
+    # the default tolerance is simplified further until the fence fits, for either firmware
+    for firmware in ("px4", "ardupilot", "generic"):
+        assert _export(instance, solution, "plan", tmp_path / firmware, "--firmware",
+                       firmware) == 0
+        fence = json.loads((tmp_path / firmware / "uav1.plan").read_text())["geoFence"]
+        sizes = [len(p["polygon"]) for p in fence["polygons"]]
+        assert sum(sizes) <= 63 and 5 + sum(2 + 8 * n for n in sizes) <= 560
+    # three vertices a polygon at the least: a fence no tolerance fits is refused at once
+    monkeypatch.setattr("tcover.formats.nofly.FENCE_LIMITS", {"px4": 5, "ardupilot": 560})
+    capsys.readouterr()
+    assert _export(instance, solution, "plan", tmp_path / "q") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --fence-tolerance: the geofence's 2 no-fly polygons "
+                          "need at least three vertices each (")
+    assert err.endswith("and PX4 stores 5 fence vertices; export with --no-fence (or --format "
+                        "geojson for the no-fly map)\n")
+    assert not (tmp_path / "q").exists()
+
+
+def test_the_vertical_datum_is_refused_unless_altitudes_are_above_sea_level(tmp_path, capsys):
+    instance, solution = _mission(tmp_path, "utm")
+    for altitude in ("relative", "terrain"):
+        assert _export(instance, solution, "geojson", tmp_path / altitude, "--altitude",
+                       altitude, "--vertical-datum", "EGM96") == 2
+        assert capsys.readouterr().err == (
+            f"tcover: error: --vertical-datum: only --altitude amsl uses the DEM's vertical "
+            f"datum; --altitude {altitude} heights are differences of the DEM's own heights, "
+            "whatever its datum: drop --vertical-datum or add --altitude amsl\n")
+        assert not (tmp_path / altitude).exists()

@@ -297,3 +297,43 @@ def test_outside_a_projected_dem_gives_its_extent_in_lonlat_and_in_its_crs(utm, 
         "x 500012.5..500587.5, y 5149512.5..5149987.5 in its CRS (WGS 84 / UTM zone 33N); "
         "swapped? (500200.0, 5149800.0) is inside: write the x (easting) first\n")
     assert not out.exists()
+
+
+def test_a_fleet_solve_would_refuse_is_refused_before_the_instance_is_written(utm, tmp_path,
+                                                                             capsys):
+    """The limits are checked as solve checks them (the build's check_reach), so an instance
+    make-instance writes is one solve accepts."""
+    out = tmp_path / "short.json"
+    site = ["--frame", "crs", "--outpost=500200,5149800,5", "--launch=500100,5149600"]
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
+                 "--endurance", "10"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --endurance: 10 s is shorter than any flight from "
+                          "the launch site to a viewpoint (the quickest takes ")
+    assert err.count("\n") == 1 and not out.exists()
+    # what it accepts, solve accepts
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
+                 "--endurance", "600", "--quiet"]) == 0
+    assert main(["solve", str(out), "--solver", "pdv", "--quiet"]) == 0
+
+
+def test_a_large_grids_fleet_is_checked_against_a_bound_and_says_so(utm, tmp_path, capsys,
+                                                                     monkeypatch):
+    monkeypatch.setattr("tcover.cli.make_instance.MAKE_INSTANCE_BUILD_NODES", 100)
+    monkeypatch.setattr("tcover.cli.make_instance.build_problem",
+                        lambda *a, **k: pytest.fail("built"))
+    out = tmp_path / "large.json"
+    site = ["--frame", "crs", "--outpost=500200,5149800,5", "--launch=500100,5149600",
+            "--clearance", "12", "--climb", "3", "--descent", "2", "--capture", "1"]
+    # no sortie beats 12 m up at 3 m/s, one capture and 12 m down at 2 m/s: 4 + 1 + 6 s
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
+                 "--endurance", "10.5"]) == 2
+    assert capsys.readouterr().err == (
+        "tcover: error: --endurance: 10.5 s is shorter than any sortie: the climb to the "
+        "clearance (12 m at 3 m/s), one capture (1 s) and the descent (2 m/s) take 11.0 s\n")
+    assert not out.exists()
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
+                 "--endurance", "11"]) == 0
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "tcover: fleet limits checked against a bound only (the grid has 480 nodes, more than "
+        "100): every sortie takes at least 11.0 s; solve checks that one reaches a viewpoint")

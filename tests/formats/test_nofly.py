@@ -137,3 +137,48 @@ def test_a_flight_between_two_adjacent_exposed_nodes_is_reported():
     assert nofly.conflicts == 1
     assert np.array_equal(nodes_inside(nofly.polygons, terrain), mask)
     assert sum(flights_crossing(r, _segments([flight])) for r in nofly.polygons) == 1
+
+
+def test_the_tolerance_shrinks_a_fence_given_its_flights():
+    """Vetted against every flyable node (a fence for any plan), a jagged exposed area keeps
+    about the same vertices whatever the tolerance; given the missions' flights the fence may
+    take in hidden ground they do not use, and a larger tolerance gives fewer vertices -- with
+    every exposed node still inside and no flight met."""
+    from tcover.formats.nofly import _segments, flights_crossing
+
+    rng = np.random.default_rng(11)
+    yy, xx = np.mgrid[0:50, 0:60]
+    mask = ((xx - 20) ** 2 / 150 + (yy - 25) ** 2 / 300 + 0.6 * rng.standard_normal((50, 60))
+            < 1) | ((xx - 45) ** 2 / 60 + (yy - 12) ** 2 / 40 < 1)
+    mask[43:48, :] = mask[:, 56:60] = mask[28:33, 30:] = False  # hidden lanes the UAV flies
+    terrain = _terrain(mask, dx=30.0, dy=30.0)
+    flight = np.array([[0.0, 45 * 30.0, 80.0], [58 * 30.0, 45 * 30.0, 80.0],
+                       [58 * 30.0, 30 * 30.0, 80.0], [33 * 30.0, 30 * 30.0, 80.0]])
+    any_plan = [nofly_polygons(terrain, mask, k * 30.0).vertices for k in (1, 4)]
+    these = [nofly_polygons(terrain, mask, k * 30.0, [flight]) for k in (0, 1, 4)]
+    assert any_plan[1] >= 0.9 * any_plan[0]  # the node separation binds, not the tolerance
+    assert these[0].vertices > these[1].vertices > these[2].vertices
+    assert these[2].vertices < 0.7 * any_plan[1]
+    for nofly in these:
+        inside = nodes_inside(nofly.polygons, terrain)
+        assert inside[mask].all() and nofly.conflicts == 0
+        assert sum(flights_crossing(r, _segments([flight])) for r in nofly.polygons) == 0
+        assert not any(_crosses_itself(r) for r in nofly.polygons)
+
+
+def test_a_fence_fits_px4_by_vertices_and_ardupilot_by_bytes():
+    from tcover.formats.nofly import NoFly, fence_overflow
+
+    def fence(*sizes):
+        rings = tuple(np.zeros((n, 2)) for n in sizes)
+        return NoFly(polygons=rings, tolerance=0.0, tolerances=(0.0,) * len(sizes), nodes=1,
+                     raw_vertices=sum(sizes))
+
+    assert fence_overflow(fence(60, 3), "px4") is None
+    assert fence_overflow(fence(60, 4), "px4") == "PX4 stores 63 fence vertices"
+    assert fence_overflow(fence(69), "ardupilot") is None  # 4 + 2 + 69 * 8 + 1 = 559 bytes
+    assert fence_overflow(fence(70), "ardupilot").startswith("ArduPilot (Copter on a Pixhawk) "
+                                                             "stores 560 bytes")
+    assert fence_overflow(fence(33, 33, 3), "ardupilot").startswith("ArduPilot")  # 2 a polygon
+    assert fence_overflow(fence(64), "generic") == "PX4 stores 63 fence vertices"
+    assert fence_overflow(fence(63), "generic") is None

@@ -315,3 +315,26 @@ def test_the_map_draws_the_no_fly_boundary_of_the_geofence(demo_solution):
     assert "no-fly (exposed; the geofence)" in labels and "seen" in labels
     assert nofly_mask(problem).any()
     plt.close(fig)
+
+
+@pytest.mark.parametrize("suffix, magic", [(".jpg", b"\xff\xd8\xff"), (".PDF", b"%PDF"),
+                                           (".svg", b"<?xml")])
+def test_the_map_is_written_in_the_format_its_extension_names(tmp_path, suffix, magic):
+    out = tmp_path / f"map{suffix}"
+    assert main(["plot", str(DEMO), "-o", str(out)]) == 0
+    assert out.read_bytes().startswith(magic)
+
+
+def test_an_extension_matplotlib_is_not_asked_for_is_refused_before_the_model_is_built(
+        tmp_path, capsys, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a model was built before the output was checked")
+
+    monkeypatch.setattr("tcover.cli.plot.build_problem", refuse)
+    for name in ("map.bmp", "map", "map.png.gz"):
+        out = tmp_path / name
+        assert main(["plot", str(DEMO), "-o", str(out)]) == 2
+        assert capsys.readouterr().err == (
+            f"tcover: error: -o: {out}: must end in .png, .jpg, .jpeg, .pdf, .svg, .tif, .tiff, "
+            ".webp (an image in that format) or .html (an interactive 3D view)\n")
+        assert not out.exists()

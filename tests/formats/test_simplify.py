@@ -87,7 +87,8 @@ def fleet_case(folder, **fleet):
     """``(instance path, instance, problem, solution path, solution)``: the demo terrain with
     two UAVs and :data:`FLEET` (keys replaced by ``fleet``; ``launch=None`` drops it), and a plan
     made by hand — UAV 1 flies two sorties, UAV 2 one, over the eight viewpoints nearest the
-    launch point — through ``make_solution``, so no solver is needed."""
+    launch point, stopped by the time limit — through ``make_solution``, so no solver is
+    needed."""
     from tcover.formats.solution import write_solution
     from tcover.solve import make_solution
     from tcover.solver import SolverResult
@@ -104,8 +105,9 @@ def fleet_case(folder, **fleet):
     comp = cand.component[near[0]] if problem.start_nodes is None else \
         problem.graph.component_of(problem.start_nodes[0])
     c = [int(k) for k in near if cand.component[k] == comp][:8]
+    # stopped before it saw everything, with sorties left: valid as incomplete (issue 20)
     result = SolverResult.of_sorties([[[c[0], c[2], c[4]], [c[1], c[3]]], [[c[5], c[6], c[7]]]],
-                                     "partial")
+                                     "time_limit")
     solution = make_solution(problem, result, solver="pdv", params={}, seed=0, runtime_s=0.0)
     solution_path = folder / "fleet.solution.json"
     write_solution(solution, solution_path, overwrite=True)
