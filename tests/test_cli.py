@@ -635,3 +635,40 @@ def test_export_simplify_writes_the_flown_flight_as_a_solution(tmp_path, capsys,
                  "--write-solution", str(kept)]) == 2
     assert capsys.readouterr().err == (f"tcover: error: {kept}: already exists (pass "
                                        "--overwrite to replace it)\n")
+
+
+def test_a_plan_stopped_by_the_time_limit_verifies_and_exports_as_incomplete(demo_solution,
+                                                                              tmp_path, capsys):
+    """Issue 20: the demo's plan with its first UAV's viewpoints cut to one, marked
+    time_limit and its coverage restated: valid, incomplete, exit 0; export (and --simplify)
+    write it, warning that the missions see only what it sees."""
+    import dataclasses
+
+    from tcover.formats.instance import read_instance
+    from tcover.formats.solution import read_solution, write_solution
+    from tcover.verify import verify_solution
+
+    solution = read_solution(demo_solution)
+    plan = solution.uavs[0]
+    cut = dataclasses.replace(plan, viewpoints=plan.viewpoints[:1])
+    stopped = dataclasses.replace(solution, status="time_limit", uavs=(cut, *solution.uavs[1:]))
+    seen = verify_solution(read_instance(DEMO), stopped).seen
+    stopped = dataclasses.replace(stopped, coverage=dataclasses.replace(stopped.coverage,
+                                                                        seen=seen))
+    path = tmp_path / "stopped.json"
+    write_solution(stopped, path)
+    capsys.readouterr()
+    assert main(["verify", DEMO, str(path)]) == 0
+    missing = stopped.coverage.coverable - seen
+    assert capsys.readouterr().out.startswith(
+        f"valid, incomplete ({missing} of {stopped.coverage.coverable} coverable targets unseen, "
+        "stopped by the time limit): ")
+    for extra in ([], ["--simplify"]):
+        out = tmp_path / f"missions{len(extra)}"
+        assert main(["export", DEMO, str(path), "--format", "geojson", "-o", str(out),
+                     "--origin", "8.5,47.3", *extra]) == 0
+        err = capsys.readouterr().err
+        assert "tcover: warning: the plan is incomplete (" in err
+        assert sorted(p.name for p in out.glob("uav*.geojson")) == ["uav1.geojson",
+                                                                     "uav2.geojson",
+                                                                     "uav3.geojson"]

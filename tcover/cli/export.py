@@ -180,6 +180,9 @@ def cmd_export(args: argparse.Namespace) -> int:
             print("tcover: refusing to export a plan that does not verify (--no-verify exports "
                   "it anyway)", file=sys.stderr)
             return EXIT_INVALID
+        if report.incomplete is not None:
+            warn([f"the plan is incomplete ({report.incomplete}); the missions see only what "
+                  "it sees"])
     if args.simplify:
 
         def waypoints(flight):  # the terrain frame adds waypoints on the legs
