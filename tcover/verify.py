@@ -453,7 +453,9 @@ def _one_sortie_reach(problem: Problem, takeoff: int | None) -> np.ndarray:
     """``(n_candidates,)`` bool: the candidates one sortie taking off at graph node
     ``takeoff`` can visit within the fleet's endurance and length (both inclusive), by the
     flight-time rule of DESIGN.md §9 over the hidden flight distances; ``takeoff=None``: a
-    sortie that takes off and lands at the candidate itself."""
+    sortie that takes off and lands at the candidate itself.  The verifier's own statement of
+    the rule, as :func:`_sortie_seconds` is of the flight time: it does not call the
+    library's (:func:`tcover.model.missions.single_sortie_reach`), whose answers it checks."""
     fleet, cand = problem.instance.fleet, problem.candidates
     speed = fleet.speed
     ground = problem.terrain.heights.ravel()[problem.graph.node_flat[
