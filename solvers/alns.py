@@ -38,6 +38,17 @@ it: ``max_seconds`` bounds the search after the initial plans, ``--time-limit`` 
 solve; a capped run has status ``time_limit`` and ``statistics.stopped_by: "time_limit"``.
 When the limit strikes while the initial plan is built, that plan so far is the answer (as
 ``pdv``'s is).
+
+Sharing a time limit.  With ``--time-limit`` the start must leave the search time to run: the
+first initial plan (``pdv`` under ``init=best``: the fallback, and the search needs a plan that
+sees everything) may use the whole limit, the second (``decoupled-a``) at most
+:data:`INIT_SHARE` of the time left when it starts (``statistics.init_limit_seconds``; cut
+there, its best routing so far is still a start when it sees everything), and the polish's
+set-exchange descent at most :data:`POLISH_SHARE` of the time left; the rest is the search's.
+A start that a share cut short depends on the machine's speed, so the answer is then
+``time_limit`` (``stopped_by: "time_limit"``) even when the search ran all its iterations.
+Without a limit nothing is shared out and the plans are those of a run without these rules,
+to the last digit.
 """
 
 from __future__ import annotations
@@ -55,12 +66,18 @@ from solvers.alns_search.routing import EPS
 from solvers.alns_search.search import Settings, best_of_starts, search, search_missions
 from solvers.decoupled_a import DecoupledASolver
 from solvers.pdv import PDVSolver
+from solvers.sortie_fill import fill_sorties
 from tcover import deadline
-from tcover.deadline import DeadlineExpired
+from tcover.deadline import Deadline, DeadlineExpired
 from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, resolve_params
 
 INITS = ("best", "pdv", "decoupled-a")
 ACCEPTS = ("annealing", "record")
+#: With a time limit, the second initial plan gets at most this share of the time left.
+INIT_SHARE = 0.5
+#: With a time limit, the set-exchange descent of the polish gets at most this share of the
+#: time left.
+POLISH_SHARE = 0.25
 
 
 class ALNSSolver:
@@ -129,13 +146,33 @@ class _Run:
             given = {}
             if name == "decoupled-a":  # a solution count, not seconds, ends its search
                 given = {"solutions": self.params["init_solutions"], "max_seconds": 1e6}
+            # The first plan is the fallback, and the search needs one that sees everything:
+            # it may use the whole limit.  A second one gets a share of what is left, so that
+            # the search still runs (without a limit the share is unlimited too).
+            clock = self.clock
+            if out:
+                clock = self.clock.within(INIT_SHARE * self.clock.remaining())
+                if self.clock.limited:
+                    self.stats.setdefault("init_limit_seconds", {})[name] = clock.seconds()
             self.clock.note(f"alns: initial plan by {name}")
-            result = solver.solve(self.problem, self.uavs, resolve_params(solver, given),
-                                  self.seed, self.clock.seconds())
+            with deadline.active(clock):
+                result = solver.solve(self.problem, self.uavs, resolve_params(solver, given),
+                                      self.seed, clock.seconds())
             out[name] = result
             if self.clock.expired():
                 break
         return out
+
+    def polish_clock(self, search_clock: Deadline) -> Deadline:
+        """The deadline of the set-exchange descent on the initial plan: the search's, and
+        with a time limit at most :data:`POLISH_SHARE` of what is left of it."""
+        return search_clock.within(POLISH_SHARE * self.clock.remaining())
+
+    def start_cut(self, inits: dict[str, SolverResult], polish_cut: bool) -> bool:
+        """Whether a clock cut the start short — an initial plan (its share or the limit) or
+        the polish's descent (``polish_cut``): the plan then depends on the machine's speed, so
+        the answer is ``time_limit`` like that of a search the clock stopped."""
+        return polish_cut or any(r.status == "time_limit" for r in inits.values())
 
     def run(self) -> SolverResult:
         fleet = self.problem.instance.fleet
@@ -162,6 +199,7 @@ class _Run:
             # the initial plans were cut short (or cannot see everything): the best of them
             return self._fallback(inits, "no complete initial plan")
         self.stats["init_lengths"] = {k: plans[k].cost() for k in plans}
+        polish_cut = False
         try:
             for plan in feasible.values():
                 plan.drop_redundant()
@@ -172,12 +210,14 @@ class _Run:
             plan = feasible[name]
             self.stats["init"] = name
             search_clock = self.clock.within(self.params["max_seconds"])
+            polish = self.polish_clock(search_clock)
             snap = plan.snapshot()
             try:
                 self.stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
-                                                                deadline=search_clock)
+                                                                deadline=polish)
             except DeadlineExpired:
                 plan.restore(snap)
+            polish_cut = polish.expired()  # the descent returns when its deadline passes
             self.stats["init_polished_length"] = plan.cost()
             settings = search_settings(self.params)
             self.clock.note("alns: search")
@@ -200,7 +240,8 @@ class _Run:
         else:
             stats.update(iterations=0, stopped_by="time_limit")
         stats.update(length=plan.cost(), distance_rows=model.rows.count - 2 * model.m)
-        capped = stats["stopped_by"] == "time_limit" or self.clock.expired()
+        capped = stats["stopped_by"] == "time_limit" or self.clock.expired() or \
+            self.start_cut(inits, polish_cut)
         if capped:
             stats["stopped_by"] = "time_limit"
         return SolverResult(routes, "time_limit" if capped else "feasible", statistics=stats)
@@ -226,7 +267,8 @@ class _MissionRun:
        its own sorties as the library flies them.  It is the plan to beat: the answer is
        never worse.
     2. When the limits keep it from seeing all of ``S_c``, the search covers what it sees
-       (the model's targets narrowed to them) and the answer is ``partial``, as ``pdv``'s.
+       (the model's targets narrowed to them) and the answer, with the sorties left flown
+       while one more can see more, is ``partial``, as ``pdv``'s.
     3. Its routes (and the other initial plans that see as much) are polished on the giant
        tour as without a fleet, each step kept only if the split into sorties still fits and
        is no worse; then :func:`~solvers.alns_search.search.search_missions`.
@@ -249,6 +291,20 @@ class _MissionRun:
                             visited) & coverage.coverable
 
     def _result(self, sorties, capped: bool, complete: bool, stats) -> SolverResult:
+        """The answer; one that the limits keep from seeing everything first flies the sorties
+        its UAVs have left while one more can see more (the search keeps the coverage of its
+        initial plan, and a shorter split can leave a UAV a sortie that reaches more), so that
+        ``partial`` means the limits cut it short (:mod:`solvers.sortie_fill`)."""
+        if not capped and not complete:
+            try:
+                sorties, stats["sorties_filled"] = fill_sorties(self.problem, sorties,
+                                                                self.uavs)
+            except DeadlineExpired:
+                capped = True
+            else:
+                routes = [[k for s in uav for k in s] for uav in sorties]
+                complete = int(self._seen(routes).sum()) == \
+                    self.problem.coverage_for(self.uavs).n_coverable
         status = "time_limit" if capped else ("feasible" if complete else "partial")
         return SolverResult.of_sorties(sorties, status, statistics=stats)
 
@@ -320,14 +376,16 @@ class _MissionRun:
         if starts:
             key, _, name, plan = min(starts, key=lambda s: (s[0], s[1]))
             stats["search_start"] = name
-        result = None
+        result, polish_cut = None, False
         if plan is not None:
             try:
                 search_clock = self.clock.within(self.params["max_seconds"])
+                polish = self.run_.polish_clock(search_clock)
                 snap = plan.snapshot()
                 try:
                     stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
-                                                               deadline=search_clock)
+                                                               deadline=polish)
+                    polish_cut = polish.expired()
                     after = missions.evaluate(plan.routes())
                     if after is None or _lex_better(key, after[0]):
                         plan.restore(snap)
@@ -374,7 +432,8 @@ class _MissionRun:
                      missions.by_time else key[0])
         flat = [[k for s in uav for k in s] for uav in sorties]
         complete = bool(self._seen(flat).sum() == coverable)
-        capped = stats["stopped_by"] == "time_limit" or self.clock.expired()
+        capped = stats["stopped_by"] == "time_limit" or self.clock.expired() or \
+            self.run_.start_cut(inits, polish_cut)
         if capped:
             stats["stopped_by"] = "time_limit"
         return self._result(sorties, capped, complete, stats)

@@ -25,6 +25,15 @@ returns a plan; an incumbent with cycles is repaired into real paths (cycles bro
 then paths joined cheapest first).  The lower bound is the larger of the cut loop's LP bound and
 HiGHS's dual bound, both valid for the full problem.
 
+The root cut loop is deterministic: its LP solves are HiGHS's serial dual simplex
+(:data:`LP_OPTIONS`), its separation has no randomness, and it stops by its own rules —
+``cut_rounds`` rounds, no violated cut, or stalled (ten rounds that moved the bound by less
+than 1e-6 relative) — unless the clock caps it first; ``statistics.root_stopped_by`` says which
+(``"cut_rounds"``, ``"no violated cut"``, ``"stalled"``, ``"time"``).  The bound after round
+``k`` is the same in every run; only where a time limit cuts the loop depends on the machine.
+HiGHS's own ``time_limit`` counts its run clock over every solve of one model, so each solve
+is given that clock plus the time the deadline leaves (:meth:`_MILPRun._limit_highs`).
+
 Reductions that keep optimality: viewpoints that see no target of ``S_c`` are dropped; a target
 ``q`` is dropped when some target ``p`` without partial pairs has ``N(p) ⊆ N(q)``; a target
 with a single normal viewer and no pair fixes that viewer.  Viewpoints whose view is contained in
@@ -70,6 +79,8 @@ from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, import
 
 CAP_SCALE = 10**6
 TOL = 1e-6
+#: HiGHS options of the root cut loop's LP solves (:meth:`_MILPRun._root_cut_loop`).
+LP_OPTIONS = {"solver": "simplex", "simplex_strategy": 1, "parallel": "off"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -1596,6 +1607,15 @@ class _MILPRun:
     def _left(self) -> float:
         return self.clock.remaining()
 
+    def _limit_highs(self, h) -> None:
+        """Set HiGHS's ``time_limit`` to what the deadline leaves.  HiGHS measures the limit on
+        its run clock, which adds up over every ``run()`` of one ``Highs`` (highspy 1.16): a
+        limit of the time left alone stops a re-solve as soon as the earlier solves have taken
+        that long, however much time the deadline still has (the root cut loop then ended
+        early, at a round that depended on the machine's speed).  So the limit is the run
+        clock so far plus the time left."""
+        h.setOptionValue("time_limit", float(min(h.getRunTime() + self._left(), 1e7)))
+
     def run(self) -> SolverResult:
         with deadline.active(self.clock):
             return self._run()
@@ -1700,8 +1720,7 @@ class _MILPRun:
         elif not self.clock.expired():
             self.clock.note("milp: HiGHS MILP")
         while not self.clock.expired() and "mip_skipped" not in self.stats:
-            left = self._left()
-            h.setOptionValue("time_limit", float(min(left, 1e7)))
+            self._limit_highs(h)
             h.setSolution(_solution(values_of(model, incumbent, h.getNumCol())))
             self._highs_run(h)
             solves += 1
@@ -1839,7 +1858,7 @@ class _MILPRun:
         """One HiGHS MILP solve of a fleet model from ``incumbent``; returns ``(status, values
         or None)``."""
         h = model.h
-        h.setOptionValue("time_limit", float(min(self._left(), 1e7)))
+        self._limit_highs(h)
         if incumbent is not None:
             h.setSolution(_solution(incumbent))
         self.clock.note(f"milp: HiGHS MILP ({stage})")
@@ -1971,6 +1990,7 @@ class _MILPRun:
         skeleton = build_fleet_model(fd, skeleton=True)
         lower = self._root_cut_loop(skeleton, data, best_len)
         self.stats["skeleton"] = {"bound": lower, "rounds": self.stats.get("cut_rounds"),
+                                  "stopped_by": self.stats.get("root_stopped_by"),
                                   "cuts": carry_cuts(skeleton, model)}
         del skeleton
         if not self.clock.expired():
@@ -2144,17 +2164,28 @@ class _MILPRun:
         integrality = [h.getColIntegrality(j)[1] for j in range(ncol)]
         h.changeColsIntegrality(ncol, np.arange(ncol, dtype=np.int32),
                                 np.full(ncol, highspy.HighsVarType.kContinuous))
+        # The same pivots on any machine: HiGHS's serial dual simplex, never an algorithm or a
+        # parallel simplex "choose" would pick by the model's size or the cores (restored for
+        # the MILP below).
+        before = {option: h.getOptionValue(option)[1] for option in LP_OPTIONS}
+        for option, value in LP_OPTIONS.items():
+            h.setOptionValue(option, value)
         bound, history, fixed = 0.0, [], 0
         fixable = np.concatenate([model.link_cols, model.y])
         model.fixed_links = np.zeros(len(model.link_cols), bool)
+        stopped_by = "cut_rounds"
         for _ in range(int(self.params["cut_rounds"])):
             if self.clock.expired():
+                stopped_by = "time"
                 break
-            h.setOptionValue("time_limit", float(min(self._left(), 1e7)))
+            self._limit_highs(h)
             started = time.perf_counter()
             self._highs_run(h)
             self._lp_seconds = max(self._lp_seconds, time.perf_counter() - started)
-            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            status = h.getModelStatus()
+            if status != highspy.HighsModelStatus.kOptimal:
+                stopped_by = "time" if self.clock.expired() else \
+                    f"LP {h.modelStatusToString(status)}"
                 break
             bound = float(h.getInfo().objective_function_value)
             history.append(bound)
@@ -2168,15 +2199,20 @@ class _MILPRun:
                 fixed += len(cols)
                 model.fixed_links[lifts[:len(model.link_cols)]] = True
             if separate(model, data, values) == 0:
+                # separation stops early (with what it found) when the deadline expires
+                stopped_by = "time" if self.clock.expired() else "no violated cut"
                 break
             # Stop tailing off: ten rounds that moved the bound by less than 1e-6 (relative).
             if len(history) > 10 and history[-1] - history[-11] <= 1e-6 * max(1.0, abs(bound)):
+                stopped_by = "stalled"
                 break
         dropped = drop_slack_cuts(model) if history else 0
+        for option, value in before.items():
+            h.setOptionValue(option, value)
         # Back to a MIP: restore integrality of the original columns (cuts add rows only).
         h.changeColsIntegrality(ncol, np.arange(ncol, dtype=np.int32), np.array(integrality))
         self.stats.update(cut_rounds=len(history), root_cuts=dict(model.cuts), fixed_columns=fixed,
-                          slack_cuts_dropped=dropped)
+                          slack_cuts_dropped=dropped, root_stopped_by=stopped_by)
         return bound
 
 

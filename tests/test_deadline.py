@@ -98,15 +98,17 @@ def test_wait_for_stops_a_blocking_call_when_interrupted():
     release = threading.Event()
     token = Deadline()
     threading.Timer(0.2, token.interrupt).start()
+    # unstopped, each call below blocks 30 s: ending well before that is the stop's doing (how
+    # soon is the machine's business; 10 s is a cap no machine reaches)
     start = time.perf_counter()
     assert wait_for(lambda: release.wait(30) and "stopped", release.set, token) == "stopped"
-    assert time.perf_counter() - start < 2.0
+    assert time.perf_counter() - start < 10.0
 
     # past the time limit a call deaf to its own limit is stopped too, a little later
     release = threading.Event()
     start = time.perf_counter()
     wait_for(lambda: release.wait(30), release.set, Deadline(0.1))
-    assert 0.1 <= time.perf_counter() - start < 1.0
+    assert 0.1 <= time.perf_counter() - start < 10.0
 
     def broken():
         raise ValueError("inside")

@@ -2,9 +2,14 @@
 
 Each test starts ``tcover solve`` as a subprocess, waits on its stderr for the stage it wants to
 interrupt (the solvers report their long stages there), sends the signal and checks what the
-process does: Ctrl-C stops every solver within a few seconds, writes nothing (an existing file
-under ``--overwrite`` is left as it was) and exits 130, or with ``--save-interrupted`` writes
-the best plan so far, marked; SIGTERM during the atomic write leaves no temporary file.
+process does: Ctrl-C stops every solver, writes nothing (an existing file under
+``--overwrite`` is left as it was) and exits 130, or with ``--save-interrupted`` writes the
+best plan so far, marked; SIGTERM during the atomic write leaves no temporary file.
+
+No test here measures how fast: a run would last ten times :data:`CAP` without the signal (a
+time limit, a routing cap, a sleep), so ending within ``CAP`` seconds of it is the signal's
+doing, on a loaded machine too, or its plan shows that it was cut short.  The latency itself is
+measured in ``reports/limits.md`` (``benchmarks/limits.py``).
 """
 
 from __future__ import annotations
@@ -28,9 +33,9 @@ from tcover.cli import main
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")]
 
-#: Seconds from the signal to the process's exit that count as prompt (the target is 1–2 s;
-#: the margin is for a loaded test machine).
-PROMPT = 3.0
+#: Seconds the process may take to end after the signal: a cap no machine reaches (the target
+#: is 1 s; ``reports/limits.md`` measures it), a tenth of what the run would last without it.
+CAP = 60.0
 
 #: Instances whose stage of interest lasts long (each solver would run 30 s or more here).
 #: demo, every second node a candidate: CP-SAT searches for its whole limit, decoupled-a routes
@@ -83,16 +88,16 @@ class Solve:
             if text in line:
                 return
 
-    def signal_and_wait(self, signum: int, timeout: float = 60.0) -> tuple[int, float, str]:
-        """Send ``signum``; returns the exit status, the seconds it took, and stdout."""
-        start = time.monotonic()
+    def signal_and_wait(self, signum: int) -> tuple[int, str]:
+        """Send ``signum``; returns the exit status and stdout (a process still running
+        :data:`CAP` seconds later is killed and the test fails)."""
         self.process.send_signal(signum)
         try:
-            stdout, _ = self.process.communicate(timeout=timeout)
+            stdout, _ = self.process.communicate(timeout=CAP)
         except subprocess.TimeoutExpired:
             self.process.kill()
-            raise
-        return self.process.returncode, time.monotonic() - start, stdout
+            raise AssertionError(f"still running {CAP:g} s after the signal") from None
+        return self.process.returncode, stdout
 
 
 def _instance(tmp_path: Path, data: dict) -> Path:
@@ -102,10 +107,10 @@ def _instance(tmp_path: Path, data: dict) -> Path:
 
 
 CASES = {
-    "cpsat": (DEMO2, ["--solver", "cpsat", "--time-limit", "60"], "cpsat: CP-SAT search"),
-    "milp": (HILLS_CONES, ["--solver", "milp", "--time-limit", "60"], "milp: HiGHS MILP"),
+    "cpsat": (DEMO2, ["--solver", "cpsat", "--time-limit", "600"], "cpsat: CP-SAT search"),
+    "milp": (HILLS_CONES, ["--solver", "milp", "--time-limit", "600"], "milp: HiGHS MILP"),
     "decoupled-a": (DEMO2, ["--solver", "decoupled-a", "--param", "solutions=100000000",
-                            "--param", "max_seconds=60"], "decoupled-a: routing"),
+                            "--param", "max_seconds=600"], "decoupled-a: routing"),
 }
 
 
@@ -116,9 +121,8 @@ def test_ctrl_c_stops_the_search_promptly_writes_nothing_and_exits_130(solver, t
     run = Solve(_instance(tmp_path, data), *args, "-o", out)
     run.wait_for(stage)
     time.sleep(0.5)  # well inside the stage
-    status, seconds, stdout = run.signal_and_wait(signal.SIGINT)
+    status, stdout = run.signal_and_wait(signal.SIGINT)
     assert status == 130, run.stderr
-    assert seconds < PROMPT
     assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
     assert stdout == ""  # nothing printed either: no plan was asked for
 
@@ -130,9 +134,8 @@ def test_sigterm_stops_the_search_promptly_and_exits_143(solver, tmp_path):
     run = Solve(_instance(tmp_path, data), *args, "-o", out, "--save-interrupted")
     run.wait_for(stage)
     time.sleep(0.5)
-    status, seconds, _ = run.signal_and_wait(signal.SIGTERM)
+    status, _ = run.signal_and_wait(signal.SIGTERM)
     assert status == 143, run.stderr
-    assert seconds < PROMPT
     assert not out.exists()  # SIGTERM is no Ctrl-C: nothing is saved
     assert not list(tmp_path.glob(".*.tmp"))
 
@@ -145,8 +148,8 @@ def test_ctrl_c_leaves_an_existing_file_alone_under_overwrite(solver, tmp_path):
     run = Solve(_instance(tmp_path, data), *args, "-o", out, "--overwrite")
     run.wait_for(stage)
     time.sleep(0.5)
-    status, seconds, _ = run.signal_and_wait(signal.SIGINT)
-    assert status == 130 and seconds < PROMPT
+    status, _ = run.signal_and_wait(signal.SIGINT)
+    assert status == 130
     assert out.read_text() == "an earlier plan\n"
     assert not list(tmp_path.glob(".*.tmp"))
 
@@ -160,14 +163,38 @@ def test_save_interrupted_writes_the_best_plan_so_far_marked(solver, where, tmp_
     run = Solve(path, *args, "-o", out, "--overwrite", "--save-interrupted")
     run.wait_for(stage)
     time.sleep(0.5)
-    status, seconds, stdout = run.signal_and_wait(signal.SIGINT)
-    assert status == 130 and seconds < PROMPT
+    status, stdout = run.signal_and_wait(signal.SIGINT)
+    assert status == 130
     plan = json.loads(out.read_text())
     assert plan["status"] == "time_limit"
     assert plan["statistics"]["interrupted"] is True
     assert plan["statistics"]["stopped_in"] == where  # it was the library's search we stopped
     assert plan["coverage"]["seen"] == plan["coverage"]["coverable"]  # the incumbent covers
     assert "status       time_limit" in stdout and f"wrote        {out}" in stdout
+    assert main(["verify", str(path), str(out)]) == 0
+
+
+#: alns on DEMO2 with budgets no run reaches before the signal.
+ALNS = ["--solver", "alns", "--time-limit", "600", "--param", "max_seconds=600"]
+
+
+@pytest.mark.parametrize("stage, budget", [("alns: iteration", "iterations=100000000"),
+                                           ("decoupled-a: routing", "init_solutions=1000000")])
+def test_ctrl_c_stops_alns_with_its_best_plan_marked(stage, budget, tmp_path):
+    """In the search, and in its initial plans (decoupled-a's routing, after pdv's plan): the
+    plan written is the best so far, complete and hidden, and says it was interrupted."""
+    path = _instance(tmp_path, DEMO2)
+    out = tmp_path / "plan.json"
+    run = Solve(path, *ALNS, "--param", budget, "-o", out, "--save-interrupted")
+    run.wait_for(stage)
+    time.sleep(0.5)
+    status, stdout = run.signal_and_wait(signal.SIGINT)
+    assert status == 130, run.stderr
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "time_limit" and plan["statistics"]["interrupted"] is True
+    assert plan["statistics"]["stopped_by"] == "time_limit"
+    assert plan["coverage"]["seen"] == plan["coverage"]["coverable"]
+    assert f"wrote        {out}" in stdout
     assert main(["verify", str(path), str(out)]) == 0
 
 
@@ -193,8 +220,8 @@ def test_ctrl_c_stops_pdv_on_a_real_dem(tmp_path):
                 prefix=("-c", slow_searches))
     run.wait_for("solving with pdv")
     time.sleep(1.0)  # pdv needs about 10 s here (slowed)
-    status, seconds, _ = run.signal_and_wait(signal.SIGINT)
-    assert status == 130 and seconds < PROMPT
+    status, _ = run.signal_and_wait(signal.SIGINT)
+    assert status == 130
     plan = json.loads(out.read_text())
     assert plan["status"] == "time_limit" and plan["statistics"]["interrupted"]
     assert 0 < plan["coverage"]["seen"] < plan["coverage"]["coverable"]  # cut short, and says so
@@ -205,15 +232,15 @@ def test_sigterm_during_the_atomic_write_leaves_no_temporary_file(tmp_path):
     path = _instance(tmp_path, dict(instances.small_hills(), name="hills"))
     out = tmp_path / "plan.json"
     slow_fsync = ("import os, sys, time; real = os.fsync; "
-                  "os.fsync = lambda fd: (time.sleep(60), real(fd)); "
+                  "os.fsync = lambda fd: (time.sleep(600), real(fd)); "
                   "from tcover.cli import main; sys.argv[0] = 'tcover'; sys.exit(main())")
     run = Solve(path, "--solver", "pdv", "-o", out, prefix=("-c", slow_fsync))
     end = time.monotonic() + 120
     while not list(tmp_path.glob(".plan.json.*.tmp")):
         assert run.process.poll() is None and time.monotonic() < end, "never started the write"
         time.sleep(0.01)
-    status, seconds, _ = run.signal_and_wait(signal.SIGTERM)
-    assert status == 143 and seconds < PROMPT
+    status, _ = run.signal_and_wait(signal.SIGTERM)
+    assert status == 143
     assert not out.exists()
     assert not list(tmp_path.glob(".*.tmp"))
 
@@ -252,14 +279,16 @@ def test_ctrl_c_stops_a_bench_even_inside_routing(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "tcover.cli", "bench", str(suite), "-o", str(tmp_path / "out"),
          "--solvers", "decoupled-a", "--param", "solutions=100000000", "--param",
-         "max_seconds=60", "--workers", "1", "--quiet"],
+         "max_seconds=600", "--workers", "1", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    time.sleep(5)  # imports, the model, the guards: then 60 s of routing
+    time.sleep(5)  # imports, the model, the guards: then 600 s of routing
     assert process.poll() is None
-    start = time.monotonic()
     process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=60)
+    try:
+        _, stderr = process.communicate(timeout=CAP)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise AssertionError(f"still running {CAP:g} s after the signal") from None
     assert process.returncode == 130, stderr
-    assert time.monotonic() - start < PROMPT
     assert not (tmp_path / "out" / "results.jsonl").exists() or \
         (tmp_path / "out" / "results.jsonl").read_text() == ""

@@ -50,6 +50,7 @@ from tcover.formats.files import write_text_atomic
 from tcover.formats.instance import ConeSpec, Instance, read_instance
 from tcover.harness.optima import optimum_of, read_optima
 from tcover.harness.suite import suite_instances
+from tcover.model.cluster import CONNECT_TIMEOUT, connect
 from tcover.model.problem import Problem, build_problem
 from tcover.registry import get_solver
 from tcover.solve import solve
@@ -486,20 +487,14 @@ def run_local(tasks: Sequence[Task], workers: int) -> Iterator[list[dict]]:
             worker.stop()
 
 
-def run_dask(tasks: Sequence[Task], scheduler: str) -> Iterator[list[dict]]:
-    """Rows of each task as it finishes, on the Dask distributed cluster at ``scheduler``."""
+def run_dask(tasks: Sequence[Task], client) -> Iterator[list[dict]]:
+    """Rows of each task as it finishes, on the Dask distributed cluster of ``client`` (a
+    :class:`distributed.Client`, :func:`tcover.model.cluster.connect`)."""
+    from distributed import as_completed
+
+    futures = {client.submit(run_task, task, pure=False): task for task in tasks}
     try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise InputError("--scheduler", "needs Dask distributed (pip install "
-                         "'tcover[dask]')") from None
-    try:
-        client = Client(scheduler, timeout=10)
-    except (OSError, TimeoutError) as exc:
-        raise InputError("--scheduler", f"cannot reach {scheduler}: {exc}") from None
-    with client:
-        futures = {client.submit(run_task, task, pure=False): task for task in tasks}
-        for future in as_completed(futures):
+        for future in as_completed(futures, loop=client.loop):
             try:
                 rows = future.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the task's workers died
@@ -508,6 +503,9 @@ def run_dask(tasks: Sequence[Task], scheduler: str) -> Iterator[list[dict]]:
                                    f"{type(exc).__name__}: {exc}")
                         for solver, params, seed in task.runs]
             yield rows
+    finally:
+        for future in futures:  # what is left after an interrupt
+            future.cancel()
 
 
 def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequence[str], *,
@@ -538,19 +536,25 @@ def bench(folder: str | os.PathLike, output: str | os.PathLike, solvers: Sequenc
     counts = {"skipped": len(done), "runs": total, "verified": 0, "failed": 0}
     if not tasks:
         return counts
-    record_command(output, command, scheduler or f"local, {workers} processes")
-    engine = run_dask(tasks, scheduler) if scheduler else run_local(tasks, workers)
-    finished = 0
-    if progress:
-        progress(0, total)
+    # an unreachable scheduler is refused before anything is written
+    client = connect(scheduler) if scheduler else None
     try:
-        for rows in engine:
-            append_rows(output, rows)
-            finished += len(rows)
-            counts["verified"] += sum(r["verified"] for r in rows)
-            counts["failed"] += sum(not r["verified"] for r in rows)
-            if progress:
-                progress(finished, total)
+        record_command(output, command, scheduler or f"local, {workers} processes")
+        engine = run_dask(tasks, client) if client else run_local(tasks, workers)
+        finished = 0
+        if progress:
+            progress(0, total)
+        try:
+            for rows in engine:
+                append_rows(output, rows)
+                finished += len(rows)
+                counts["verified"] += sum(r["verified"] for r in rows)
+                counts["failed"] += sum(not r["verified"] for r in rows)
+                if progress:
+                    progress(finished, total)
+        finally:
+            engine.close()  # stops the workers now, also on an interrupt
     finally:
-        engine.close()  # stops the workers now, also on an interrupt
+        if client is not None:
+            client.close(timeout=CONNECT_TIMEOUT)
     return counts

@@ -48,7 +48,7 @@ def run_gaps(folder: str | os.PathLike, optima: dict[str, dict], solvers: Sequen
         for run in run_task(task):
             length = run.get("length")
             gap = None
-            if length is not None and optimum is not None:
+            if length is not None and optimum is not None and run["seen"] == run["coverable"]:
                 gap = (length - optimum) / optimum if optimum > 0 else 0.0
             rows.append({"instance": path.stem, "solver": run["solver"],
                          "status": run["status"], "verified": run["verified"],
@@ -86,7 +86,8 @@ def format_report(rows: list[dict], command: str) -> str:
              "`(length - optimum) / optimum` against the certified optimum of "
              "`instances/small/optima.json`; runtimes are the solver's seconds (model build "
              "excluded). A solution that does not verify would show as *failed* and is never "
-             "counted.", "",
+             "counted; one stopped by the time limit says so (its length depends on the "
+             "machine's speed).", "",
              "| instance | optimum m | " + " | ".join(solvers) + " |",
              "|---|---:|" + "---:|" * len(solvers)]
     for name in dict.fromkeys(r["instance"] for r in rows):
@@ -96,7 +97,9 @@ def format_report(rows: list[dict], command: str) -> str:
             if not r["verified"]:
                 cells.append("failed")
             else:
-                cells.append(f"{r['length']:.1f} ({_pct(r['gap'])}, {r['runtime_s']:.2f} s)")
+                capped = ", stopped by the time limit" if r["status"] == "time_limit" else ""
+                cells.append(f"{r['length']:.1f} ({_pct(r['gap'])}, {r['runtime_s']:.2f} s"
+                             f"{capped})")
         optimum = by[(name, solvers[0])]["optimum"]
         lines.append(f"| {name} | {'—' if optimum is None else f'{optimum:.1f}'} | "
                      + " | ".join(cells) + " |")

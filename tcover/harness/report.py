@@ -7,8 +7,10 @@ averaged over the same terrains; the cases left out are counted in the report.
 - Table 1 (full visibility) and Table 2 (cones): per UAV count and method, the mean and sample
   standard deviation of the total length, the mean coverage (seen / ``|S_c|``) and how much
   shorter the method is than A (``decoupled-a``), as ``100 (mean_A - mean) / mean_A``, and
-  also as the mean of the per-case ratios, and the share of cases where it is shorter.  One
-  parameter setting per solver (:func:`one_setting`).
+  also as the mean of the per-case ratios, and the share of cases where it is shorter.  A
+  *method* is a solver with one parameter setting (:func:`method`): a bench that swept a
+  parameter gives a row per value, and A is ``decoupled-a``'s default setting
+  (:func:`baseline`).
 - Fig. 4: mean total length against UAVs per method.
 - Figs. 5 and 6 (rows of ``pdv`` with an ``alpha`` override): per case (instance, UAVs, seed,
   cone model) the alphas within 1e-9 relative of the shortest are *best* (ties count for each);
@@ -29,12 +31,13 @@ import math
 import os
 import statistics
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from tcover.errors import InputError
 from tcover.formats.files import write_bytes_atomic, write_text_atomic
 from tcover.harness.bench import CONFIG, current_rows, read_results
+from tcover.registry import get_solver
 
 #: The paper's names for the methods.
 PAPER_NAMES = {"decoupled-a": "A", "decoupled-b": "B", "pdv": "C"}
@@ -44,54 +47,92 @@ TIE = 1e-9
 FIG6_BINS = (0, 5, 10, 15, 20, 25, 30, math.inf)
 
 
-def label(solver: str) -> str:
-    return f"{solver} ({PAPER_NAMES[solver]})" if solver in PAPER_NAMES else solver
+def method(row: dict) -> str:
+    """The name of a row's method: its solver, then its parameter overrides in name order
+    (``pdv``, ``decoupled-a guards=exact``, ``pdv alpha=0.5``)."""
+    return " ".join([row["solver"], *(f"{k}={v}" for k, v in sorted(row["params"].items()))])
 
 
-def _order(solvers) -> list[str]:
-    """Methods in the paper's order A, B, C, then the others by name."""
+def solver_of(name: str) -> str:
+    """The solver of a method's name (:func:`method`)."""
+    return name.split(" ", 1)[0]
+
+
+def label(name: str) -> str:
+    """A method's name with the paper's letter of its solver: ``decoupled-a (A) guards=exact``."""
+    solver, _, setting = name.partition(" ")
+    if solver in PAPER_NAMES:
+        solver = f"{solver} ({PAPER_NAMES[solver]})"
+    return f"{solver} {setting}" if setting else solver
+
+
+def _value_key(value) -> tuple:
+    """Sorts numbers by value, before anything else by text (``alpha=0.5`` before ``1.0``)."""
+    return (0, value, "") if isinstance(value, int | float) else (1, 0, str(value))
+
+
+def _order(rows: Iterable[dict]) -> list[str]:
+    """The methods of ``rows`` in the paper's order A, B, C, then the other solvers by name;
+    a solver's default setting first, then its other settings by their values."""
     rank = {"decoupled-a": 0, "decoupled-b": 1, "pdv": 2}
-    return sorted(set(solvers), key=lambda s: (rank.get(s, 3), s))
-
-
-def one_setting(rows: Sequence[dict]) -> list[dict]:
-    """The rows of one parameter setting per solver: its defaults (``params == {}``) if run,
-    else its only setting; a solver swept over several settings without its defaults is left
-    out (the alpha study reads those)."""
-    settings = defaultdict(set)
+    keys = {}
     for r in rows:
-        settings[r["solver"]].add(json.dumps(r["params"], sort_keys=True))
-    chosen = {}
-    for solver, found in settings.items():
-        if "{}" in found:
-            chosen[solver] = "{}"
-        elif len(found) == 1:
-            chosen[solver] = next(iter(found))
-    return [r for r in rows if chosen.get(r["solver"]) == json.dumps(r["params"], sort_keys=True)]
+        keys[method(r)] = (rank.get(r["solver"], 3), r["solver"],
+                           tuple((k, _value_key(v)) for k, v in sorted(r["params"].items())))
+    return sorted(keys, key=keys.get)
 
 
-def settings_of(rows: Sequence[dict]) -> dict[str, dict]:
-    """The parameter values each solver's rows were run with (for the table notes)."""
-    return {r["solver"]: r["params"] for r in rows if r["params"]}
+def _declared_defaults(solver: str) -> dict | None:
+    """The solver's parameter defaults, or ``None`` for a solver no longer registered."""
+    try:
+        return {p.name: p.default for p in get_solver(solver).parameters}
+    except InputError:
+        return None
+
+
+def baseline(rows: Sequence[dict]) -> str | None:
+    """Method A, against which the tables compare: ``decoupled-a`` with its defaults — rows
+    without overrides, else the setting that only repeats its declared defaults (``--param
+    guards=greedy,exact``) — else its only setting; ``None`` when it did not run or ran with
+    several settings none of which is its defaults."""
+    settings = {method(r): r["params"] for r in rows if r["solver"] == BASELINE}
+    if BASELINE in settings:
+        return BASELINE
+    defaults = _declared_defaults(BASELINE) or {}
+    same = [m for m, params in settings.items()
+            if all(k in defaults and defaults[k] == v for k, v in params.items())]
+    if same:
+        return same[0]
+    return next(iter(settings)) if len(settings) == 1 else None
+
+
+def counted(row: dict) -> bool:
+    """Whether a run's length enters the comparisons: it verified *and* saw all of ``S_c``.
+    A valid plan stopped by the time limit (or cut short by a fleet's limits) sees less, and
+    its length is no covering plan's."""
+    return bool(row["verified"]) and row.get("seen") == row.get("coverable")
 
 
 def comparison(rows: Sequence[dict], cones: bool) -> dict:
     """Table 1 (``cones`` False) or Table 2 (True): per UAV count, per method figures.
 
-    Returns ``{uavs: {"cases": n, "dropped": k, "methods": {solver: {...}}}}``.
+    The methods of a UAV count are those with rows at that count; a case enters when every one
+    of them verified on it.  Returns ``{uavs: {"cases": n, "dropped": k, "methods": {method:
+    {...}}}}``, the comparison with A (:func:`baseline`) where A ran at that count.
     """
-    chosen = one_setting([r for r in rows if r["cones"] == cones])
-    solvers = _order(r["solver"] for r in chosen)
+    rows = [r for r in rows if r["cones"] == cones]
+    base = baseline(rows)
     table = {}
-    for m in sorted({r["uavs"] for r in chosen}):
+    for m in sorted({r["uavs"] for r in rows}):
+        at = [r for r in rows if r["uavs"] == m]
+        methods_at = _order(at)
         by_case = defaultdict(dict)
-        for r in chosen:
-            if r["uavs"] == m:
-                by_case[(r["instance"], r["seed"])][r["solver"]] = r
+        for r in at:
+            by_case[(r["instance"], r["seed"])][method(r)] = r
         complete = {c: runs for c, runs in by_case.items()
-                    if all(s in runs and runs[s]["verified"] for s in solvers)}
+                    if all(s in runs and counted(runs[s]) for s in methods_at)}
         methods = {}
-        for s in solvers:
+        for s in methods_at:
             lengths = [runs[s]["length"] for runs in complete.values()]
             if not lengths:
                 continue
@@ -100,15 +141,17 @@ def comparison(rows: Sequence[dict], cones: bool) -> dict:
             entry = {"mean": statistics.mean(lengths),
                      "std": statistics.stdev(lengths) if len(lengths) > 1 else 0.0,
                      "coverage": statistics.mean(cover)}
-            if BASELINE in solvers:
-                base = [runs[BASELINE]["length"] for runs in complete.values()]
-                mean_base = statistics.mean(base)
+            if base in methods_at:
+                base_lengths = [runs[base]["length"] for runs in complete.values()]
+                mean_base = statistics.mean(base_lengths)
                 entry["shorter_than_a"] = (100 * (mean_base - entry["mean"]) / mean_base
                                            if mean_base > 0 else 0.0)
-                ratios = [100 * (b - x) / b for b, x in zip(base, lengths, strict=True) if b > 0]
+                ratios = [100 * (b - x) / b for b, x in zip(base_lengths, lengths, strict=True)
+                          if b > 0]
                 entry["shorter_than_a_per_case"] = statistics.mean(ratios) if ratios else 0.0
                 entry["wins_vs_a"] = 100 * sum(x < b * (1 - TIE) for b, x in
-                                               zip(base, lengths, strict=True)) / len(base)
+                                               zip(base_lengths, lengths, strict=True)) \
+                    / len(base_lengths)
             methods[s] = entry
         coverable = [next(iter(runs.values()))["coverable"] for runs in complete.values()]
         table[m] = {"cases": len(complete), "dropped": len(by_case) - len(complete),
@@ -119,26 +162,30 @@ def comparison(rows: Sequence[dict], cones: bool) -> dict:
 
 def by_family(rows: Sequence[dict], cones: bool) -> dict:
     """Per terrain family and method, over every UAV count: cases, mean length, and against A
-    the mean per-case ratio and the share of cases shorter (rows without a family are left
-    out)."""
-    chosen = [r for r in one_setting([r for r in rows if r["cones"] == cones])
-              if r.get("family")]
-    solvers = _order(r["solver"] for r in chosen)
+    (:func:`baseline`) the mean per-case ratio and the share of cases shorter (rows without a
+    family are left out).  A case (instance, UAVs, seed) counts when every method run at its
+    UAV count verified on it, as in :func:`comparison`; a method's figures are over the cases
+    it ran on."""
+    rows = [r for r in rows if r["cones"] == cones]
+    base = baseline(rows)
+    methods_at = {m: set(_order(r for r in rows if r["uavs"] == m))
+                  for m in {r["uavs"] for r in rows}}
     cases = defaultdict(dict)
-    for r in chosen:
-        cases[(r["family"], r["instance"], r["uavs"], r["seed"])][r["solver"]] = r
+    for r in rows:
+        if r.get("family"):
+            cases[(r["family"], r["instance"], r["uavs"], r["seed"])][method(r)] = r
     out: dict[str, dict] = {}
     for family in sorted({k[0] for k in cases}):
         complete = [runs for k, runs in cases.items() if k[0] == family
-                    and all(s in runs and runs[s]["verified"] for s in solvers)]
+                    and all(s in runs and counted(runs[s]) for s in methods_at[k[2]])]
         if not complete:
             continue
         out[family] = {}
-        for s in solvers:
-            entry = {"cases": len(complete),
-                     "mean": statistics.mean(runs[s]["length"] for runs in complete)}
-            if BASELINE in solvers and s != BASELINE:
-                pairs = [(runs[BASELINE]["length"], runs[s]["length"]) for runs in complete]
+        for s in _order(r for runs in complete for r in runs.values()):
+            ran = [runs for runs in complete if s in runs]
+            entry = {"cases": len(ran), "mean": statistics.mean(runs[s]["length"] for runs in ran)}
+            pairs = [(runs[base]["length"], runs[s]["length"]) for runs in ran if base in runs]
+            if pairs and s != base:
                 ratios = [100 * (b - x) / b for b, x in pairs if b > 0]
                 entry["shorter_than_a_per_case"] = statistics.mean(ratios) if ratios else 0.0
                 entry["wins_vs_a"] = 100 * sum(x < b * (1 - TIE) for b, x in pairs) / len(pairs)
@@ -149,7 +196,7 @@ def by_family(rows: Sequence[dict], cones: bool) -> dict:
 def _alpha_cases(rows: Sequence[dict]) -> dict[tuple, dict[float, float]]:
     cases: dict[tuple, dict[float, float]] = defaultdict(dict)
     for r in rows:
-        if r["solver"] == "pdv" and set(r["params"]) == {"alpha"} and r["verified"]:
+        if r["solver"] == "pdv" and set(r["params"]) == {"alpha"} and counted(r):
             cases[(r["instance"], r["uavs"], r["seed"], r["cones"])][r["params"]["alpha"]] = \
                 r["length"]
     alphas = {a for c in cases.values() for a in c}
@@ -185,26 +232,26 @@ def alpha_study(rows: Sequence[dict]) -> dict | None:
 
 
 def runtimes(rows: Sequence[dict]) -> dict:
-    """Per (solver, UAVs, cone model): mean, median and max solver seconds of verified runs."""
+    """Per (method, UAVs, cone model): mean, median and max solver seconds of verified runs."""
     groups = defaultdict(list)
     for r in rows:
         if r["verified"] and r.get("runtime_s") is not None:
-            groups[(r["solver"], r["uavs"], r["cones"])].append(r["runtime_s"])
+            groups[(method(r), r["uavs"], r["cones"])].append(r["runtime_s"])
     return {k: {"runs": len(v), "mean": statistics.mean(v), "median": statistics.median(v),
                 "max": max(v)} for k, v in sorted(groups.items())}
 
 
 def gaps(rows: Sequence[dict]) -> dict | None:
-    """Per solver: mean and max gap to the certified optimum, or ``None`` without optima."""
+    """Per method: mean and max gap to the certified optimum, or ``None`` without optima."""
     groups = defaultdict(list)
-    for r in one_setting(rows):
-        if r["verified"] and r.get("optimum") is not None:
-            groups[r["solver"]].append((r["length"] - r["optimum"]) / r["optimum"]
-                                       if r["optimum"] > 0 else 0.0)
+    for r in rows:
+        if counted(r) and r.get("optimum") is not None:
+            groups[method(r)].append((r["length"] - r["optimum"]) / r["optimum"]
+                                     if r["optimum"] > 0 else 0.0)
     if not groups:
         return None
-    return {s: {"runs": len(v), "mean": statistics.mean(v), "max": max(v)}
-            for s, v in ((s, groups[s]) for s in _order(groups))}
+    return {s: {"runs": len(groups[s]), "mean": statistics.mean(groups[s]),
+                "max": max(groups[s])} for s in _order(rows) if s in groups}
 
 
 def failures(rows: Sequence[dict]) -> list[dict]:
@@ -237,13 +284,13 @@ def trend_figure(table: dict, title: str) -> bytes:
     plt = _figure()
     fig, ax = plt.subplots(figsize=(6, 4))
     markers = {"decoupled-a": "o", "decoupled-b": "s", "pdv": "^"}
-    solvers = _order(s for row in table.values() for s in row["methods"])
+    solvers = list(dict.fromkeys(s for row in table.values() for s in row["methods"]))
     for k, s in enumerate(solvers):
         ms = [m for m in table if s in table[m]["methods"]]
         means = [table[m]["methods"][s]["mean"] for m in ms]
         stds = [table[m]["methods"][s]["std"] for m in ms]
         shift = 0.06 * (k - (len(solvers) - 1) / 2)  # side by side, so the bars stay readable
-        ax.errorbar([m + shift for m in ms], means, yerr=stds, marker=markers.get(s, "d"),
+        ax.errorbar([m + shift for m in ms], means, yerr=stds, marker=markers.get(solver_of(s), "d"),
                     capsize=3, elinewidth=1, alpha=0.9, label=label(s))
     ax.set_xlabel("UAVs")
     ax.set_ylabel("mean total length (m), ± one std")
@@ -287,7 +334,10 @@ def alpha_figures(study: dict) -> tuple[bytes, bytes]:
 # Markdown
 
 
-def _comparison_md(table: dict, title: str, figure: str, settings: dict) -> list[str]:
+def _comparison_md(table: dict, title: str, figure: str, base: str | None,
+                   a_settings: int) -> list[str]:
+    """A table's Markdown; ``base`` is method A (:func:`baseline`), ``a_settings`` the number of
+    settings ``decoupled-a`` ran with."""
     has_base = any("shorter_than_a" in e for row in table.values() for e in row["methods"].values())
     head = "| method | UAVs | cases | mean \\|S_c\\| | mean length m | std m | coverage |"
     rule = "|---|---:|---:|---:|---:|---:|---:|"
@@ -301,12 +351,18 @@ def _comparison_md(table: dict, title: str, figure: str, settings: dict) -> list
                     f"{e['mean']:.1f} | {e['std']:.1f} | {100 * e['coverage']:.1f}% |")
             if has_base:
                 line += (f" {e['shorter_than_a']:+.1f}% | {e['shorter_than_a_per_case']:+.1f}% | "
-                         f"{e['wins_vs_a']:.0f}% |" if s != BASELINE else " — | — | — |")
+                         f"{e['wins_vs_a']:.0f}% |" if s != base and "shorter_than_a" in e
+                         else " — | — | — |")
             lines.append(line)
     dropped = sum(row["dropped"] for row in table.values())
-    for s, params in settings.items():
-        given = ", ".join(f"{k} = {v}" for k, v in params.items())
-        lines += ["", f"{label(s)} ran with {given} (its other parameters at their defaults)."]
+    if any(" " in s for row in table.values() for s in row["methods"]):
+        lines += ["", "A method named with `name=value` ran with those parameters (its others at "
+                  "their defaults); a swept parameter gives a row per value."]
+    if base is not None and base != BASELINE:
+        lines += ["", f"A is `{base}`."]
+    elif base is None and a_settings:
+        lines += ["", f"{BASELINE} ran with {a_settings} settings, none of them its defaults: "
+                  "no column compares with A."]
     lines += ["", "`|S_c|` (targets to see) is the same for every method of a row; it grows with "
               "the UAVs where the hidden region has several components, since each UAV flies "
               "one component and more UAVs make more components active.",
@@ -343,14 +399,18 @@ def format_report(rows: Sequence[dict], commands: Sequence[dict], figures: dict[
         lines.append("")
     verified = sum(r["verified"] for r in rows)
     capped = sum(r["verified"] and r["status"] == "time_limit" for r in rows)
+    short = sum(r["verified"] and not counted(r) for r in rows)
     lines += [f"Runs: {len(rows)}; verified {verified} (of which {capped} stopped by a time "
-              f"limit, which makes them depend on the machine's speed); failed or erred "
+              f"limit, which makes them depend on the machine's speed, and {short} valid but "
+              f"seeing less than S_c, left out of every mean); failed or erred "
               f"{len(rows) - verified}.", ""]
     for cones, title in ((False, "Table 1: full visibility"), (True, "Table 2: viewing cones")):
         table = comparison(rows, cones)
         if any(row["methods"] for row in table.values()):
-            chosen = one_setting([r for r in rows if r["cones"] == cones])
-            lines += _comparison_md(table, title, figures[f"trend-{cones}"], settings_of(chosen))
+            these = [r for r in rows if r["cones"] == cones]
+            a_settings = len({method(r) for r in these if r["solver"] == BASELINE})
+            lines += _comparison_md(table, title, figures[f"trend-{cones}"], baseline(these),
+                                    a_settings)
     for cones, title in ((False, "full visibility"), (True, "viewing cones")):
         families = by_family(rows, cones)
         if len(families) > 1:

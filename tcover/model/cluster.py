@@ -22,7 +22,10 @@ with a scheduler that cannot be reached, :func:`connect` refuses with one line n
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import math
+import socket
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -33,34 +36,84 @@ from tcover.formats.instance import SensorSpec
 from tcover.model.terrain import Terrain
 from tcover.model.visibility import Targets, view_bits
 
-#: Seconds :func:`connect` waits for the scheduler.
-CONNECT_TIMEOUT = 10.0
+#: Seconds :func:`connect` waits for the scheduler to answer (a refused connection fails at once).
+CONNECT_TIMEOUT = 5.0
 #: Tasks per worker thread the candidates are cut into (more balances uneven chunks).
 TASKS_PER_THREAD = 4
 #: At most this many viewpoints per task (their rows travel back as one message).
 MAX_CHUNK = 64
 
 
+def _refuse(scheduler: str, why: str) -> InputError:
+    return InputError("--scheduler", f"cannot reach {scheduler}: {why}")
+
+
+async def _handshake(address: str, timeout: float) -> None:
+    from distributed.comm import connect as open_comm
+
+    comm = await asyncio.wait_for(open_comm(address, timeout=timeout), timeout)
+    await comm.close()
+
+
+def _probe(scheduler: str, timeout: float) -> None:
+    """Refuse a ``tcp://`` or ``tls://`` address where no scheduler answers, within
+    ``timeout`` seconds.
+
+    Dask's client retries a refused connection until its timeout, and waits for ever on a
+    listener that accepts and never answers, so first a plain TCP connection (refused: at
+    once), then, for ``tcp://``, Dask's own handshake on a private event loop in a thread of
+    its own (cancelled after ``timeout``).  Other schemes are left to the client.
+    """
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(scheduler)
+        if scheme not in ("tcp", "tls"):
+            return
+        host, port = parse_host_port(location)
+    except ValueError as exc:
+        raise _refuse(scheduler, str(exc)) from None
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise _refuse(scheduler, exc.strerror or str(exc) or type(exc).__name__) from None
+    if scheme != "tcp":  # a TLS handshake needs the cluster's security settings
+        return
+    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="tcover-probe") as pool:
+        try:
+            pool.submit(asyncio.run, _handshake(scheduler, timeout)).result()
+        except TimeoutError:
+            raise _refuse(scheduler, f"no Dask scheduler answered within {timeout:g} s") \
+                from None
+        except OSError as exc:  # CommClosedError: it answered, but not as a scheduler
+            raise _refuse(scheduler, f"no Dask scheduler answered ({type(exc).__name__}: "
+                          f"{exc})") from None
+
+
 def connect(scheduler: str):
     """A :class:`distributed.Client` on the scheduler at ``scheduler`` (``tcp://host:port``).
+
+    The address is probed first (:func:`_probe`): a refused connection is refused at once,
+    silence after :data:`CONNECT_TIMEOUT` seconds.
 
     Raises
     ------
     InputError
         ``--scheduler: needs Dask distributed ...`` without the ``dask`` extra, ``--scheduler:
-        cannot reach ADDRESS: why`` when no scheduler answers there in
-        :data:`CONNECT_TIMEOUT` seconds or the address is malformed.
+        cannot reach ADDRESS: why`` when the connection is refused, no scheduler answers there
+        in :data:`CONNECT_TIMEOUT` seconds or the address is malformed.
     """
     try:
         from distributed import Client
     except ImportError:
         raise InputError("--scheduler", "needs Dask distributed (pip install "
                          "'tcover[dask]')") from None
+    _probe(scheduler, CONNECT_TIMEOUT)
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except Exception as exc:  # noqa: BLE001 - OSError, ValueError, even AssertionError
         why = str(exc).strip() or type(exc).__name__
-        raise InputError("--scheduler", f"cannot reach {scheduler}: {why}") from None
+        raise _refuse(scheduler, why) from None
 
 
 @contextmanager
@@ -74,7 +127,7 @@ def client_for(scheduler):
     try:
         yield client
     finally:
-        client.close()
+        client.close(timeout=CONNECT_TIMEOUT)
 
 
 @dataclass(frozen=True)

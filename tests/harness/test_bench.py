@@ -45,6 +45,11 @@ def _bench(suite, out, *extra) -> int:
 
 
 def _lengths(rows):
+    """Per run its length; a run a clock stopped (decoupled-a's ``max_seconds``) fails here
+    by name: its length would be the machine's, not the solver's."""
+    rows = list(rows)
+    capped = [run_key(r) for r in rows if r["status"] == "time_limit"]
+    assert not capped, f"stopped by a clock, the machine is too slow for the test: {capped}"
     return {run_key(r): r["length"] for r in rows}
 
 

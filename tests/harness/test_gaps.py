@@ -24,6 +24,17 @@ SMALL = ROOT / "instances" / "small"
 OPTIMA = read_optima(SMALL / "optima.json")
 RECORD = json.loads((SMALL / "gaps.json").read_text())
 HEURISTICS = ("pdv", "decoupled-a", "decoupled-b", "alns")
+#: Seconds a solve may take at most: a cap no machine reaches (the solves take 0.1-2 s here);
+#: a run it stops fails as such (``_uncapped``), never as a worse gap.
+CAP = 600.0
+
+
+def _uncapped(solution, name: str) -> None:
+    """The run ended by its own budget (solutions, iterations, the proof), not by a clock:
+    its plan is the one every machine finds."""
+    assert solution.status != "time_limit", (
+        f"{name}: {solution.solver} was stopped by a clock - the machine is too slow for the "
+        "test, whose result would otherwise depend on its speed")
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +71,8 @@ def test_every_optimum_was_certified_for_this_very_file(problems):
 def test_heuristic_gaps_do_not_regress(solver, problems):
     gaps = []
     for name, problem in problems.items():
-        solution = solve(problem, solver, seed=0, time_limit=60)
+        solution = solve(problem, solver, seed=0, time_limit=CAP)
+        _uncapped(solution, name)
         report = verify_solution(problem.instance, solution, problem)
         assert report.valid, (name, [v.message for v in report.violations])
         optimum = optimum_of(OPTIMA[name])
@@ -76,7 +88,8 @@ def test_heuristic_gaps_do_not_regress(solver, problems):
 
 def test_the_milp_still_proves_every_optimum(problems):
     for name, problem in problems.items():
-        solution = solve(problem, "milp", time_limit=60)
+        solution = solve(problem, "milp", time_limit=CAP)
+        _uncapped(solution, name)
         assert solution.status == "optimal", name
         assert solution.total_length == pytest.approx(optimum_of(OPTIMA[name]), rel=1e-6), name
         assert solution.lower_bound <= solution.total_length * (1 + 1e-9)
@@ -97,6 +110,7 @@ def test_gaps_command_reproduces_the_record_and_writes_the_report(tmp_path):
     assert len(rows) == 6
     for row in rows:
         old = recorded[(row["instance"], row["solver"])]
+        assert row["status"] != "time_limit", row  # a clock would make it the machine's
         assert row["verified"] and row["length"] == pytest.approx(old["length"], rel=1e-12)
         assert row["gap"] == pytest.approx(old["gap"], abs=1e-12)
     assert "| pdv |" in report.read_text()

@@ -13,6 +13,7 @@ The expected figures below are worked out by hand from those numbers.
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 
@@ -128,3 +129,70 @@ def test_a_line_that_is_not_a_row_is_refused_with_its_number(tmp_path, capsys):
         handle.write('{"instance": "i1"}\n')
     assert main(["report", str(tmp_path / "bench")]) == 2
     assert "results.jsonl:21" in capsys.readouterr().err
+
+
+def _guards_rows(a_settings):
+    """Rows of a bench that ran ``decoupled-a`` with each of ``a_settings`` (``{"guards": ...}``
+    overrides and their lengths on i1 and i2) beside ``pdv`` with its defaults (80 and 120), 2
+    UAVs, full visibility."""
+    rows = []
+    for solver, params, lengths in [("decoupled-a", p, ls) for p, ls in a_settings] + \
+            [("pdv", {}, (80, 120))]:
+        for instance, length in zip(("i1", "i2"), lengths, strict=True):
+            rows.append({"instance": instance, "solver": solver, "params": params, "uavs": 2,
+                         "seed": 0, "cones": False, "verified": True, "status": "feasible",
+                         "length": length, "seen": 10, "coverable": 10, "runtime_s": 1.0,
+                         "optimum": None, "family": "hills"})
+    return rows
+
+
+def test_a_guards_sweep_gives_a_row_per_value_and_a_is_its_default():
+    # tcover bench ... --param guards=greedy,exact: no row without overrides, greedy is the default
+    rows = _guards_rows([({"guards": "greedy"}, (100, 200)), ({"guards": "exact"}, (90, 210))])
+    methods = comparison(rows, cones=False)[2]["methods"]
+    assert list(methods) == ["decoupled-a guards=exact", "decoupled-a guards=greedy", "pdv"]
+    assert methods["decoupled-a guards=greedy"]["shorter_than_a"] == 0
+    exact = methods["decoupled-a guards=exact"]
+    assert exact["mean"] == 150 and exact["shorter_than_a"] == pytest.approx(0)
+    assert exact["shorter_than_a_per_case"] == pytest.approx(2.5)  # +10% on i1, -5% on i2
+    assert exact["wins_vs_a"] == 50
+    assert methods["pdv"]["shorter_than_a"] == pytest.approx(100 / 3)  # against greedy's 150
+    family = by_family(rows, cones=False)["hills"]
+    assert family["pdv"]["shorter_than_a_per_case"] == pytest.approx(30)
+    assert "wins_vs_a" not in family["decoupled-a guards=greedy"]
+
+
+@pytest.mark.parametrize("a_settings, note", [
+    ([({"guards": "greedy"}, (100, 200)), ({"guards": "exact"}, (90, 210))],
+     "A is `decoupled-a guards=greedy`."),
+    ([({"guards": "exact"}, (90, 210))], "A is `decoupled-a guards=exact`."),
+    ([({"max_seconds": 20.0}, (100, 200)), ({"max_seconds": 30.0}, (90, 210))],
+     "decoupled-a ran with 2 settings, none of them its defaults: no column compares with A."),
+])
+def test_report_keeps_method_a_whatever_it_swept(tmp_path, a_settings, note):
+    folder = tmp_path / "bench"
+    folder.mkdir()
+    (folder / "results.jsonl").write_text(
+        "".join(json.dumps(r) + "\n" for r in _guards_rows(a_settings)))
+    assert main(["report", str(folder)]) == 0
+    text = (folder / "report.md").read_text()
+    table1 = text[text.index("## Table 1"):text.index("## Runtime")]
+    for params, lengths in a_settings:
+        name = " ".join(f"{k}={v}" for k, v in params.items())
+        assert f"| decoupled-a (A) {name} | 2 | 2 | 10 | {sum(lengths) / 2:.1f} |" in table1
+    assert "| pdv (C) | 2 | 2 | 10 | 100.0 |" in table1
+    assert note in table1
+
+
+def test_a_valid_plan_that_sees_less_is_left_out_of_every_mean(rows):
+    """Issue 20: a plan stopped by the time limit verifies as incomplete; its length is no
+    covering plan's, so its case leaves the paired means and the gaps (as a failure would)."""
+    stopped = [dict(r) for r in rows]
+    for r in stopped:
+        if (r["instance"], r["solver"], r["uavs"], r["cones"]) == ("i1", "pdv", 2, False) \
+                and "alpha" not in r["params"]:
+            r.update(status="time_limit", seen=r["coverable"] - 1, length=10.0)
+    two = comparison(stopped, cones=False)[2]
+    assert two["cases"] == 1 and two["dropped"] == 1
+    assert two["methods"]["pdv"]["mean"] == 120  # i2 only
+    assert gaps(stopped)["pdv"]["runs"] == gaps(rows)["pdv"]["runs"] - 1

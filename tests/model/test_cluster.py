@@ -102,20 +102,6 @@ def test_an_unreachable_scheduler_is_refused_before_any_stage(monkeypatch):
         build_problem(parse_instance(json.dumps(instance_dict())), scheduler="nonsense")
 
 
-@pytest.mark.parametrize("command", ["info", "solve"])
-def test_the_commands_refuse_an_unreachable_scheduler_with_one_line(command, monkeypatch,
-                                                                      capsys):
-    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 0.5)
-    address = f"tcp://127.0.0.1:{_closed_port()}"
-    argv = [command, str(ROOT / "instances" / "demo.json"), "--scheduler", address, "--quiet"]
-    if command == "solve":
-        argv += ["--solver", "pdv"]
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"tcover: error: --scheduler: cannot reach "
-                                               f"{address}: ")
-
-
 def test_without_distributed_the_option_says_what_to_install(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
     with pytest.raises(InputError, match=r"^--scheduler: needs Dask distributed \(pip install "
@@ -125,3 +111,57 @@ def test_without_distributed_the_option_says_what_to_install(monkeypatch, capsys
                  "tcp://127.0.0.1:8786"]) == 2
     assert capsys.readouterr().err == ("tcover: error: --scheduler: needs Dask distributed "
                                        "(pip install 'tcover[dask]')\n")
+
+
+def _argv(command: str, tmp_path, address: str) -> list[str]:
+    if command == "bench":
+        suite = tmp_path / "suite"
+        suite.mkdir()
+        (suite / "small.json").write_text(json.dumps(instance_dict()))
+        return ["bench", str(suite), "-o", str(tmp_path / "out"), "--solvers", "pdv",
+                "--scheduler", address, "--quiet"]
+    argv = [command, str(ROOT / "instances" / "demo.json"), "--scheduler", address, "--quiet"]
+    return argv + (["--solver", "pdv"] if command == "solve" else [])
+
+
+@pytest.mark.parametrize("command", ["info", "solve", "bench"])
+def test_a_refused_connection_is_refused_at_once(command, tmp_path, monkeypatch, capsys):
+    """Dask's client retries a refused connection until its timeout; the probe does not: with a
+    60 s timeout the answer is "Connection refused", long before the timeout."""
+    import time
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 60.0)
+    address = "tcp://127.0.0.1:1"
+    start = time.monotonic()
+    assert main(_argv(command, tmp_path, address)) == 2
+    assert time.monotonic() - start < 60.0  # it did not wait for the timeout
+    err = capsys.readouterr().err
+    assert err == f"tcover: error: --scheduler: cannot reach {address}: Connection refused\n"
+    assert not (tmp_path / "out" / "bench.json").exists()  # a bench writes nothing
+
+
+def test_a_listener_that_never_answers_is_refused_after_the_timeout(monkeypatch):
+    """A port that accepts connections but never speaks Dask: the client alone waits for ever
+    there; the probe's handshake gives up after CONNECT_TIMEOUT."""
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 0.5)
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(8)  # the kernel accepts; nobody ever reads or writes
+        address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+        with pytest.raises(InputError, match=rf"^--scheduler: cannot reach {address}: no Dask "
+                           r"scheduler answered within 0\.5 s$"):
+            cluster.connect(address)
+
+
+@pytest.mark.slow
+def test_a_bad_scheduler_leaves_one_line_and_nothing_at_exit(tmp_path):
+    """In a process of its own, so that what the client's destructor or the interpreter's exit
+    would print is seen too."""
+    import subprocess
+
+    process = subprocess.run([sys.executable, "-m", "tcover.cli", *_argv("solve", tmp_path,
+                                                                         "tcp://127.0.0.1:1")],
+                             capture_output=True, text=True, cwd=ROOT, timeout=120, check=False)
+    assert process.returncode == 2
+    assert process.stderr == ("tcover: error: --scheduler: cannot reach tcp://127.0.0.1:1: "
+                              "Connection refused\n")

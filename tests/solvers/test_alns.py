@@ -550,6 +550,47 @@ def test_the_clock_caps_all_starts_together():
     assert verify_solution(problem.instance, capped, problem).valid
 
 
+def test_a_time_limit_leaves_the_search_its_share(monkeypatch):
+    """The second initial plan gets at most half of what the limit leaves, the search the
+    rest: here decoupled-a takes all the time it is given (it waits for its deadline, as on a
+    real DEM under load) and the search still runs (reports/limits.md measures jacksboro)."""
+    import time
+
+    from solvers.decoupled_a import DecoupledASolver
+    from tcover import deadline
+
+    real = DecoupledASolver.solve
+
+    def all_it_is_given(self, problem, uavs, params, seed, time_limit):
+        clock = deadline.current().within(time_limit)
+        while not clock.expired():
+            time.sleep(0.01)
+        return real(self, problem, uavs, params, seed, 0.0)
+
+    monkeypatch.setattr(DecoupledASolver, "solve", all_it_is_given)
+    problem = build(instances.NAMED["small-hills"]())
+    solution = solve(problem, "alns", time_limit=2.0, params={"iterations": 10**7})
+    stats = solution.statistics
+    assert 0 < stats["init_limit_seconds"]["decoupled-a"] <= 1.0
+    assert stats["init_status"]["decoupled-a"] == "time_limit" and stats["init"] == "pdv"
+    assert stats["iterations"] > 0
+    assert solution.status == "time_limit" and stats["stopped_by"] == "time_limit"
+    assert verify_solution(problem.instance, solution, problem).valid
+
+
+def test_a_limit_that_does_not_strike_changes_nothing():
+    """The shares are caps: under a limit far above what the run takes, the same plan to the
+    last digit as without one (the initial plans' limits aside, recorded)."""
+    problem = build(instances.NAMED["cones"]())
+    free = solve(problem, "alns", seed=2, params={"iterations": 30})
+    capped = solve(build(instances.NAMED["cones"]()), "alns", seed=2, time_limit=600,
+                   params={"iterations": 30})
+    assert "init_limit_seconds" not in free.statistics
+    assert 290 < capped.statistics.pop("init_limit_seconds")["decoupled-a"] <= 300
+    assert capped.status == free.status == "feasible"
+    assert _text(capped) == _text(free)
+
+
 @pytest.mark.parametrize("given, key", [(["init=greedy"], "--param init"),
                                         (["iterations=-1"], "--param iterations"),
                                         (["accept=tabu"], "--param accept"),

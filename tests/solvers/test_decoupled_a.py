@@ -106,6 +106,8 @@ def _solve_verified(data, uavs=None, **params):
                      time_limit=60)
     report = verify_solution(parse_instance(json.dumps(data)), solution, problem)
     assert report.valid, [v.message for v in report.violations]
+    # stopped by max_seconds or the limit, the plan would be the machine's: fail as such
+    assert solution.status != "time_limit", "stopped by a clock: the machine is too slow"
     return problem, solution
 
 
@@ -149,6 +151,7 @@ def test_default_guards_give_the_same_plan_as_before():
     guards, _ = greedy_guards(problem, problem.coverage.coverable,
                               np.isin(problem.candidates.component,
                                       problem.coverage.active_components))
+    assert a.status == b.status == "feasible"  # ended by the solution count, not the clock
     assert a.routes == b.routes
     assert sorted(k for r in a.routes for k in r) == sorted(guards)
 

@@ -49,6 +49,8 @@ def solved(data: dict, seed: int = 0, **params):
                      time_limit=60)
     report = verify_solution(parse_instance(json.dumps(data)), solution, problem)
     assert report.valid, [v.message for v in report.violations]
+    # stopped by max_seconds or the limit, the plan would be the machine's: fail as such
+    assert solution.status != "time_limit", "stopped by a clock: the machine is too slow"
     assert (solution.status == "partial") == (solution.coverage.seen
                                               < solution.coverage.coverable)
     return problem, solution

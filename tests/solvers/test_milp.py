@@ -136,3 +136,44 @@ def test_cycles_no_path_reaches_are_repaired_into_paths():
     assert len(routes) == 1 and sorted(routes[0]) == sorted(path + cycle)
     # The repaired plan is a real path: no cycle is left.
     assert cycles_without_ends(model, values_of(model, routes, ncol)) == []
+
+
+@pytest.mark.slow
+def test_the_root_cut_loop_gives_the_same_bound_run_after_run():
+    """with-starts-25: 15 rounds until no cut is violated.  The loop's stops are its own
+    (rounds, no violated cut, stalled) unless the clock caps it, which the statistics say: two
+    runs, one under a generous limit, give the same bound to the last digit, and so do two
+    runs cut by a round budget."""
+    data = instances.NAMED["with-starts-25"]()
+    runs = [solve(build(data), "milp", time_limit=limit).statistics for limit in (None, 600)]
+    keys = ("root_bound", "cut_rounds", "root_stopped_by", "fixed_columns", "root_cuts")
+    assert runs[0]["root_stopped_by"] == "no violated cut" and runs[0]["cut_rounds"] > 5
+    assert [r[k] for r in runs[:1] for k in keys] == [r[k] for r in runs[1:] for k in keys]
+    cut = [solve(build(data), "milp", params={"cut_rounds": 4}).statistics for _ in range(2)]
+    assert cut[0]["root_stopped_by"] == "cut_rounds" and cut[0]["cut_rounds"] == 4
+    assert cut[0]["root_bound"] == cut[1]["root_bound"] <= runs[0]["root_bound"]
+
+
+def test_highs_time_limits_count_from_its_own_run_clock():
+    """HiGHS compares ``time_limit`` with its run clock, which adds up over every ``run()`` of
+    one ``Highs``: a limit of only the time left stopped the root cut loop's re-solves early
+    ("Time limit reached" with most of a 60 s limit left).  The limit set is the run clock so
+    far plus what the deadline leaves."""
+    import highspy
+
+    from solvers.guards import quiet_highs
+    from solvers.milp import _MILPRun
+
+    h = quiet_highs()
+    h.addVars(2, np.zeros(2), np.full(2, 10.0))
+    h.changeColsCost(2, np.arange(2, dtype=np.int32), np.ones(2))
+    h.addRow(1.0, highspy.kHighsInf, 2, np.arange(2, dtype=np.int32), np.ones(2))
+    while h.getRunTime() < 0.2:  # re-solves until the run clock shows (a few thousand)
+        h.run()
+    ran = h.getRunTime()
+    run = _MILPRun(None, 1, {}, 0, 30.0)
+    run._limit_highs(h)
+    limit = h.getOptionValue("time_limit")[1]
+    assert ran + 29.9 < limit <= ran + 30.0  # the time left alone would be at most 30
+    h.run()
+    assert h.getModelStatus() == highspy.HighsModelStatus.kOptimal

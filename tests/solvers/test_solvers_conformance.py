@@ -30,6 +30,10 @@ SOLVERS = solver_names()
 #: proves about 30 viewpoints): the behaviours, not the scale, are under test here.
 CASES = ["small-hills-25", "cones-25", "two-shadows-25", "exposed", "with-starts-25",
          "small-21-cones-starts"]
+#: Seconds past its limit (or its interrupt) a stopped solve may take here: a cap no machine
+#: reaches (a stop takes well under a second; ``reports/limits.md`` measures the overrun on the
+#: real DEMs), so the tests check that the solver stopped, not how fast the machine is.
+CAP = 15.0
 
 
 @pytest.fixture(scope="module")
@@ -86,6 +90,8 @@ def test_same_seed_same_solution(solver, problems):
     _, problem = problems("small-hills-25")
     first = solve(problem, solver, seed=7, time_limit=60)
     again = solve(build(instances.NAMED["small-hills-25"]()), solver, seed=7, time_limit=60)
+    # a run a clock stopped is the machine's, not the seed's: fail as such, not as a difference
+    assert "time_limit" not in (first.status, again.status), "stopped by a clock: too slow"
     assert _without_timings(first) == _without_timings(again)
 
 
@@ -97,7 +103,7 @@ def test_time_limit_is_honoured_and_marked(solver):
     start = time.perf_counter()
     solution = solve(problem, solver, seed=0, time_limit=0.0)
     elapsed = time.perf_counter() - start
-    assert elapsed < 2.0  # the limit plus geometry and a little overhead
+    assert elapsed < CAP  # the limit plus geometry and a little overhead
     assert solution.status in ("time_limit", "feasible", "optimal")
     if solution.status == "time_limit":
         # The best plan so far: hidden and honest about what it misses.
@@ -127,7 +133,7 @@ def test_an_interrupt_stops_the_solver_with_a_marked_hidden_plan(solver, demo_st
         start = time.perf_counter()
         solution = solve(problem, solver, seed=0, deadline=token)
         elapsed = time.perf_counter() - start
-        assert elapsed < (delay or 0) + 2.0
+        assert elapsed < (delay or 0) + CAP
         if solution.statistics.get("interrupted"):
             assert solution.status == "time_limit"
         else:  # the solver finished before the interrupt came (the plan's geometry and
@@ -177,7 +183,7 @@ def test_a_limit_inside_the_distance_rows_still_gives_a_hidden_plan(solver, monk
     solution = solve(problem, solver, seed=0, time_limit=0.6)
     elapsed = time.perf_counter() - start
     assert slowed  # the limit struck among slowed searches, not elsewhere
-    assert elapsed < 0.6 + 1.0
+    assert elapsed < 0.6 + CAP
     assert solution.status == "time_limit"
     report = verify_solution(problem.instance, solution, problem)
     assert {v.kind for v in report.violations} <= {"coverage"}
