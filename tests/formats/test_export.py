@@ -430,7 +430,11 @@ def test_max_items_refuses_naming_the_mission_or_simplifies_until_it_fits(fleet,
                    "--max-items", str(limit)) == 2
     err = capsys.readouterr().err
     assert f"--max-items: {over[0].name} has {len(over[0].items)} items, more than {limit}" in err
-    assert err.count("\n") == 1 and not (tmp_path / "a").exists()
+    # the plan is incomplete (stopped by the time limit): its warning, then one error line
+    lines = err.splitlines()
+    assert lines[0].startswith("tcover: warning: the plan is incomplete")
+    assert [line for line in lines if line.startswith("tcover: error")] == lines[-1:]
+    assert len(lines) == 2 and not (tmp_path / "a").exists()
     assert _export(instance, solution_path, "plan", tmp_path / "b", *ORIGIN,
                    "--max-items", str(limit), "--simplify") == 0
     out = capsys.readouterr().out

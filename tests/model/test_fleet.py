@@ -34,7 +34,9 @@ def _candidate(problem, x, y) -> int:
     return int(np.flatnonzero((xyz[:, 0] == x) & (xyz[:, 1] == y))[0])
 
 
-def _made(data, sorties, status="partial"):
+def _made(data, sorties, status="time_limit"):
+    """The plan flying ``sorties`` (viewpoints by ``(x, y)``), made by ``make_solution``; most of
+    these plans leave targets a UAV could still see, so they are stopped by the time limit."""
     problem = build(data)
     idx = [[[_candidate(problem, x, y) for x, y in s] for s in uav] for uav in sorties]
     solution = make_solution(problem, SolverResult.of_sorties(idx, status), solver="pdv",
@@ -126,19 +128,20 @@ def test_the_verifier_recomputes_every_mission_rule(tamper, kind, message):
 
 
 def test_endurance_and_length_are_checked_per_sortie_and_unreached_is_stated():
-    # a single viewpoint x metres out and back takes 31.5 + x / 5 s: 45 s reach 60 m
+    # a single viewpoint x metres out and back takes 31.5 + x / 5 s, two 34.5 + x / 5 s: 45 s
+    # reach 60 m; the two sorties see every node to x = 70 m, all one sortie can see
     data = line_instance(launch=[0, 10], **{"return": True}, endurance=45, max_length=150)
-    instance, problem, solution = _made(data, [[[(50, 10)]], []])
+    instance, problem, solution = _made(data, [[[(60, 10)]], [[(0, 10), (30, 10)]]], "partial")
     assert solution.status == "partial" and solution.coverage.unreached is not None
     u = solution.coverage.unreached
     assert u.targets == solution.coverage.coverable - solution.coverage.seen > 0
     # the nodes from x = 80 m on are seen only from viewpoints beyond 60 m
-    assert u.beyond_one_sortie == 3 * 13 and u.not_flown == u.targets - u.beyond_one_sortie
+    assert u.beyond_one_sortie == 3 * 13 and u.not_flown == 0 == u.targets - u.beyond_one_sortie
     assert verify_solution(instance, solution, problem).valid
     tight = dataclasses.replace(instance, fleet=dataclasses.replace(instance.fleet,
                                                                     endurance=40.0))
     kinds = [v.message for v in verify_solution(tight, solution).violations]
-    assert any("takes 41.5 s, beyond the endurance 40 s" in m for m in kinds)
+    assert any("takes 43.5 s, beyond the endurance 40 s" in m for m in kinds)
 
 
 def test_a_solver_that_breaks_a_limit_is_a_bug_not_a_plan():
