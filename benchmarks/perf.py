@@ -10,7 +10,7 @@ a JIT warm-up; each measurement is repeated and the median reported (the machine
 noisy).  Solver times exclude the model build, which is reported separately.
 
 ``--sections`` (or ``--only``) runs a part -- ``model``, ``pdv``, ``visibility``, ``growth``,
-``threads``, ``large`` (default: all) -- and keeps the other sections of an existing report
+``threads``, ``large``, ``coldstart`` (default: all) -- and keeps the other sections of an existing report
 (each section sits between ``<!-- perf:section NAME -->`` markers and carries the date and load
 of its run).
 
@@ -19,6 +19,8 @@ its peak resident size is its own), fits growth exponents in the nodes and says 
 goes; ``threads`` times the parallel stages on 1 and 2 threads; ``large`` is the issue's
 2000×2000 build with its memory, the same visibility rows through a local two-worker Dask cluster
 (``distributed``, the dev extra) and a ``pdv`` solve.  They take about half an hour here.
+``coldstart`` (:mod:`coldstart`) times whole first runs after install, each in an empty numba
+cache, beside warm ones; it is the one section not measured after the warm-up.
 
 The visibility section times the exact viewshed sweep, the pair-by-pair walk it replaced and,
 when GDAL's Python bindings can be imported, GDAL's ``ViewshedGenerate`` on the same viewpoints
@@ -44,6 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import coldstart
 import numba
 import numpy as np
 
@@ -307,7 +310,7 @@ def measure_visibility(problem, repeats: int, gdal, chunk: int = 48, old_every: 
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        view_bits(terrain, points[:2], targets, sensor)
+        view_bits(terrain, points[:2], targets, sensor, method="sweep")
         view_bits(terrain, points[:2], targets, sensor, method="walk")
         rows = np.zeros((k, (n + 7) // 8), dtype=np.uint8)
         gdal_rows = np.zeros_like(rows)
@@ -325,7 +328,7 @@ def measure_visibility(problem, repeats: int, gdal, chunk: int = 48, old_every: 
                     if what == "sweep":
                         t0 = time.process_time()
                         bits, _, c = view_bits(terrain, points[part], targets, sensor,
-                                               stats=True)
+                                               method="sweep", stats=True)
                         spent["sweep"] += time.process_time() - t0
                         if rep == 0:
                             rows[part], counts[part] = bits, c
@@ -351,7 +354,7 @@ def measure_visibility(problem, repeats: int, gdal, chunk: int = 48, old_every: 
     walk_rows, _ = view_bits(terrain, points, targets, sensor, method="walk")
     walk_wall = time.perf_counter() - t0
     t0 = time.perf_counter()
-    view_bits(terrain, points, targets, sensor)
+    view_bits(terrain, points, targets, sensor, method="sweep")
     sweep_wall = time.perf_counter() - t0
     mismatched = int(np.unpackbits(rows ^ walk_rows).sum())
     # A sample of pairs against the plain reference rule.
@@ -496,24 +499,6 @@ def _reset_peak_rss() -> bool:
         return True
     except OSError:
         return False
-
-
-def _thread_cpu() -> dict[str, float]:
-    """CPU seconds of every thread of this process (``/proc/self/task``)."""
-    tick = os.sysconf("SC_CLK_TCK")
-    out = {}
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            with open(f"/proc/self/task/{tid}/stat") as handle:
-                fields = handle.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        out[tid] = (int(fields[11]) + int(fields[12])) / tick
-    return out
-
-
-def _cpu_by_thread(before: dict, after: dict) -> list[float]:
-    return sorted((after[t] - before.get(t, 0.0) for t in after), reverse=True)
 
 
 class _KernelClock:
@@ -801,11 +786,10 @@ def _memory_table(runs) -> list[str]:
 
 
 def measure_threads(spec: dict, repeats: int) -> dict:
-    """Wall and CPU seconds of exposure, the flight graph and visibility on 1 and 2 numba
-    threads, with the work dealt out to the threads (as built) and in plain grid order
-    (``dealt`` disabled), and each thread's CPU.  Meant for a child process."""
-    from tcover.model import exposure as exposure_module
-    from tcover.model import flight as flight_module
+    """Wall and CPU seconds of exposure, the flight graph and visibility on 1 and 2 threads,
+    with the work in ranges the threads take as they free up (as built) and in one range per
+    thread (``SHARES = 1``: fixed shares, as numba's ``prange`` gives), and each thread's CPU.
+    Meant for a child process."""
     from tcover.model import viewshed as viewshed_module
     from tcover.model.candidates import select_candidates
     from tcover.model.exposure import compute_exposure
@@ -824,42 +808,37 @@ def measure_threads(spec: dict, repeats: int) -> dict:
         "flight_graph": lambda: build_flight_graph(terrain, exposure, instance.flight),
         "visibility": lambda: compute_visibility(terrain, candidates, instance.sensor),
     }
-    real_dealt = viewshed_module.dealt
-
-    def plain(*args, **kwargs):
-        return None
-
+    shares = viewshed_module.SHARES
     out = {"flyable": graph.n_flyable, "tested": graph.edges_tested,
            "candidates": candidates.count, "nodes": terrain.nx * terrain.ny,
            "load_before": os.getloadavg()[0], "runs": {}}
     threads_before = numba.get_num_threads()
     try:
         for rep in range(repeats):
-            configs = [(t, d) for t in (1, 2) for d in ("dealt", "plain")]
+            configs = [(t, d) for t in (1, 2) for d in ("taken", "fixed")]
             if rep % 2:
                 configs.reverse()
             for threads, order in configs:
                 numba.set_num_threads(threads)
-                for module in (exposure_module, flight_module, viewshed_module):
-                    module.dealt = real_dealt if order == "dealt" else plain
+                viewshed_module.SHARES = shares if order == "taken" else 1
                 for name, func in stages.items():
-                    before = _thread_cpu()
                     wall0, cpu0 = time.perf_counter(), time.process_time()
                     func()
                     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-                    split = _cpu_by_thread(before, _thread_cpu())[:threads]
                     out["runs"].setdefault(f"{name}/{threads}/{order}", []).append(
-                        {"wall": wall, "cpu": cpu, "threads": split})
+                        {"wall": wall, "cpu": cpu})
     finally:
         numba.set_num_threads(threads_before)
-        for module in (exposure_module, flight_module, viewshed_module):
-            module.dealt = real_dealt
+        viewshed_module.SHARES = shares
     out["load_after"] = os.getloadavg()[0]
     return out
 
 
 def section_threads(repeats: int, n: int = 512) -> list[str]:
-    """Speed-up of the parallel stages on two threads, and what dealing the work out buys."""
+    """Speed-up of the parallel stages on two threads, and what ranges taken as the threads
+    free up buy over fixed shares."""
+    from tcover.model.viewshed import SHARES
+
     spec = large_instance(n, reach=None)
     log(f"threads {n}×{n} ({repeats} rounds, child process)")
     r = run_child({"kind": "threads", "spec": spec, "repeats": repeats})
@@ -867,44 +846,41 @@ def section_threads(repeats: int, n: int = 512) -> list[str]:
     def med(key, field):
         return statistics.median(x[field] for x in r["runs"][key])
 
-    def balance(key):
-        """Speed-up the threads' CPU split allows: total CPU / the busiest thread's."""
-        return statistics.median(sum(x["threads"]) / max(max(x["threads"]), 1e-9)
-                                 for x in r["runs"][key])
-
     lines = [
         f"## Threads: the parallel stages on 1 and 2 threads ({n}² hills, unlimited range)", "",
         f"The growth section's scene at {n}² ({r['flyable']:,} flyable nodes, {r['tested']:,} "
         f"segments, {r['candidates']} candidates) but with **unlimited** outpost range, so that "
-        "exposure has work to share. Each stage alone, on 1 and 2 numba threads "
-        "(`numba.set_num_threads`), with the work *dealt* out to the threads as built "
-        "(`tcover.model.viewshed.dealt`: rows, blocks of 64 segments, viewpoints round robin) and in "
-        "plain grid order (numba's contiguous shares); medians of "
+        "exposure has work to share. Each stage alone, on 1 and 2 threads "
+        "(`numba.set_num_threads`; `tcover.model.viewshed.in_threads` runs the kernels, which "
+        "release the GIL, on Python threads), with the work cut into "
+        f"{SHARES} ranges per thread, each thread *taking* the next as it frees up (as built), "
+        "and into one *fixed* range per thread (the shares numba's `prange` gives); medians of "
         f"{repeats} interleaved rounds. *Wall* speed-up = 1-thread wall / 2-thread wall, "
         "which the shared machine distorts (load average "
-        f"{r['load_before']:.1f} before, {r['load_after']:.1f} after, on 2 cores); *balance* = "
-        "the CPU of both threads / the CPU of the busiest one (`/proc/self/task`), the speed-up "
-        "the split allows on an idle machine, which load barely changes; *CPU ratio* = "
-        "2-thread CPU / 1-thread CPU (above 1: time lost to sharing caches and memory).", "",
-        "| stage | 1 thread CPU s | 1 thread wall s | 2 threads wall s | wall speed-up | "
-        "balance, dealt | balance, plain order | CPU ratio |",
+        f"{r['load_before']:.1f} before, {r['load_after']:.1f} after, on 2 cores); *CPU "
+        "ratio* = 2-thread CPU / 1-thread CPU (the process's, every thread's included; above "
+        "1: time lost to sharing caches and memory).", "",
+        "| stage | 1 thread CPU s | 1 thread wall s | 2 threads wall s, ranges taken | "
+        "speed-up | 2 threads wall s, fixed shares | speed-up | CPU ratio |",
         "|---|---:|---:|---:|---:|---:|---:|---:|"]
     verdicts = []
     for name in ("exposure", "flight_graph", "visibility"):
-        one = f"{name}/1/dealt"
-        two = f"{name}/2/dealt"
-        plain_key = f"{name}/2/plain"
+        one = f"{name}/1/taken"
+        two = f"{name}/2/taken"
+        plain_key = f"{name}/2/fixed"
         speed = med(one, "wall") / max(med(two, "wall"), 1e-9)
+        fixed = med(one, "wall") / max(med(plain_key, "wall"), 1e-9)
         lines.append(f"| {name.replace('_', ' ')} | {med(one, 'cpu'):.2f} | "
                      f"{med(one, 'wall'):.2f} | {med(two, 'wall'):.2f} | {speed:.2f}× | "
-                     f"{balance(two):.2f} | {balance(plain_key):.2f} | "
+                     f"{med(plain_key, 'wall'):.2f} | {fixed:.2f}× | "
                      f"{med(two, 'cpu') / max(med(one, 'cpu'), 1e-9):.2f} |")
-        verdicts.append((name, balance(two), balance(plain_key)))
-    lines += ["", "The flight graph's balance counts its serial assembly (pairs, chunks, the CSR "
-              "matrix) on the main thread too. In plain grid order a thread's share is one band "
-              "of rows, and bands cost unequally (distance to the outposts, in range or not, the "
-              "horizon a viewshed builds); dealt out, each share samples the whole grid: "
-              + "; ".join(f"{n.replace('_', ' ')} {p:.2f} → {d:.2f}" for n, d, p in verdicts)
+        verdicts.append((name, speed, fixed))
+    lines += ["", "The flight graph's wall includes its serial assembly (pairs, chunks, the CSR "
+              "matrix) on the main thread. A fixed share is one band of rows, and bands "
+              "cost unequally (distance to the outposts, in range or not, the horizon a "
+              "viewshed builds); in ranges taken as the threads free up, neither waits long "
+              "for the other. Speed-up, fixed shares → ranges taken: "
+              + "; ".join(f"{n.replace('_', ' ')} {p:.2f}× → {d:.2f}×" for n, d, p in verdicts)
               + ".", ""]
     return lines
 
@@ -975,7 +951,7 @@ def section_large() -> list[str]:
 # --------------------------------------------------------------------------------------------
 # The report: sections between markers, so that a partial run keeps the others.
 
-SECTIONS = ("model", "pdv", "visibility", "growth", "threads", "large")
+SECTIONS = ("model", "pdv", "visibility", "growth", "threads", "large", "coldstart")
 
 
 def _marker(name: str, end: bool = False) -> str:
@@ -1117,6 +1093,7 @@ def main(argv=None) -> int:
         "growth": lambda: ["# Large grids", ""] + section_growth(args.repeats),
         "threads": lambda: section_threads(args.repeats),
         "large": section_large,
+        "coldstart": lambda: coldstart.section(args.repeats),
     }
     for name in sections:
         body = builders[name]()

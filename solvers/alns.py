@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from solvers.alns_search.kernels import KERNELS
 from solvers.alns_search.missions import Missions
 from solvers.alns_search.model import SearchModel
 from solvers.alns_search.operators import exchange_descent
@@ -88,6 +89,8 @@ class ALNSSolver:
                    "recreate of viewpoint sets, set exchanges, 2-opt/or-opt over one giant tour")
     capabilities = Capabilities(cones=True, starts=True, exact=False, launch=True, returns=True,
                                 endurance=True, sorties=True, makespan=True)
+    #: The search's kernels, compiled before the time limit's clock (tcover.solver.Kernels).
+    kernels = (KERNELS,)
     parameters = (
         ChoiceParam("init", "best", "initial plan: pdv, decoupled-a or best (both)", INITS),
         Param("init_solutions", int, 50, "decoupled-a's routing stops after this many "

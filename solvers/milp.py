@@ -42,21 +42,21 @@ another's are kept — routing can make them the better choice.
 Max-flow runs on integer capacities (scipy, ``int32``, ``CAP_SCALE`` units per unit of flow);
 every cut found is re-checked in floating point before it is added.
 
-Fleet model (a ``fleet`` with launch sites, returns, limits or the makespan; issue 12).  Three
-cases (:class:`FleetData`): *tours* (launch sites and return: closed tours from each site, the
-sorties of the UAVs taking off there pooled), *cycles* (return without launch sites: each UAV's
-base is one of its viewpoints, its sorties closed tours through it) and *paths* (open sorties:
-each UAV flies one path from its launch site or first viewpoint, cut into sorties where it
-lands and swaps its battery).  Links between viewpoints of one component, from and back to the
-sites, sortie counts per UAV at most ``sorties``; every limit is a :class:`Resource` — seconds
-(legs, take-off climb, landing descent, captures, exactly as :mod:`tcover.model.missions` flies them)
-or metres — accumulated by arrival variables with big-M links (MTZ-style ranks when there is no
-limit, only to exclude subtours), against the fleet's limit less a small slack
-(:data:`LIMIT_SLACK_REL`, :data:`LIMIT_SLACK_ABS`); the makespan is a variable above every
-UAV's time.  When the limits keep every plan from seeing all of ``S_c`` a *partial* model
-maximises the targets seen, then minimises the objective.  ``pdv``'s sorties (and
-``decoupled-a``'s) are the incumbents; every answer is flown by the library and re-checked
-against the limits before it is returned.
+Fleet model (a ``fleet`` with launch sites, returns or limits; the makespan objective is not
+modelled, and the capabilities refuse it).  Three cases (:class:`FleetData`): *tours* (launch
+sites and return: closed tours from each site, the sorties of the UAVs taking off there pooled),
+*cycles* (return without launch sites: each UAV's base is one of its viewpoints, its sorties
+closed tours through it) and *paths* (open sorties: each UAV flies one path from its launch site
+or first viewpoint, cut into sorties where it lands and swaps its battery).  Links between
+viewpoints of one component, from and back to the sites, sortie counts per UAV at most
+``sorties``; every limit is a :class:`Resource` — seconds (legs, take-off climb, landing
+descent, captures, exactly as :mod:`tcover.model.missions` flies them) or metres — accumulated
+by arrival variables with big-M links (MTZ-style ranks when there is no limit, only to exclude
+subtours), against the fleet's limit less a small slack (:data:`LIMIT_SLACK_REL`,
+:data:`LIMIT_SLACK_ABS`).  When the limits keep every plan from seeing all of ``S_c`` a
+*partial* model maximises the targets seen, then minimises the objective.  ``pdv``'s sorties
+(and ``decoupled-a``'s) are the incumbents; every answer is flown by the library and
+re-checked against the limits before it is returned.
 """
 
 from __future__ import annotations
@@ -68,6 +68,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import connected_components, maximum_flow
 
+from solvers.alns_search.kernels import KERNELS
 from solvers.guards import quiet_highs
 from solvers.pdv import PDVSolver
 from tcover import deadline
@@ -1575,6 +1576,8 @@ class MILPSolver:
                    "until no subtour); proven lower bound and gap")
     capabilities = Capabilities(cones=True, starts=True, exact=True, launch=True, returns=True,
                                 endurance=True, sorties=True)
+    #: The kernels of alns, whose plan is one of the first incumbents (compiled before the clock).
+    kernels = (KERNELS,)
     parameters = (
         Param("cut_rounds", int, 1000, "at most this many rounds of the root cut loop", 0),
         Param("max_viewpoints", int, 400, "refuse models with more viewpoints than this", 1),

@@ -30,6 +30,7 @@ from tcover.deadline import Deadline, DeadlineExpired
 from tcover.errors import InputError
 from tcover.formats.instance import Instance
 from tcover.formats.solution import CoverageFigures, Solution, UAVPlan, polyline_length
+from tcover.kernels import compile_kernels, solve_kernels
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
@@ -278,14 +279,19 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
         Seed passed to the solver; the same seed gives the same solution.
     time_limit
         Seconds the whole solve may use (``None``: no limit): the solver stops by then and
-        returns its best plan so far (status ``time_limit``).
+        returns its best plan so far (status ``time_limit``).  The clock starts once the
+        kernels the solve calls are compiled (:func:`tcover.kernels.compile_kernels`: the
+        solver's declared ones and the model's), which a first run after install does; their
+        seconds are ``statistics.compile_seconds``, outside the limit and ``runtime_s``.
     deadline
         An outer deadline (:class:`~tcover.deadline.Deadline`): the solve stops by it too, and
         when it is interrupted (:meth:`~tcover.deadline.Deadline.interrupt`, from a Ctrl-C
         handler or another thread) the solver stops promptly; the solution is then marked
         ``statistics.interrupted: true`` with status ``time_limit``.
     progress
-        Called with a short text (``"cpsat: search"``) as the solver enters each long stage.
+        Called with a short text (``"cpsat: search"``) as the solver enters each long stage,
+        and before the clock when kernels must be compiled (``"compiling alns kernels (first
+        run after install; cached afterwards)"``).
 
     Raises
     ------
@@ -305,6 +311,10 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
     check_support(solver, problem.instance)
     check_param_names(solver, params)
     values = resolve_params(solver, params)
+    # The kernels the solve calls are compiled (or loaded from numba's cache) before its
+    # clock starts: a first run after install keeps the time limit as a warm one does.
+    compile_seconds = compile_kernels(solve_kernels(solver), problem, progress,
+                                      None if deadline is None else (lambda: deadline.interrupted))
     start = time.perf_counter()
     clock = Deadline(time_limit, parent=deadline, progress=progress)
     with deadlines.active(clock):
@@ -314,6 +324,7 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
             result = SolverResult([[] for _ in range(uavs)], "time_limit",
                                   statistics={"stopped": "the deadline, inside the solver"})
     runtime = time.perf_counter() - start
+    result.statistics = dict(result.statistics, compile_seconds=compile_seconds)
     _check_routes(problem, result, uavs, solver.name)
     if clock.interrupted:
         result.statistics = dict(result.statistics, interrupted=True)

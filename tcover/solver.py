@@ -10,7 +10,7 @@ solver cannot do before running it.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -158,9 +158,38 @@ class SolverResult:
                    **kwargs)
 
 
+@dataclass(frozen=True)
+class Kernels:
+    """Compiled code a solve runs, compiled (or loaded from numba's cache) before its clock.
+
+    A solver declares what its own code needs in an optional ``kernels`` attribute, a tuple of
+    these (none: a plug-in written without it still works, its kernels compile when first
+    called, inside its time limit); :func:`tcover.kernels.solve_kernels` adds the model's, which
+    every solve uses, and :func:`tcover.kernels.compile_kernels` compiles them.
+
+    Attributes
+    ----------
+    name
+        What the progress line calls them (``"alns kernels"``).
+    signatures
+        Given the built :class:`~tcover.model.problem.Problem`, the ``(dispatcher, argument
+        types)`` pairs the solve will call from Python -- numba specialisations, exactly as
+        the calls type their arguments (``tests/test_compile.py`` checks that a solve after
+        :func:`~tcover.kernels.compile_kernels` compiles nothing).
+    """
+
+    name: str
+    signatures: Callable[[Any], Iterable[tuple[Any, tuple]]]
+
+
 @runtime_checkable
 class Solver(Protocol):
-    """A route planner for the built problem."""
+    """A route planner for the built problem.
+
+    Besides these members a solver may declare ``kernels``, a tuple of :class:`Kernels` its
+    solve calls (read with ``getattr``, so it is optional): :func:`tcover.solve.solve`
+    compiles them before the time limit's clock starts.
+    """
 
     name: str
     description: str

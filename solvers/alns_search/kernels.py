@@ -25,6 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba import types as nt
+
+from solvers.alns_search.missions import split_signature
+from tcover.solver import Kernels
 
 # ============================================================================================
 # 1. Coverage state
@@ -66,8 +70,11 @@ def _critical(t, TS, CP):
     return r1, r2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _shift(unique, a1, a2, b1, b2):
+    """Critical viewers ``a1, a2`` lose a target of their own, ``b1, b2`` gain one (``-1``:
+    none).  (Inlined: its calls with the constant ``-1`` would each compile a specialisation
+    of their own.)"""
     if a1 >= 0:
         unique[a1] -= 1
     if a2 >= 0:
@@ -253,7 +260,7 @@ def gains(U, V, S, opp, gc, gp, mark):
 EPS = 1e-7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def dist(a, b, D):
     """Cost of the tour edge ``a → b``."""
     K, m, slot, R = D
@@ -514,17 +521,24 @@ def local_search(tour, active, D, m, mode, use_2opt, use_oropt, use_exchange, ma
                 _activate(active, tour, q + 1)
                 _activate(active, tour, j)
                 _activate(active, tour, j + 1)
-                seg = tour[p:q + 1].copy()
-                if rev:
-                    seg = seg[::-1].copy()
+                # element loops, not slice copies: those compile numba's shape-mismatch
+                # message (seconds on a first run) for checks these ranges never fail
                 s = q - p + 1
+                seg = np.empty(s, dtype=tour.dtype)
+                for k in range(s):
+                    seg[k] = tour[q - k] if rev else tour[p + k]
                 rest = np.empty(L - s, dtype=tour.dtype)
-                rest[:p] = tour[:p]
-                rest[p:] = tour[q + 1:]
+                for k in range(p):
+                    rest[k] = tour[k]
+                for k in range(q + 1, L):
+                    rest[k - s] = tour[k]
                 jj = j if j < p else j - s
-                tour[:jj + 1] = rest[:jj + 1]
-                tour[jj + 1:jj + 1 + s] = seg
-                tour[jj + 1 + s:] = rest[jj + 1:]
+                for k in range(jj + 1):
+                    tour[k] = rest[k]
+                for k in range(s):
+                    tour[jj + 1 + k] = seg[k]
+                for k in range(jj + 1, L - s):
+                    tour[k + s] = rest[k]
                 for k in range(L):
                     pos[tour[k]] = k
             else:
@@ -599,6 +613,47 @@ def _draw(rand):
 
 
 @njit(cache=True)
+def _before(a, b):
+    """``a`` sorts strictly before ``b``: numpy's order for floats (NaN last)."""
+    return a < b or (b != b and a == a)
+
+
+@njit(cache=True)
+def stable_order(keys):
+    """``np.argsort(keys, kind="mergesort")``: the same permutation (a stable sort in numpy's
+    order, so equal keys keep their index order), by a bottom-up merge of index runs.  numba's
+    own mergesort took 6 s to compile on a first run, this a fraction of a second."""
+    n = keys.size
+    idx = np.arange(n)
+    tmp = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j, k = lo, mid, lo
+            while i < mid and j < hi:
+                if _before(keys[idx[j]], keys[idx[i]]):  # only a strictly smaller key jumps
+                    tmp[k] = idx[j]
+                    j += 1
+                else:
+                    tmp[k] = idx[i]
+                    i += 1
+                k += 1
+            while i < mid:
+                tmp[k] = idx[i]
+                i += 1
+                k += 1
+            while j < hi:
+                tmp[k] = idx[j]
+                j += 1
+                k += 1
+        idx, tmp = tmp, idx
+        width *= 2
+    return idx
+
+
+@njit(cache=True)
 def _activate_around(tour, i, active):
     L = tour.size
     if L == 0:
@@ -649,10 +704,14 @@ def insert_node(tour, v, position, V, S, opp, active):
     if not add_viewpoint(v, V, S, opp):
         return tour, False
     L = tour.size
+    if not 0 <= position <= L:
+        raise IndexError("insertion position outside the tour")
     out = np.empty(L + 1, dtype=tour.dtype)
-    out[:position] = tour[:position]
+    for k in range(position):  # element loops: see local_search
+        out[k] = tour[k]
     out[position] = v
-    out[position + 1:] = tour[position:]
+    for k in range(position, L):
+        out[k + 1] = tour[k]
     _activate_around(out, position, active)
     return out, True
 
@@ -694,7 +753,7 @@ def destroy(kind, tour, q, rand, V, S, D, opp, k, active, tmark):
         d = np.empty(n)
         for i in range(n):
             d[i] = -1.0 if nodes[i] == seed else row[nodes[i]]
-        order = np.argsort(d, kind="mergesort")
+        order = stable_order(d)
         if kind == RELATED:
             for i in range(q):
                 picked[m] = nodes[order[i]]
@@ -708,7 +767,7 @@ def destroy(kind, tour, q, rand, V, S, D, opp, k, active, tmark):
                 m += 1
     elif kind == WORST:
         save = removal_savings(tour, D)[where]
-        order = np.argsort(-save, kind="mergesort")
+        order = stable_order(-save)
         left = list(order)
         for _ in range(q):
             u = _draw(rand)
@@ -753,7 +812,7 @@ def destroy(kind, tour, q, rand, V, S, D, opp, k, active, tmark):
             tmark[cand_n_tgt[idx]] = False
         for idx in range(cand_p_ptr[seed], cand_p_ptr[seed + 1]):
             tmark[cand_p_tgt[idx]] = False
-        order = np.argsort(-shared, kind="mergesort")
+        order = stable_order(-shared)
         picked[m] = seed
         m += 1
         for i in range(q - 1):
@@ -1034,7 +1093,7 @@ def recreate(tour, U, V, S, D, opp, weight, power, noise, blink, single, by_targ
     IC = np.full((K, 3), -1, dtype=np.int64)
     ICC = np.full(K, np.inf)
     log = np.empty((16, 3), dtype=np.int64)
-    step = 0
+    step = np.int64(0)  # not the constant 0: numba would compile _cached_insertion for it too
     while U.size > 0:
         # the candidates to weigh: all touched, or the viewers of one random target
         cands = touched[:nt]
@@ -1073,7 +1132,8 @@ def recreate(tour, U, V, S, D, opp, weight, power, noise, blink, single, by_targ
         _gains_after_insert(c, V, S, opp, gc, gp, umark)
         if step == log.shape[0]:
             grown = np.empty((2 * step, 3), dtype=np.int64)
-            grown[:step] = log
+            for k in range(step):  # element loops: see local_search
+                grown[k, 0], grown[k, 1], grown[k, 2] = log[k, 0], log[k, 1], log[k, 2]
             log = grown
         log[step, 0] = IC[c, 0]
         log[step, 1] = c
@@ -1113,7 +1173,11 @@ def finish(tour, V, S, D, opp, active, m, mode, max_moves):
     """Drop the redundant viewpoints, then local search; returns the tour and its cost."""
     tour, _ = drop_redundant(tour, V, S, D, opp, active)
     if tour.size >= 3:
-        local_search(tour, active, D, m, mode, True, True, True, max_moves)
+        # every move kind: a run-time flag, not the constant True, which would make numba
+        # compile local_search a second time for literal arguments (with max_moves <= 0 it
+        # moves nothing either way)
+        every = max_moves > 0
+        local_search(tour, active, D, m, mode, every, every, every, max_moves)
     else:
         active[:] = False
     return tour, tour_cost(tour, D)
@@ -1255,3 +1319,41 @@ def exchange_delta(tour, out, V, S, D, opp, gc, gp, kmark, touched, tmark):
     for v in out:
         add_viewpoint(v, V, S, opp)  # room: they were just removed
     return delta, cand, pos
+
+
+# ============================================================================================
+# 4. What a solve calls, compiled before its clock starts
+
+
+def kernel_signatures(problem):
+    """The ``(kernel, argument types)`` the search calls from Python, as its calls type them
+    (:class:`tcover.solver.Kernels`): ``V``, ``S`` and ``D`` as the module docstring packs
+    them, with the dtypes :mod:`~solvers.alns_search.model` and
+    :mod:`~solvers.alns_search.state` give their arrays; with a fleet, the split into sorties
+    (:func:`solvers.alns_search.missions.split_kernel`).  ``tests/test_compile.py`` checks
+    that a solve after they are compiled compiles nothing."""
+    i8, f8, b1 = nt.int64, nt.float64, nt.boolean
+    I1, F1, B1, U1 = nt.int64[::1], nt.float64[::1], nt.boolean[::1], nt.uint64[::1]
+    V = nt.Tuple((I1, I1, I1, I1, F1, I1, I1, I1, I1, F1))
+    S = nt.Tuple((B1, nt.int64[:, ::1], nt.int64[:, :, ::1], nt.float64[:, ::1], I1, I1))
+    D = nt.Tuple((i8, i8, I1, nt.float64[:, ::1]))
+    yield add_viewpoint, (i8, V, S, f8)
+    yield uncovered_of, (I1, V, S, B1)
+    yield set_chosen, (B1, V, S, f8)
+    yield remove_nodes, (I1, I1, V, S, f8, B1)
+    yield insert_node, (I1, i8, i8, V, S, f8, B1)
+    yield destroy, (i8, I1, i8, U1, V, S, D, f8, i8, B1, B1)
+    yield recreate, (I1, I1, V, S, D, f8, f8, f8, f8, f8, b1, b1, U1, B1, I1, I1, B1, I1, B1)
+    yield drop_redundant, (I1, V, S, D, f8, B1)
+    yield local_search, (I1, B1, D, i8, i8, b1, b1, b1, i8)
+    yield finish, (I1, V, S, D, f8, B1, i8, i8, i8)
+    yield transfer, (I1, D, I1, i8)
+    yield tour_cost, (I1, D)
+    yield exchange_delta, (I1, I1, V, S, D, f8, I1, I1, B1, I1, B1)
+    yield paths_of, (I1, i8, i8)
+    if problem.instance.fleet is not None:
+        yield split_signature()
+
+
+#: What the ``alns`` solver declares (``kernels``), and ``milp``, whose incumbents it finds.
+KERNELS = Kernels("alns kernels", kernel_signatures)

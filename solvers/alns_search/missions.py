@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba import types as nt
 
 from tcover.model.fleet import sortie_time  # noqa: F401  (the rule the figures here follow)
 
@@ -99,6 +100,13 @@ def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time,
     if by_time:
         return f1[best_c, n], f2[best_c, n], ends
     return f2[best_c, n], f1[best_c, n], ends
+
+
+def split_signature():
+    """``(split_kernel, argument types)`` as :meth:`Missions.split` calls it: eight float64
+    arrays, then capture, turnaround, sorties, endurance, max_length and by_time."""
+    return split_kernel, (*[nt.float64[::1]] * 8, nt.float64, nt.float64, nt.int64,
+                          nt.float64, nt.float64, nt.boolean)
 
 
 class Missions:

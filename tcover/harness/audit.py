@@ -14,9 +14,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from tcover.model.los import LOS_EPS, segment_blocked
+from tcover.model.viewshed import in_threads
 
 
 @njit(cache=True, inline="always")
@@ -32,13 +33,13 @@ def _bilinear(hl, x0, y0, dx, dy, x, y):
     return south + v * (north - south)
 
 
-@njit(cache=True, parallel=True)
-def _audit(hl, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, per_cell, eps,
-           slack):
-    n = a.shape[0]
-    out = np.zeros((n, 3), dtype=np.int64)  # samples seen, below the floor, above max_agl
+@njit(cache=True, nogil=True)
+def _audit(hl, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, per_cell,
+           eps, slack, out, lo, hi):
+    """Rows ``lo .. hi-1`` of the counts (releases the GIL: :func:`in_threads` runs ranges of
+    segments side by side)."""
     step = min(dx, dy) / per_cell
-    for k in prange(n):
+    for k in range(lo, hi):
         length = math.hypot(b[k, 0] - a[k, 0], b[k, 1] - a[k, 1])
         pieces = max(1, int(math.ceil(length / step)))
         for p in range(pieces + 1):
@@ -58,7 +59,6 @@ def _audit(hl, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, 
                                        qx, qy, qz + raise_by, eps):
                     out[k, 0] += 1
                     break
-    return out
 
 
 def audit_segments(terrain, exposure, flight, a, b, *, per_cell: int = 1000,
@@ -71,13 +71,17 @@ def audit_segments(terrain, exposure, flight, a, b, *, per_cell: int = 1000,
     """
     a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
     b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
-    if len(a) == 0:
-        return np.zeros((0, 3), dtype=np.int64)
+    out = np.zeros((len(a), 3), dtype=np.int64)  # samples seen, below the floor, above max_agl
     t = terrain
-    return _audit(t.los_heights, t.x0, t.y0, t.dx, t.dy, a, b,
-                  np.ascontiguousarray(exposure.eyes, dtype=np.float64), exposure.ranges,
-                  flight.clearance, flight.max_agl, float(raise_by), int(per_cell), LOS_EPS,
-                  float(slack))
+    hl = t.los_heights
+    eyes = np.ascontiguousarray(exposure.eyes, dtype=np.float64)
+    reach = np.ascontiguousarray(exposure.ranges, dtype=np.float64)
+    x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
+    in_threads(len(a), lambda lo, hi: _audit(
+        hl, x0, y0, dx, dy, a, b, eyes, reach, float(flight.clearance),
+        float(flight.max_agl), float(raise_by), int(per_cell), LOS_EPS, float(slack), out, lo,
+        hi))
+    return out
 
 
 def graph_edges(graph) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -49,6 +50,16 @@ def _opposite_pair_in_groups(angles, starts, opposite_deg):
             if out[g]:
                 break
     return out
+
+
+def kernel_signatures(visibility: Visibility):
+    """The ``(kernel, argument types)`` :func:`coverable_by` calls (with cones only), as it
+    types them (:class:`tcover.solver.Kernels`)."""
+    if visibility.partial_bits is None:
+        return
+    yield _opposite_pair_in_groups, (numba.typeof(np.empty(0)),
+                                     numba.typeof(np.empty(0, dtype=np.int64)),
+                                     numba.types.float64)
 
 
 def _partial_views(partial_bits, chosen, wanted, n_targets, block=256):

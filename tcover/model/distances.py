@@ -50,6 +50,7 @@ import math
 import time
 from collections import OrderedDict
 
+import numba
 import numpy as np
 from numba import njit
 from scipy.sparse import csgraph
@@ -174,17 +175,16 @@ def astar_distance(indptr, indices, weights, xyz, source, target, g, touched, si
                 g[v] = nd
                 dx, dy, dz = xyz[v, 0] - tx, xyz[v, 1] - ty, xyz[v, 2] - tz
                 f = nd + ASTAR_SCALE * math.sqrt(dx * dx + dy * dy + dz * dz)
-                if size == cap:
-                    cap *= 2
-                    grown = np.empty(cap)
-                    grown[:size] = hk[:size]
-                    hk = grown
-                    grown = np.empty(cap)
-                    grown[:size] = hg[:size]
-                    hg = grown
-                    nodes = np.empty(cap, dtype=np.int64)
-                    nodes[:size] = hn[:size]
-                    hn = nodes
+                if size == cap:  # grow the heap (element loops: a slice copy would
+                    cap *= 2     # compile numba's shape-mismatch error message, seconds)
+                    grown_k = np.empty(cap)
+                    grown_g = np.empty(cap)
+                    grown_n = np.empty(cap, dtype=np.int64)
+                    for e in range(size):
+                        grown_k[e] = hk[e]
+                        grown_g[e] = hg[e]
+                        grown_n[e] = hn[e]
+                    hk, hg, hn = grown_k, grown_g, grown_n
                 i = size
                 size += 1
                 while i > 0:  # sift up
@@ -223,6 +223,25 @@ def _no_edge_shorter_than_straight(indptr, indices, weights, xyz):
             if weights[j] < math.sqrt(dx * dx + dy * dy + dz * dz) * (1.0 - 1e-9):
                 return False
     return True
+
+
+def kernel_signatures(oracle: DistanceOracle):
+    """The ``(kernel, argument types)`` the oracle calls, as its calls type them
+    (:class:`tcover.solver.Kernels`): the A* search and its exactness check over the graph's
+    CSR arrays (``int32`` or ``int64`` indices, as the graph's size makes them), and with
+    speeds the flight times along scipy's shortest-path trees."""
+    adj = oracle.graph.adjacency
+    typeof = numba.typeof
+    csr = (typeof(adj.indptr), typeof(adj.indices), typeof(adj.data), typeof(oracle.graph.xyz))
+    i64, f64 = numba.types.int64, numba.types.float64
+    f1, i1 = typeof(np.empty(0)), typeof(np.empty(0, dtype=np.int64))
+    yield _no_edge_shorter_than_straight, csr
+    yield astar_distance, (*csr, i64, i64, f1, i1, i1, f1)
+    if oracle.speeds is not None:
+        # the rows _run hands over: scipy's predecessors (their dtype is scipy's) and distances
+        one = csgraph.dijkstra(np.zeros((1, 1)), indices=[0], return_predecessors=True)
+        yield tree_times, (typeof(one[1][0]), typeof(one[0][0]), typeof(oracle.graph.xyz), i64,
+                           f64, f64, f64)
 
 
 class DistanceOracle:
@@ -275,6 +294,7 @@ class DistanceOracle:
         self.dijkstra_runs = 0
         self.seconds = 0.0  # spent in Dijkstra
         self.full_runs = 0
+        self.full_seconds = 0.0  # of which in full rows: what a batch of them costs
         self.bounded_runs = 0
         self.astar_runs = 0
         self.settled = 0
@@ -288,16 +308,18 @@ class DistanceOracle:
         start = time.perf_counter()
         dist, pred = csgraph.dijkstra(self.graph.adjacency, directed=True, indices=sources,
                                       return_predecessors=True)
-        self.seconds += time.perf_counter() - start
+        elapsed = time.perf_counter() - start
+        self.seconds += elapsed
+        self.full_seconds += elapsed
         self.dijkstra_runs += len(sources)
         self.full_runs += len(sources)
         self.settled += int(np.isfinite(dist).sum())
         for k, source in enumerate(sources):
             self._site_rows.setdefault(source, dist[k, self.sites].copy())
             if self.speeds is not None and source not in self._site_times:
-                out, back = tree_times(pred[k], dist[k], self.graph.xyz, source,
-                                       self.speeds.cruise, self.speeds.climb,
-                                       self.speeds.descent)
+                out, back = tree_times(pred[k], dist[k], self.graph.xyz, int(source),
+                                       float(self.speeds.cruise), float(self.speeds.climb),
+                                       float(self.speeds.descent))
                 self._site_times[source] = (out[self.sites], back[self.sites])
             self._rows[source] = (dist[k], pred[k].astype(np.int32))
             self._rows.move_to_end(source)
@@ -407,10 +429,12 @@ class DistanceOracle:
     # -- site rows ----------------------------------------------------------------------------
 
     def _batch_size(self) -> int:
-        """Rows per batch: about :data:`BATCH_SECONDS` at the speed measured so far."""
-        if self.dijkstra_runs == 0 or self.seconds <= 0:
+        """Full rows per batch: about :data:`BATCH_SECONDS` at the speed full rows took so far
+        (not bounded searches' or A*'s: those are far cheaper, and counting them made batches
+        of 64 full rows that kept the deadline waiting seconds)."""
+        if self.full_runs == 0 or self.full_seconds <= 0:
             return 1
-        return int(min(64, max(1, BATCH_SECONDS * self.dijkstra_runs / self.seconds)))
+        return int(min(64, max(1, BATCH_SECONDS * self.full_runs / self.full_seconds)))
 
     def has_site_row(self, source: int) -> bool:
         """Whether the distances from ``source`` to the sites are already known."""

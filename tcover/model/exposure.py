@@ -17,12 +17,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from tcover.formats.instance import FlightSpec, Outpost
 from tcover.model.los import LOS_EPS, required_height, required_height_reference
 from tcover.model.terrain import Terrain
-from tcover.model.viewshed import dealt
+from tcover.model.viewshed import in_threads
 
 
 @dataclass(frozen=True)
@@ -67,13 +67,12 @@ def outpost_eyes(terrain: Terrain, outposts: tuple[Outpost, ...]) -> tuple[np.nd
     return eyes, ranges
 
 
-@njit(cache=True, parallel=True)
-def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, rows, out):
-    """``out[i, j]`` = ``z_vis`` of node ``(i, j)`` for the rows ``rows`` (in that order, one
-    row per ``prange`` step)."""
+@njit(cache=True, nogil=True)
+def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, lo, hi, out):
+    """``out[i, j]`` = ``z_vis`` of node ``(i, j)`` for the rows ``lo .. hi-1`` (releases the
+    GIL: :func:`tcover.model.viewshed.in_threads` runs ranges of rows side by side)."""
     nx = hl.shape[1]
-    for k in prange(rows.shape[0]):
-        i = rows[k]
+    for i in range(lo, hi):
         y = y0 + i * dy
         for j in range(nx):
             x = x0 + j * dx
@@ -83,13 +82,6 @@ def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, rows, out):
                 out[i, j] = max(hl[i, j], required_height(hl, x0, y0, dx, dy, ex, ey, ez, x, y, eps))
 
 
-def _rows(ny: int) -> np.ndarray:
-    """The rows dealt round robin to the threads (:func:`tcover.model.viewshed.dealt`): a row costs
-    about its distance to the outpost, so contiguous shares would be unequal."""
-    order = dealt(ny)
-    return np.arange(ny, dtype=np.int64) if order is None else order
-
-
 def z_vis_grid(terrain: Terrain, eye: np.ndarray, reach: float,
                out: np.ndarray | None = None) -> np.ndarray:
     """``z_vis`` of one outpost over the whole grid (fast kernel), metres (into ``out``, a
@@ -97,8 +89,11 @@ def z_vis_grid(terrain: Terrain, eye: np.ndarray, reach: float,
     t = terrain
     if out is None:
         out = np.empty(t.shape)
-    _z_vis_rows(t.los_heights, t.x0, t.y0, t.dx, t.dy, float(eye[0]), float(eye[1]),
-                float(eye[2]), float(reach), LOS_EPS, _rows(t.ny), out)
+    hl = t.los_heights
+    ex, ey, ez = float(eye[0]), float(eye[1]), float(eye[2])
+    x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
+    in_threads(t.ny, lambda lo, hi: _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, float(reach),
+                                                LOS_EPS, lo, hi, out))
     return out
 
 

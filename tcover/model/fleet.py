@@ -13,7 +13,7 @@ here and in the README's model section:
   battery pays for them.  :func:`sortie_time` is the one function that computes it; the
   verifier has its own.
 * **Where sorties begin.**  A UAV's first sortie takes off at its launch site (the flight-graph
-  node nearest it, at the lowest altitude level: the shortest climb), or, without one, at its
+  node nearest it, at the ceiling level, as start positions are), or, without one, at its
   first viewpoint.  Every later sortie takes off where the previous one landed — the battery is
   swapped where the UAV is.  With ``return`` every sortie lands where it took off, so all of a
   UAV's sorties share that base.

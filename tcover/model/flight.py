@@ -26,25 +26,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numba import njit
 from scipy import sparse
+from scipy.sparse import csgraph
 
 from tcover.formats.instance import FlightSpec
 from tcover.model.exposure import Exposure
 from tcover.model.hidden import hidden_segments
 from tcover.model.terrain import Terrain
-from tcover.model.viewshed import dealt
 
 #: The forward half of the 16-neighbourhood, as (row, column) offsets.
 FORWARD_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (1, 2), (1, -2), (2, 1), (2, -1))
+#: Up to this many matrix entries (two per edge) the graph's CSR matrix and components come from
+#: scipy (``coo_matrix(...).tocsr()``, ``connected_components``: the same matrix and labels,
+#: tested); above, from the in-place kernels :func:`_csr_fill` and :func:`_components`, which
+#: hold no copies of the edges (the memory of a large graph), but compile in 1.5 s on a first run.
+SMALL_GRAPH = 2**17
 #: Segments the exact kernel tests per call: their end points (48 bytes a segment) are the only
 #: per-segment floats the test holds, so the build's peak does not grow with the segment count.
 EDGE_CHUNK = 1 << 18
-#: Consecutive segments kept together when a chunk is dealt out to the threads
-#: (:func:`tcover.model.viewshed.dealt`: contiguous shares of a band of rows cost unequally).
-BALANCE_BLOCK = 64
 
 
 @dataclass(frozen=True)
@@ -156,9 +157,14 @@ def _symmetric_csr(size: int, tail: np.ndarray, head: np.ndarray,
                    length: np.ndarray) -> sparse.csr_matrix:
     """The symmetric ``size × size`` CSR matrix with ``length[e]`` at ``(tail[e], head[e])`` and
     ``(head[e], tail[e])`` (no pair twice): the matrix ``coo_matrix(...).tocsr()`` gives, with
-    its index types and sorted columns, built in place (no COO copies, no sort of all entries)."""
-    degree = np.bincount(tail, minlength=size) + np.bincount(head, minlength=size)
+    its index types and sorted columns, built in place (no COO copies, no sort of all entries);
+    up to :data:`SMALL_GRAPH` entries, scipy's own."""
     nnz = 2 * tail.size
+    if nnz <= SMALL_GRAPH:
+        return sparse.coo_matrix((np.concatenate([length, length]),
+                                  (np.concatenate([tail, head]), np.concatenate([head, tail]))),
+                                 shape=(size, size)).tocsr()
+    degree = np.bincount(tail, minlength=size) + np.bincount(head, minlength=size)
     index = np.int32 if max(nnz, size) < 2**31 else np.int64
     indptr = np.zeros(size + 1, dtype=index)
     np.cumsum(degree, out=indptr[1:])
@@ -204,15 +210,14 @@ def _hidden_edges(terrain: Terrain, exposure: Exposure, flight: FlightSpec, xyz:
     """Every edge of the graph: the neighbour segments of every level that pass the exact test,
     then the vertical moves between consecutive levels; ``(tail, head, length)``.
 
-    The kernel (:func:`tcover.model.hidden.hidden_segments`) is called on ``chunk`` segments at a
-    time, so that only one chunk's end points (48 bytes a segment) exist at once, dealt out to
-    the threads in blocks (:func:`tcover.model.viewshed.dealt`).  The kept edges are written into
+    The kernel (:func:`tcover.model.hidden.hidden_segments`, on the threads) is called on
+    ``chunk`` segments at a time, so that only one chunk's end points (48 bytes a segment)
+    exist at once.  The kept edges are written into
     arrays sized for every segment passing: untouched pages of a large ``numpy.empty`` are
     never resident, so this holds what is kept and nothing else (no list of per-chunk pieces
     to concatenate, no heap left fragmented by them).
     """
     index = pair_tail.dtype.type
-    threads = numba.get_num_threads()
     bound = levels * pair_tail.size + (levels - 1) * n
     tails = np.empty(bound, dtype=index)
     heads = np.empty(bound, dtype=index)
@@ -223,9 +228,6 @@ def _hidden_edges(terrain: Terrain, exposure: Exposure, flight: FlightSpec, xyz:
         for start in range(0, pair_tail.size, chunk):
             tail = pair_tail[start:start + chunk] + offset
             head = pair_head[start:start + chunk] + offset
-            order = dealt(tail.size, threads, BALANCE_BLOCK)
-            if order is not None:  # the edges' order does not matter (CSR rows are sorted)
-                tail, head = tail[order], head[order]
             a, b = xyz[tail], xyz[head]
             ok = hidden_segments(terrain, exposure, flight, a, b)
             m = int(np.count_nonzero(ok))
@@ -275,7 +277,11 @@ def build_flight_graph(terrain: Terrain, exposure: Exposure, flight: FlightSpec,
     size = levels * n
     adjacency = _symmetric_csr(size, tail, head, length)
     del tail, head, length
-    n_components, label = _components(adjacency.indptr, adjacency.indices, size)
+    if adjacency.nnz <= SMALL_GRAPH:
+        n_components, label = csgraph.connected_components(adjacency, directed=False)
+        label = label.astype(np.int64)
+    else:
+        n_components, label = _components(adjacency.indptr, adjacency.indices, size)
     # Levels of a node are joined vertically, so the ceiling node's label is the node's.
     component = np.unique(label[:n], return_inverse=True)[1].astype(np.int64) if n else label
     return FlightGraph(node_flat=node_flat, graph_id=graph_id, levels=levels, xyz=xyz,

@@ -45,9 +45,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from tcover.model.los import LOS_EPS
+from tcover.model.viewshed import in_threads
 
 #: Metres less than the margin by which the build raises a segment before testing it.
 RAISE_SLACK = 1e-6
@@ -195,6 +196,15 @@ def _block_end_on_x_lines(hl, x0, y0, dx, dy, ex, ey, ez, ax, ay, az, bx, by, bz
 @njit(cache=True)
 def outpost_hides_segment(hl, x0, y0, dx, dy, ex, ey, ez, reach, ax, ay, az, bx, by, bz, eps):
     """Whether every in-range point of ``A → B`` is blocked from the eye (module docstring)."""
+    return _outpost_hides(hl, np.ascontiguousarray(hl.T), x0, y0, dx, dy, ex, ey, ez, reach, ax,
+                          ay, az, bx, by, bz, eps)
+
+
+@njit(cache=True)
+def _outpost_hides(hl, hlT, x0, y0, dx, dy, ex, ey, ez, reach, ax, ay, az, bx, by, bz, eps):
+    """:func:`outpost_hides_segment` with ``hlT``, ``hl``'s transpose as a C-contiguous copy:
+    the y-lines are then walked on the same array layout as the x-lines, and numba compiles
+    one specialisation of the walk instead of two (``hl.T`` has another layout)."""
     lo, hi = range_interval(ax, ay, bx, by, ex, ey, reach)
     if lo > hi:
         return True
@@ -202,7 +212,7 @@ def outpost_hides_segment(hl, x0, y0, dx, dy, ex, ey, ez, reach, ax, ay, az, bx,
     for _ in range(MAX_STEPS):
         e = _block_end_on_x_lines(hl, x0, y0, dx, dy, ex, ey, ez, ax, ay, az, bx, by, bz, s, eps)
         if e <= s:
-            e = _block_end_on_x_lines(hl.T, y0, x0, dy, dx, ey, ex, ez, ay, ax, az, by, bx, bz,
+            e = _block_end_on_x_lines(hlT, y0, x0, dy, dx, ey, ex, ez, ay, ax, az, by, bx, bz,
                                       s, eps)
         if e <= s:
             return False
@@ -225,18 +235,21 @@ def _quadratic_min(q0, q1, q2, s0, s1):
 
 @njit(cache=True)
 def _cell_breaks(a, b, origin, step, n):
-    """Parameters in ``(0, 1)``, ascending, where ``a + s (b - a)`` crosses a grid line."""
+    """Parameters in ``(0, 1)``, ascending, where ``a + s (b - a)`` crosses a grid line.
+
+    ``s`` is monotone in the line index (each step of the arithmetic rounds monotonically), so
+    walking the lines from ``a`` towards ``b`` gives the parameters in order, with no sort."""
     if a == b:
         return np.empty(0)
     first, _, count = _lines_between(a, b, origin, step, n)
     out = np.empty(count)
     m = 0
-    for k in range(count):
+    for k in range(count - 1, -1, -1):  # _lines_between orders the lines from b towards a
         s = (origin + (first - k if b > a else first + k) * step - a) / (b - a)
         if 0.0 < s < 1.0:
             out[m] = s
             m += 1
-    return np.sort(out[:m])
+    return out[:m]
 
 
 @njit(cache=True)
@@ -244,12 +257,23 @@ def segment_in_corridor(hl, x0, y0, dx, dy, ax, ay, az, bx, by, bz, clearance, m
     """Whether every point of ``A → B`` is within ``[clearance, max_agl]`` above the bilinear
     terrain, up to ``slack`` metres (module docstring)."""
     ny, nx = hl.shape
-    breaks = np.concatenate((np.zeros(1), _cell_breaks(ax, bx, x0, dx, nx),
-                             _cell_breaks(ay, by, y0, dy, ny), np.ones(1)))
-    breaks.sort()
+    # The cells along the segment: between consecutive breaks of the merged, ascending
+    # x-line and y-line crossings, from 0 to 1.
+    xs = _cell_breaks(ax, bx, x0, dx, nx)
+    ys = _cell_breaks(ay, by, y0, dy, ny)
     ux, uy, uz = bx - ax, by - ay, bz - az
-    for k in range(breaks.size - 1):
-        s0, s1 = breaks[k], breaks[k + 1]
+    i_x = 0
+    i_y = 0
+    s0 = 0.0
+    for _ in range(xs.size + ys.size + 1):
+        if i_x < xs.size and (i_y >= ys.size or xs[i_x] <= ys[i_y]):
+            s1 = xs[i_x]
+            i_x += 1
+        elif i_y < ys.size:
+            s1 = ys[i_y]
+            i_y += 1
+        else:
+            s1 = 1.0
         mid = 0.5 * (s0 + s1)
         j = min(max(int(math.floor((ax + mid * ux - x0) / dx)), 0), nx - 2)
         i = min(max(int(math.floor((ay + mid * uy - y0) / dy)), 0), ny - 2)
@@ -268,24 +292,25 @@ def segment_in_corridor(hl, x0, y0, dx, dy, ax, ay, az, bx, by, bz, clearance, m
         # below max_agl: ground(s) + max_agl - az - s uz >= 0
         if _quadratic_min(g0 + max_agl - az, g1 - uz, g2, s0, s1) < -slack:
             return False
+        s0 = s1
     return True
 
 
-@njit(cache=True, parallel=True)
-def _segments_hidden(hl, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, eps,
-                     slack):
-    out = np.empty(a.shape[0], dtype=np.bool_)
-    for k in prange(a.shape[0]):
+@njit(cache=True, nogil=True)
+def _segments_hidden(hl, hlT, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by,
+                     eps, slack, out, lo, hi):
+    """``out[k]`` for the segments ``lo .. hi-1`` (releases the GIL:
+    :func:`tcover.model.viewshed.in_threads` runs ranges of segments side by side)."""
+    for k in range(lo, hi):
         ok = segment_in_corridor(hl, x0, y0, dx, dy, a[k, 0], a[k, 1], a[k, 2], b[k, 0],
                                  b[k, 1], b[k, 2], clearance, max_agl, slack)
         o = 0
         while ok and o < eyes.shape[0]:
-            ok = outpost_hides_segment(hl, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
-                                       reach[o], a[k, 0], a[k, 1], a[k, 2] + raise_by, b[k, 0],
-                                       b[k, 1], b[k, 2] + raise_by, eps)
+            ok = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
+                                reach[o], a[k, 0], a[k, 1], a[k, 2] + raise_by, b[k, 0],
+                                b[k, 1], b[k, 2] + raise_by, eps)
             o += 1
         out[k] = ok
-    return out
 
 
 def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -309,10 +334,18 @@ def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> 
     if len(a) == 0:
         return np.zeros(0, dtype=bool)
     t = terrain
-    return _segments_hidden(t.los_heights, t.x0, t.y0, t.dx, t.dy, a, b,
-                            np.ascontiguousarray(exposure.eyes, dtype=np.float64),
-                            exposure.ranges + RANGE_SLACK, flight.clearance, flight.max_agl,
-                            raise_for(flight.margin), LOS_EPS, CORRIDOR_SLACK)
+    hl = np.ascontiguousarray(t.los_heights, dtype=np.float64)
+    hlT = np.ascontiguousarray(hl.T)
+    x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
+    eyes = np.ascontiguousarray(exposure.eyes, dtype=np.float64)
+    reach = np.ascontiguousarray(exposure.ranges + RANGE_SLACK, dtype=np.float64)
+    clearance, max_agl = float(flight.clearance), float(flight.max_agl)
+    raise_by = float(raise_for(flight.margin))
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    in_threads(a.shape[0], lambda lo, hi: _segments_hidden(
+        hl, hlT, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, LOS_EPS,
+        CORRIDOR_SLACK, out, lo, hi))
+    return out
 
 
 # --------------------------------------------------------------------------------------------

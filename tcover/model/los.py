@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 #: Crossings closer than this (as a fraction of the segment) to either end are ignored, so the
 #: grid lines through the end points themselves never block.
@@ -223,20 +223,20 @@ def required_height(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, eps):
     return best
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def segments_blocked(hl, x0, y0, dx, dy, a, b, eps):
     """:func:`segment_blocked` for many segments ``a[k] → b[k]`` (``(n, 3)`` arrays)."""
     out = np.empty(a.shape[0], dtype=np.bool_)
-    for k in prange(a.shape[0]):
+    for k in range(a.shape[0]):
         out[k] = segment_blocked(hl, x0, y0, dx, dy, a[k, 0], a[k, 1], a[k, 2],
                                  b[k, 0], b[k, 1], b[k, 2], eps)
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def required_heights(hl, x0, y0, dx, dy, eye, q, eps):
     """:func:`required_height` from one eye ``(3,)`` to many points ``q`` (``(n, 2)``)."""
     out = np.empty(q.shape[0])
-    for k in prange(q.shape[0]):
+    for k in range(q.shape[0]):
         out[k] = required_height(hl, x0, y0, dx, dy, eye[0], eye[1], eye[2], q[k, 0], q[k, 1], eps)
     return out

@@ -67,10 +67,11 @@ shorter than a few times the area the sweep would cover) they are simply walked.
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from tcover.model.los import segment_blocked
 
@@ -96,7 +97,7 @@ _WALK_OR_SWEEP = 4.0
 _GROUP = 12
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _node_u(w, wl, wr, diag_l, diag_r, gw, inv_x):
     """Direction ``u`` of node ``w`` of the current line (exactly -1 or 1 on the diagonals)."""
     if w == wl and diag_l:
@@ -107,7 +108,7 @@ def _node_u(w, wl, wr, diag_l, diag_r, gw, inv_x):
     return min(max(u, -1.0), 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _minor(Y, first, X, inv_x, inv_prev, xx, x_prev, s_l, s_w, s_r, p_l, p_w, p_r, inv_y_w,
            h_w, h_back, ez):
     """The minor edge of the current band that ends at a node: ``(kind, slope, u_end)`` with
@@ -429,7 +430,12 @@ def _sweep_sector(G, transposed, nminor, gm, gw, sign, strict, ez, slack, x_limi
                         c += 1
                         last_src = src
                     if (dp > 0.0 and dq < 0.0) or (dp < 0.0 and dq > 0.0):
-                        x = p + dp / (el - sl)
+                        # Equal slopes can pass this sign test by rounding; the crossing is
+                        # then at +-inf, as IEEE division gives it (numba would raise).
+                        if el != sl:
+                            x = p + dp / (el - sl)
+                        else:
+                            x = math.inf if dp > 0.0 else -math.inf
                         if x < p:
                             x = p
                         if x < q:
@@ -610,18 +616,20 @@ def sweep_decisions(hl, hlT, x0, y0, dx, dy, ex, ey, ez, h_abs, h_step, x_limit_
     inv_y = np.empty(nmax)
     lim_x = x_limit_m / dx + 2.0
     lim_y = x_limit_m / dy + 2.0
-    # x-sectors: major lines are columns (rows of hl.T), minor coordinate y.
-    for w in range(ny):
-        inv_y[w] = 1.0 / (w - gy) if w - gy != 0.0 else 0.0
-    for sign in (1, -1):
-        _sweep_sector(hlT, True, ny, gx, gy, sign, False, ez, slack, lim_x, dec,
-                      BU, BS, BL, GMIN, PU, PV, PS, PQ, PI, SA, SB, inv_y, stats)
-    # y-sectors: major lines are rows, strict (the diagonal belongs to the x-sectors).
-    for w in range(nx):
-        inv_y[w] = 1.0 / (w - gx) if w - gx != 0.0 else 0.0
-    for sign in (1, -1):
-        _sweep_sector(hl, False, nx, gy, gx, sign, True, ez, slack, lim_y, dec,
-                      BU, BS, BL, GMIN, PU, PV, PS, PQ, PI, SA, SB, inv_y, stats)
+    # x-sectors (0, 1): major lines are columns (rows of hl.T), minor coordinate y; y-sectors
+    # (2, 3): major lines are rows, strict (the diagonal belongs to the x-sectors).  One call
+    # site with run-time flags, so that numba compiles one specialisation, not one per literal.
+    for sector in range(4):
+        transposed = sector < 2
+        if sector % 2 == 0:
+            g_minor = gy if transposed else gx
+            for w in range(ny if transposed else nx):
+                inv_y[w] = 1.0 / (w - g_minor) if w - g_minor != 0.0 else 0.0
+        _sweep_sector(hlT if transposed else hl, transposed, ny if transposed else nx,
+                      gx if transposed else gy, gy if transposed else gx,
+                      1 if sector % 2 == 0 else -1, not transposed, ez, slack,
+                      lim_x if transposed else lim_y, dec, BU, BS, BL, GMIN, PU, PV, PS, PQ, PI,
+                      SA, SB, inv_y, stats)
     return True
 
 
@@ -710,16 +718,32 @@ def _row_bits(hl, hlT, x0, y0, dx, dy, e, targ_flat, targ, normals, range2, use_
     stats[3] += walked
 
 
-@njit(cache=True, parallel=True)
-def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_cones, cos0,
-               cosmax, eps, normal_out, partial_out, stats_out, order, done):
-    """Packed visibility rows of the viewpoints ``cand`` (``(K, 3)``) over the targets, equal bit
-    for bit to the walking kernel's, in parallel over the viewpoints, taken in the order
-    ``order`` (a permutation of ``0 .. K-1``: see :func:`dealt`).  ``stats_out[k]``: asked
-    pairs the sweep decided, largest horizon, sectors given up, pairs walked.  ``done[k]`` is
-    set when row ``k`` is complete: an exception inside a numba ``prange`` can end a thread's
-    share without reaching the caller, so the caller checks every row was finished."""
-    hlT = np.ascontiguousarray(hl.T)
+@njit(cache=True, nogil=True)
+def sweep_rows(hl, hlT, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_cones, cos0,
+               cosmax, eps, h_abs, h_step, normal_out, partial_out, stats_out, lo, hi):
+    """Packed visibility rows of the viewpoints ``cand[lo:hi]`` (``cand`` ``(K, 3)``) over the
+    targets, equal bit for bit to the walking kernel's, written into rows ``lo .. hi-1`` of
+    ``normal_out`` and ``partial_out``.  ``hlT``: ``hl``'s transpose, C-contiguous;
+    ``h_abs``, ``h_step``: the largest absolute height and step between neighbouring nodes
+    (:func:`height_bounds`).  ``stats_out[k]``: asked pairs the sweep decided, largest horizon,
+    sectors given up, pairs walked.  Releases the GIL: :func:`in_threads` runs ranges of
+    viewpoints side by side."""
+    ny, nx = hl.shape
+    filtered = range2 < np.inf or use_cones
+    dec = np.empty(ny * nx, dtype=np.int8)
+    kinds = np.empty(targ.shape[0] if filtered else 0, dtype=np.int64)
+    for k in range(lo, hi):
+        partial_row = partial_out[k] if use_cones else normal_out[k]
+        _row_bits(hl, hlT, x0, y0, dx, dy, cand[k], targ_flat, targ, normals, range2, use_cones,
+                  cos0, cosmax, eps, h_abs, h_step, normal_out[k], partial_row, dec, kinds,
+                  stats_out[k])
+
+
+@njit(cache=True)
+def height_bounds(hl):
+    """The largest ``|height|`` of a grid and the largest height difference between
+    neighbouring nodes (along a row or a column), metres: what the sweep's margin needs (a
+    loop: numpy's differences would hold two grids)."""
     ny, nx = hl.shape
     h_abs = 0.0
     h_step = 0.0
@@ -730,45 +754,37 @@ def sweep_rows(hl, x0, y0, dx, dy, cand, targ_flat, targ, normals, range2, use_c
                 h_step = max(h_step, abs(hl[i, j + 1] - hl[i, j]))
             if i + 1 < ny:
                 h_step = max(h_step, abs(hl[i + 1, j] - hl[i, j]))
-    filtered = range2 < np.inf or use_cones
-    for q in prange(order.shape[0]):
-        k = order[q]
-        dec = np.empty(ny * nx, dtype=np.int8)
-        kinds = np.empty(targ.shape[0] if filtered else 0, dtype=np.int64)
-        partial_row = partial_out[k] if use_cones else normal_out[k]
-        _row_bits(hl, hlT, x0, y0, dx, dy, cand[k], targ_flat, targ, normals, range2, use_cones,
-                  cos0, cosmax, eps, h_abs, h_step, normal_out[k], partial_row, dec, kinds,
-                  stats_out[k])
-        done[k] = True
+    return h_abs, h_step
 
 
-def dealt(count: int, threads: int | None = None, block: int = 1) -> np.ndarray | None:
-    """``0 .. count-1`` in blocks of ``block`` dealt round robin to the threads (blocks ``0, T,
-    2T, ..., 1, 1 + T, ...``), ``None`` when there is nothing to deal (one thread, one block).
+#: Ranges per thread :func:`in_threads` cuts the work into (see there).
+SHARES = 16
 
-    numba gives each thread of a ``prange`` one contiguous share of the steps.  The parallel
-    kernels here walk work in grid order whose cost depends on the place -- a viewshed on the
-    horizon it builds, an exposure row and a flight segment on their distance to the outposts
-    and whether they are in range -- so contiguous shares are unequal: measured on two threads,
-    1.5–1.8× instead of 2× for exposure rows and viewsheds on 512² hills.  Dealt out, every share
-    samples the whole grid (1.96–2.0×).  Used by :mod:`tcover.model.exposure` (rows),
-    :mod:`tcover.model.flight` (segments, blocks of 64) and :func:`sweep_view_bits` (viewpoints).
+
+def in_threads(count: int, work) -> None:
+    """Run ``work(lo, hi)`` over the ranges of ``0 .. count-1`` on ``numba.get_num_threads()``
+    threads (so ``numba.set_num_threads`` in a thread rules it there too).
+
+    ``work`` calls a kernel compiled with ``nogil=True``, so the threads run side by side.
+    ``0 .. count-1`` is cut into :data:`SHARES` ranges per thread, and each thread takes the
+    next range when it is done with one: a range's cost depends on its place -- a viewshed on
+    the horizon it builds, an exposure row and a flight segment on their distance to the
+    outposts and whether they are in range -- so shares fixed in advance would finish
+    unequally.  (numba's ``parallel=True`` would share the work too, at a compile cost of
+    seconds per kernel on a first run.)  An exception in ``work`` reaches the caller.
     """
-    threads = numba.get_num_threads() if threads is None else max(int(threads), 1)
-    block = max(int(block), 1)
-    if threads <= 1 or count <= block:
-        return None
-    blocks = -(-count // block)
-    order = np.argsort(np.arange(blocks) % threads, kind="stable")
-    if block == 1:
-        return order.astype(np.int64)
-    index = (order[:, None] * block + np.arange(block)).ravel()
-    return index[index < count]
-
-
-def _order(count: int) -> np.ndarray:
-    order = dealt(count)
-    return np.arange(count, dtype=np.int64) if order is None else order
+    threads = numba.get_num_threads()
+    pieces = min(count, threads * SHARES)
+    if count <= 0:
+        return
+    if threads <= 1 or pieces <= 1:
+        work(0, count)
+        return
+    bounds = [count * r // pieces for r in range(pieces + 1)]
+    with ThreadPoolExecutor(threads, thread_name_prefix="tcover-kernel") as pool:
+        futures = [pool.submit(work, bounds[r], bounds[r + 1]) for r in range(pieces)]
+        for future in futures:
+            future.result()
 
 
 def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals, range2,
@@ -786,15 +802,18 @@ def sweep_view_bits(hl, x0, y0, dx, dy, points, target_flat, target_xyz, normals
     partial_bits = (np.zeros_like(normal_bits) if use_cones
                     else np.zeros((0, n_bytes), dtype=np.uint8))
     stats = np.zeros((points.shape[0], 4), dtype=np.int64)
-    done = np.zeros(points.shape[0], dtype=np.bool_)
-    if points.shape[0]:
-        sweep_rows(np.ascontiguousarray(hl, dtype=np.float64), float(x0), float(y0), float(dx),
-                   float(dy), points, np.ascontiguousarray(target_flat, dtype=np.int64),
-                   np.ascontiguousarray(target_xyz, dtype=np.float64),
-                   np.ascontiguousarray(normals, dtype=np.float64), float(range2),
-                   bool(use_cones), float(cos0), float(cosmax), float(eps), normal_bits,
-                   partial_bits, stats, _order(points.shape[0]), done)
-        if not done.all():
-            raise RuntimeError(f"viewshed sweep: {int((~done).sum())} of {done.size} rows were "
-                               "not completed (an error inside the parallel kernel)")
+    hl = np.ascontiguousarray(hl, dtype=np.float64)
+    hlT = np.ascontiguousarray(hl.T)
+    h_abs, h_step = height_bounds(hl)
+    target_flat = np.ascontiguousarray(target_flat, dtype=np.int64)
+    target_xyz = np.ascontiguousarray(target_xyz, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+
+    def rows(lo, hi):
+        sweep_rows(hl, hlT, float(x0), float(y0), float(dx), float(dy), points, target_flat,
+                   target_xyz, normals, float(range2), bool(use_cones), float(cos0),
+                   float(cosmax), float(eps), h_abs, h_step, normal_bits, partial_bits, stats,
+                   lo, hi)
+
+    in_threads(points.shape[0], rows)
     return normal_bits, partial_bits, stats

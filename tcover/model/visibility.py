@@ -15,7 +15,9 @@ horizon decides almost every sight line without walking it, and the few pairs to
 are walked with :func:`tcover.model.los.segment_blocked`, so every row equals the pair-by-pair walk
 (``view_bits(..., method="walk")``, :func:`_visibility_bits`) and the reference
 (:func:`view_reference`) bit for bit.  Range and cones are applied per pair, with the same
-arithmetic, before the sight line.
+arithmetic, before the sight line.  Small jobs on small grids (:func:`walk_or_sweep`) take the
+walk itself: about as fast there, and its kernels compile in a seventh of the sweep's time on a
+first run.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from tcover.formats.instance import SensorSpec
 from tcover.model.candidates import Candidates
@@ -35,7 +37,7 @@ from tcover.model.los import (
     segments_blocked_reference_batch,
 )
 from tcover.model.terrain import Terrain
-from tcover.model.viewshed import sweep_view_bits
+from tcover.model.viewshed import in_threads, sweep_view_bits
 
 NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW = 0, 1, 2
 
@@ -195,37 +197,48 @@ class Visibility:
                                           self.partial_bits.nbytes)
 
 
-@njit(cache=True, parallel=True)
-def _visibility_bits(hl, x0, y0, dx, dy, cand, targ, normals, range2, use_cones, cos0, cosmax,
-                     eps, normal_out, partial_out):
-    n_targets = targ.shape[0]
-    for k in prange(cand.shape[0]):
-        ex, ey, ez = cand[k, 0], cand[k, 1], cand[k, 2]
-        for p in range(n_targets):
-            qx, qy, qz = targ[p, 0], targ[p, 1], targ[p, 2]
-            ddx, ddy, ddz = ex - qx, ey - qy, ez - qz
-            d2 = ddx * ddx + ddy * ddy + ddz * ddz
-            if d2 > range2:
+@njit(cache=True)
+def _walk_row(hl, x0, y0, dx, dy, ex, ey, ez, targ, normals, range2, use_cones, cos0, cosmax, eps,
+              normal_row, partial_row):
+    """One viewpoint's packed rows by the walking kernel (a function of its own: as the body of
+    the loop over viewpoints it ran 11% slower, measured)."""
+    for p in range(targ.shape[0]):
+        qx, qy, qz = targ[p, 0], targ[p, 1], targ[p, 2]
+        ddx, ddy, ddz = ex - qx, ey - qy, ez - qz
+        d2 = ddx * ddx + ddy * ddy + ddz * ddz
+        if d2 > range2:
+            continue
+        kind = 1
+        if use_cones:
+            dist = math.sqrt(d2)
+            if dist == 0.0:
                 continue
-            kind = 1
-            if use_cones:
-                dist = math.sqrt(d2)
-                if dist == 0.0:
-                    continue
-                c = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
-                if c > cos0:
-                    kind = 1
-                elif c > cosmax:
-                    kind = 2
-                else:
-                    continue
-            if segment_blocked(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, qz, eps):
-                continue
-            bit = np.uint8(1 << (p & 7))
-            if kind == 1:
-                normal_out[k, p >> 3] |= bit
+            c = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
+            if c > cos0:
+                kind = 1
+            elif c > cosmax:
+                kind = 2
             else:
-                partial_out[k, p >> 3] |= bit
+                continue
+        if segment_blocked(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, qz, eps):
+            continue
+        bit = np.uint8(1 << (p & 7))
+        if kind == 1:
+            normal_row[p >> 3] |= bit
+        else:
+            partial_row[p >> 3] |= bit
+
+
+@njit(cache=True, nogil=True)
+def _visibility_bits(hl, x0, y0, dx, dy, cand, targ, normals, range2, use_cones, cos0, cosmax,
+                     eps, normal_out, partial_out, lo, hi):
+    """The walking kernel: rows ``lo .. hi-1`` of the packed normal and partial views, every
+    pair walked with :func:`~tcover.model.los.segment_blocked` (releases the GIL:
+    :func:`~tcover.model.viewshed.in_threads` runs ranges of viewpoints side by side)."""
+    for k in range(lo, hi):
+        _walk_row(hl, x0, y0, dx, dy, cand[k, 0], cand[k, 1], cand[k, 2], targ, normals, range2,
+                  use_cones, cos0, cosmax, eps, normal_out[k],
+                  partial_out[k] if use_cones else normal_out[k])
 
 
 def _cone_cosines(sensor: SensorSpec) -> tuple[float, float]:
@@ -282,22 +295,50 @@ def terrain_targets(terrain: Terrain) -> Targets:
     return Targets(flat=flat, xyz=xyz, normals=normals, tangent_u=u, tangent_v=v)
 
 
-#: Kernels of :func:`view_bits`: the viewshed sweep (default) and the pair-by-pair walk.
-METHODS = ("sweep", "walk")
+#: Kernels of :func:`view_bits`: ``auto`` (the default: :func:`walk_or_sweep` picks one of the
+#: others), the viewshed sweep and the pair-by-pair walk.
+METHODS = ("auto", "sweep", "walk")
+#: ``auto`` walks every pair on a grid of at most this many nodes when the job is at most
+#: :data:`WALK_WORK` pair-cells (viewpoints × targets in range × cells a sight line in range
+#: spans).  Measured on this machine (``reports/perf.md``, *Cold start*): on the demo and the
+#: small suites the walk takes 0.6-1.3× the sweep's time, at most tens of milliseconds, and the
+#: walk's kernels compile in 3 s on a first run, the sweep's in 20 s; the walk's cost per pair
+#: grows with what the terrain lets be seen (4 ns a pair-cell on Jacksboro, 2 on the demo), so
+#: larger grids keep the sweep, whatever their job.
+WALK_NODES = 128 * 128
+#: See :data:`WALK_NODES`: at most about 0.4 s of walking on one thread.
+WALK_WORK = 1e8
+
+
+def walk_or_sweep(terrain: Terrain, viewpoints: int, targets: int, sensor: SensorSpec) -> str:
+    """``"walk"`` for a job on a small grid (:data:`WALK_NODES`, :data:`WALK_WORK`), else
+    ``"sweep"``: the kernel :func:`view_bits` uses by default (both give the same rows bit for
+    bit)."""
+    if terrain.nx * terrain.ny > WALK_NODES:
+        return "sweep"
+    side = max(terrain.nx, terrain.ny)
+    in_range = targets
+    if sensor.range is not None:
+        side = min(side, sensor.range / min(terrain.dx, terrain.dy))
+        in_range = min(targets, math.pi * sensor.range**2 / (terrain.dx * terrain.dy))
+    return "walk" if viewpoints * in_range * side <= WALK_WORK else "sweep"
 
 
 def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: SensorSpec, *,
-              method: str = "sweep", stats: bool = False):
+              method: str = "auto", stats: bool = False):
     """Packed normal and partial (``None`` without cones) view rows of arbitrary viewpoints
     ``points`` ``(K, 3)`` over the targets (fast kernels).
 
     ``method="sweep"`` (:mod:`tcover.model.viewshed`) decides most pairs from an exact horizon per
     viewpoint and walks the rest; ``"walk"`` walks every pair with
-    :func:`~tcover.model.los.segment_blocked`.  Both give the same rows bit for bit.  With
-    ``stats=True`` the sweep also returns its ``(K, 4)`` counts (pairs decided by the sweep,
-    largest horizon, sectors given up, pairs walked) as a third value.
+    :func:`~tcover.model.los.segment_blocked`; ``"auto"`` takes the one
+    :func:`walk_or_sweep` picks for the job's size.  All give the same rows bit for bit.  With
+    ``stats=True`` the kernel's ``(K, 4)`` counts come as a third value (pairs decided by the
+    sweep, largest horizon, sectors given up, pairs walked; the walk walks every pair).
     """
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if method == "auto":
+        method = walk_or_sweep(terrain, points.shape[0], targets.flat.size, sensor)
     use_cones = sensor.cones is not None
     range2 = np.inf if sensor.range is None else sensor.range**2
     cos0, cosmax = _cone_cosines(sensor) if use_cones else (0.0, 0.0)
@@ -311,9 +352,14 @@ def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: Se
         normal_bits = np.zeros((points.shape[0], n_bytes), dtype=np.uint8)
         partial_bits = (np.zeros_like(normal_bits) if use_cones
                         else np.zeros((0, n_bytes), np.uint8))
-        _visibility_bits(terrain.los_heights, terrain.x0, terrain.y0, terrain.dx, terrain.dy,
-                         points, targets.xyz, targets.normals, range2, use_cones, cos0, cosmax,
-                         LOS_EPS, normal_bits, partial_bits)
+        t = terrain
+        hl = np.ascontiguousarray(t.los_heights, dtype=np.float64)
+        xyz = np.ascontiguousarray(targets.xyz, dtype=np.float64)
+        normals = np.ascontiguousarray(targets.normals, dtype=np.float64)
+        in_threads(points.shape[0], lambda lo, hi: _visibility_bits(
+            hl, float(t.x0), float(t.y0), float(t.dx), float(t.dy), points, xyz, normals,
+            float(range2), use_cones, float(cos0), float(cosmax), LOS_EPS, normal_bits,
+            partial_bits, lo, hi))
         counts = np.zeros((points.shape[0], 4), dtype=np.int64)
         counts[:, 3] = targets.flat.size
     else:
@@ -324,7 +370,8 @@ def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: Se
 
 def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec, *,
                        client=None) -> Visibility:
-    """Visibility rows of every candidate over every valid target (the viewshed sweep).
+    """Visibility rows of every candidate over every valid target (the kernel
+    :func:`walk_or_sweep` picks for the job's size).
 
     With a Dask ``client`` (:mod:`tcover.model.cluster`) the rows are computed on its cluster, in
     chunks of candidates, with the same kernel: the same rows bit for bit.

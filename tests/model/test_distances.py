@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import build, instance_dict
+from tcover.model.distances import BATCH_SECONDS, DistanceOracle
 
 
 def test_distances_are_symmetric_and_satisfy_the_triangle_inequality(demo_problem):
@@ -74,8 +75,6 @@ def test_rows_are_cached_and_reused(hills_problem):
 
 
 def test_a_bounded_search_gives_the_full_rows_path(demo_problem):
-    from tcover.model.distances import DistanceOracle
-
     sites = demo_problem.candidates.graph_node
     comp = demo_problem.candidates.component
     same = sites[comp == comp[0]]
@@ -92,3 +91,17 @@ def test_a_bounded_search_gives_the_full_rows_path(demo_problem):
         assert bounded.dijkstra_runs == runs + 1 and a not in bounded._rows
         full.row(a)
         np.testing.assert_array_equal(got, full.path(a, b))
+
+
+def test_a_batch_of_site_rows_is_sized_by_what_full_rows_cost(demo_problem):
+    """Bounded searches and A* are far cheaper than a full row: a batch sized from them would
+    hold 64 full rows and keep a deadline (Ctrl-C, a time limit) waiting seconds."""
+    oracle = DistanceOracle(demo_problem.graph, demo_problem.candidates.graph_node)
+    assert oracle._batch_size() == 1  # nothing measured yet: one row
+    oracle.seconds, oracle.dijkstra_runs = 0.01, 1000  # a thousand cheap bounded searches
+    oracle.full_runs, oracle.full_seconds = 3, 3 * BATCH_SECONDS  # full rows: 0.25 s each
+    assert oracle._batch_size() == 1
+    oracle.full_seconds = 3 * BATCH_SECONDS / 10
+    assert oracle._batch_size() == 10
+    oracle.full_seconds = 1e-9
+    assert oracle._batch_size() == 64

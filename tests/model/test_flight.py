@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from conftest import build, instance_dict
 from tcover.harness.audit import audit_segments, graph_edges
-from tcover.model.flight import level_altitudes
+from tcover.model import flight
+from tcover.model.flight import build_flight_graph, level_altitudes
 from tcover.model.hidden import hidden_segments, raise_for
 
 
@@ -99,3 +100,19 @@ def test_flat_open_terrain_links_all_sixteen_neighbours(offset):
     a = g.graph_id[2 * 6 + 2]
     b = g.graph_id[(2 + offset[0]) * 6 + 2 + offset[1]]
     assert g.adjacency[a, b] == pytest.approx(10 * np.hypot(*offset))
+
+
+def test_the_small_graph_path_builds_the_in_place_kernels_graph(demo_problem, monkeypatch):
+    """Up to SMALL_GRAPH entries scipy builds the matrix and the components: the graph (edges,
+    lengths, components) is the in-place kernels' to the last bit."""
+    p = demo_problem
+    assert 0 < p.graph.adjacency.nnz <= flight.SMALL_GRAPH
+    monkeypatch.setattr(flight, "SMALL_GRAPH", 0)
+    kernels = build_flight_graph(p.terrain, p.exposure, p.instance.flight)
+    small = p.graph
+    for name in ("indptr", "indices", "data"):
+        got, want = getattr(small.adjacency, name), getattr(kernels.adjacency, name)
+        assert got.dtype == want.dtype and np.array_equal(got, want), name
+    assert small.component.dtype == kernels.component.dtype
+    assert np.array_equal(small.component, kernels.component)
+    assert small.n_components == kernels.n_components

@@ -15,6 +15,7 @@ from scipy.sparse import csgraph
 from conftest import instance_dict
 from tcover.errors import InputError
 from tcover.formats.instance import parse_instance
+from tcover.model import flight
 from tcover.model.distances import ROW_CACHE_BYTES
 from tcover.model.exposure import compute_exposure
 from tcover.model.flight import _components, _symmetric_csr, build_flight_graph
@@ -164,9 +165,12 @@ def test_the_edge_test_in_chunks_gives_the_graph_of_one_chunk(levels):
         assert _same_graph(build_flight_graph(terrain, exposure, flight, chunk=chunk), whole)
 
 
-def test_the_csr_build_is_scipy_s_and_its_components_are_scipy_s():
+@pytest.mark.parametrize("small_graph", [0, flight.SMALL_GRAPH])
+def test_the_csr_build_is_scipy_s_and_its_components_are_scipy_s(small_graph, monkeypatch):
     """The in-place CSR is what ``coo_matrix(...).tocsr()`` gives (sorted columns, the same
-    index type, the same lengths), and the components are labelled as scipy labels them."""
+    index type, the same lengths), and the components are labelled as scipy labels them --
+    the in-place kernels (``SMALL_GRAPH = 0``) as the small graph's path does."""
+    monkeypatch.setattr(flight, "SMALL_GRAPH", small_graph)
     rng = np.random.default_rng(1)
     size = 500
     pairs = np.unique(np.sort(rng.integers(0, size, (400, 2)), axis=1), axis=0)

@@ -257,8 +257,9 @@ def test_pdv_plans_the_same_on_bounded_rows_with_fleets(fleet):
     _compare(problem, warm=_warm_at_random(4))
 
 
+# (jacksboro itself is left out: its multirotor variant flies the same DEM, in 35 s, not 80)
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["topobathy", "rmnp", "jacksboro", "jacksboro-multirotor"])
+@pytest.mark.parametrize("name", ["topobathy", "rmnp", "jacksboro-multirotor"])
 def test_pdv_plans_the_same_on_bounded_rows_on_the_real_dems(name):
     problem = build_problem(read_instance(Path(ROOT / "instances" / "real" / f"{name}.json")))
     _compare(problem)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,7 +12,7 @@ from hypothesis import strategies as st
 
 from conftest import make_terrain
 from tcover.formats.instance import ConeSpec, SensorSpec
-from tcover.model.viewshed import HIDDEN, UNDECIDED, VISIBLE, sweep_decisions
+from tcover.model.viewshed import HIDDEN, UNDECIDED, VISIBLE, in_threads, sweep_decisions
 from tcover.model.visibility import (
     NORMAL_VIEW,
     PARTIAL_VIEW,
@@ -36,7 +37,8 @@ def assert_rows_equal(terrain, points, sensor):
     """Sweep rows == walking kernel rows == reference rows; returns the sweep's counts."""
     targets = terrain_targets(terrain)
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    normal, partial, counts = view_bits(terrain, points, targets, sensor, stats=True)
+    normal, partial, counts = view_bits(terrain, points, targets, sensor, method="sweep",
+                                        stats=True)
     walk_normal, walk_partial = view_bits(terrain, points, targets, sensor, method="walk")
     ref_normal, ref_partial = reference_bits(terrain, points, sensor)
     np.testing.assert_array_equal(normal, walk_normal)
@@ -179,7 +181,7 @@ def test_exact_touch_is_walked_and_not_blocked():
     eye = (0.0, 2 * 3.0, 10.0)  # node (2, 0), 10 m up: the line to (2, 10) touches (2, 5)
     counts = assert_rows_equal(terrain, [eye], SensorSpec())
     targets = terrain_targets(terrain)
-    normal, _ = view_bits(terrain, np.array([eye]), targets, SensorSpec())
+    normal, _ = view_bits(terrain, np.array([eye]), targets, SensorSpec(), method="sweep")
     seen = np.unpackbits(normal[0], count=targets.flat.size, bitorder="little").astype(bool)
     assert seen[2 * 11 + 10]
     assert counts[0, 3] > 0  # some pairs were walked
@@ -254,5 +256,47 @@ def test_viewpoint_on_its_cells_diagonal_is_swept_without_a_division_by_zero():
     points = [(0.0, 0.0, z)] * 3 + [(0.875, 0.525, z)] + [(0.0, 0.0, z)] * 2
     assert_rows_equal(terrain, points, SensorSpec())
     targets = terrain_targets(terrain)
-    normal, _ = view_bits(terrain, np.array(points, dtype=float), targets, SensorSpec())
+    normal, _ = view_bits(terrain, np.array(points, dtype=float), targets, SensorSpec(),
+                          method="sweep")
     assert (normal[:, 0] == 15).all()
+
+
+def test_equal_slopes_that_round_into_a_crossing_are_no_division_by_zero():
+    """Found by the property test: from (7, 4, 2) on this terrain the merge meets a horizon
+    piece and a line piece of equal slope whose difference changes sign by rounding; their
+    crossing is at infinity (the kernel raised ZeroDivisionError), and the rows are the
+    reference's."""
+    h = np.array([[3, np.nan, 3, 0, 1, 3, 3, 1, 2, 2, 2, 3, 3],
+                  [0, 3, 3, 3, 1, 3, np.nan, 2, 2, 1, 3, 3, 2],
+                  [1, 1, 2, 1, np.nan, 2, 2, 3, 3, 2, 3, np.nan, 0],
+                  [2, 3, 1, 3, 3, 3, 0, 3, 1, np.nan, np.nan, 0, 1],
+                  [0, 1, 1, np.nan, 3, 3, 3, 1, 0, 2, 1, 0, 2],
+                  [2, 2, 3, 2, np.nan, 1, 0, 1, 1, 1, 3, 2, 3]], dtype=float)
+    terrain = make_terrain(h, 1.0, 2.0)
+    assert_rows_equal(terrain, [(7.0, 4.0, 2.0), (0.0, 0.0, 3.0)], SensorSpec())
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_threads_cover_every_index_once_and_pass_errors_on(threads):
+    """``in_threads`` hands out every index of the work exactly once, on one thread or two, and
+    an error in a range reaches the caller (a numba ``prange`` could drop it)."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        for count in (0, 1, 2, 31, 1000):
+            seen = np.zeros(count, dtype=np.int64)
+
+            def work(lo, hi, seen=seen):
+                seen[lo:hi] += 1
+
+            in_threads(count, work)
+            assert (seen == 1).all(), count
+
+        def failing(lo, hi):
+            if lo <= 500 < hi:
+                raise ValueError("the range with 500")
+
+        with pytest.raises(ValueError, match="the range with 500"):
+            in_threads(1000, failing)
+    finally:
+        numba.set_num_threads(before)

@@ -170,16 +170,43 @@ def test_batch_reference_view_kinds_match_the_scalar_reference(cone_problem):
 
 def test_sweep_rows_equal_the_walking_kernel_on_the_fixtures(hills_problem, cone_problem,
                                                              demo_problem):
-    """The model's rows (the viewshed sweep) are the pair-by-pair kernel's, bit for bit."""
+    """The model's rows (the kernel :func:`walk_or_sweep` picks), the viewshed sweep's and the
+    pair-by-pair kernel's are the same, bit for bit."""
     from tcover.model.visibility import terrain_targets, view_bits
 
     for problem in (hills_problem, cone_problem, demo_problem):
         vis, sensor = problem.visibility, problem.instance.sensor
-        walk_normal, walk_partial = view_bits(problem.terrain, problem.candidates.xyz,
-                                              terrain_targets(problem.terrain), sensor,
-                                              method="walk")
+        targets = terrain_targets(problem.terrain)
+        walk_normal, walk_partial = view_bits(problem.terrain, problem.candidates.xyz, targets,
+                                              sensor, method="walk")
+        sweep_normal, sweep_partial = view_bits(problem.terrain, problem.candidates.xyz,
+                                                targets, sensor, method="sweep")
         np.testing.assert_array_equal(vis.normal_bits, walk_normal)
+        np.testing.assert_array_equal(sweep_normal, walk_normal)
         if sensor.cones is None:
-            assert vis.partial_bits is None and walk_partial is None
+            assert vis.partial_bits is None and walk_partial is None and sweep_partial is None
         else:
             np.testing.assert_array_equal(vis.partial_bits, walk_partial)
+            np.testing.assert_array_equal(sweep_partial, walk_partial)
+
+
+def test_small_jobs_are_walked_and_large_ones_swept():
+    """``auto`` walks a job of at most WALK_WORK pair-cells on a grid of at most WALK_NODES
+    nodes (the demo's size) and sweeps the others; a sensor range shortens what a sight line
+    spans, so more pairs are walked."""
+    from tcover.model.visibility import WALK_NODES, WALK_WORK, walk_or_sweep
+
+    demo = make_terrain(np.zeros((48, 48)), 20.0, 20.0)
+    assert walk_or_sweep(demo, 644, 48 * 48, SensorSpec(range=600.0)) == "walk"
+    assert walk_or_sweep(demo, 48 * 48, 48 * 48, SensorSpec()) == "sweep"
+    # the work is viewpoints × targets in range × cells spanned: one viewpoint more is a sweep
+    side = 100
+    grid = make_terrain(np.zeros((side, side)), 10.0, 10.0)
+    assert side * side <= WALK_NODES
+    most = int(WALK_WORK // (side * side * side))
+    assert walk_or_sweep(grid, most, side * side, SensorSpec()) == "walk"
+    assert walk_or_sweep(grid, most + 1, side * side, SensorSpec()) == "sweep"
+    assert walk_or_sweep(grid, 10 * most, side * side, SensorSpec(range=200.0)) == "walk"
+    # a large grid (Jacksboro's) is swept whatever its job
+    large = make_terrain(np.zeros((344, 403)), 74.4, 92.7)
+    assert walk_or_sweep(large, 1, 344 * 403, SensorSpec(range=300.0)) == "sweep"
