@@ -31,7 +31,7 @@ is the guards whose rows are known — the first ones the greedy chose, which se
 chained nearest-neighbour first per component, status ``time_limit``: a smaller plan, never one
 whose geometry would need the rows the deadline did not allow.
 
-Fleet instances (DESIGN.md §9; without a ``fleet`` section everything above holds unchanged,
+Fleet instances (docs/design.md §14; without a ``fleet`` section everything above holds unchanged,
 to the last digit).  Decisions:
 
 * **Guards.**  The same greedy guard set, over the candidates one sortie can reach
@@ -275,7 +275,7 @@ def chain_routes(distances: np.ndarray, components: np.ndarray, uavs: int,
 
 
 # --------------------------------------------------------------------------------------------
-# Fleet instances (DESIGN.md §9): sorties, endurance, launch sites, makespan
+# Fleet instances (docs/design.md §14): sorties, endurance, launch sites, makespan
 
 #: Integer scale of flight times in the fleet model: milliseconds (lengths stay in millimetres).
 TIME_SCALE = 1000

@@ -18,7 +18,7 @@
    includes the start, and it is opened at the start (the longer of its two edges dropped).
    Several UAVs at one start node split its candidates by k-means (seeded as above).
 
-Missions (a ``fleet`` section, DESIGN.md §9): what fits the method naturally, and nothing more.
+Missions (a ``fleet`` section, docs/design.md §14): what fits the method naturally, and nothing more.
 
 * **Launch sites** are start positions: the UAV's cluster is the candidates nearest its site in
   its component, and a site several UAVs share (one shared launch site, say) has its candidates

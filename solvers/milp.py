@@ -1,7 +1,7 @@
 """``milp``: the multi-UAV covering-path problem solved exactly with HiGHS.
 
-Model (``../shared/notes/solvers.md``).  Viewpoints ``V`` (candidates of the active components
-that see a target of ``S_c``), flight distances ``d``, ``m`` UAVs.
+Model (``docs/design.md`` §12.8 places it among the solvers).  Viewpoints ``V`` (candidates
+of the active components that see a target of ``S_c``), flight distances ``d``, ``m`` UAVs.
 
 Without start positions (undirected, a virtual depot gives free starts and ends):
 
@@ -684,7 +684,7 @@ def _length(routes: list[list[int]], d: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# The fleet model (issue 12, DESIGN.md §9): sorties from launch sites, returns, limits.
+# The fleet model (issue 12, docs/design.md §14): sorties from launch sites, returns, limits.
 
 #: Taken off every limit in the model (relative, then absolute: seconds or metres), so that
 #: rounding — HiGHS's tolerances, sums in another order — never makes a sortie overrun.

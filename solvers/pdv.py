@@ -13,7 +13,7 @@ Allocation phase
     ``partial_weight``) and ``dd`` the cheapest insertion into that UAV's path, is inserted, until
     ``S_c`` is seen.
 
-Decisions the paper leaves open (DESIGN.md is silent on them too):
+Decisions the paper leaves open (the first design note was silent on them too):
 
 * ``dd = 0`` (a viewpoint on the way, which costs nothing): when ``alpha < 1`` such a free
   viewpoint beats every costly one, and among free ones the largest ``V`` wins; with
@@ -69,7 +69,7 @@ Bounded rows (issue 14; the oracle's default ``rows="bounded"``, not with a ``fl
     * The spread-out phase (more UAVs than components) ranks ``dd^(1-beta) V^beta``, which
       favours far candidates: it takes full rows of its start points.
 
-Missions (an instance with a ``fleet`` section, DESIGN.md §9; an extension of Listing 1)
+Missions (an instance with a ``fleet`` section, docs/design.md §14; an extension of Listing 1)
     Without ``fleet`` nothing below applies: the code path is the paper's, and its plans are
     the same to the last digit.  With one, each UAV builds its *sorties* one after the other
     and every insertion goes into its current (last) sortie:

@@ -1,6 +1,6 @@
 """tcover: plan hidden paths for a team of UAVs that together see every visible terrain point.
 
-The model (DESIGN.md) flows one way: an :class:`~tcover.formats.instance.Instance` is built into a
+The model (docs/design.md) flows one way: an :class:`~tcover.formats.instance.Instance` is built into a
 :class:`~tcover.model.problem.Problem` (terrain, exposure surface, hidden flight graph, candidates,
 visibility, coverable set), which solvers turn into viewpoint orders.
 

@@ -1,4 +1,4 @@
-"""What a solver is: a small protocol that plug-ins match without inheriting (DESIGN.md §6).
+"""What a solver is: a small protocol that plug-ins match without inheriting (docs/design.md §12).
 
 A solver takes the built :class:`~tcover.model.problem.Problem`, the number of UAVs, its parameters, a
 seed and a time limit, and returns for each UAV the ordered candidate viewpoints it visits.  It
@@ -35,7 +35,7 @@ class Capabilities:
     """What a solver supports.
 
     ``cones``: viewing cones; ``starts``: user-given start positions; ``exact``: it proves
-    optimality (and lower bounds).  The mission model of a ``fleet`` section (DESIGN.md §9):
+    optimality (and lower bounds).  The mission model of a ``fleet`` section (docs/design.md §14):
     ``launch``: launch sites (several UAVs may share a site and a component); ``returns``:
     sorties that end where they took off; ``endurance``: a per-sortie limit on flight time or
     length; ``sorties``: more than one sortie per UAV; ``makespan``: the makespan objective.

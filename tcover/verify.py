@@ -1,4 +1,4 @@
-"""Independent verification of a solution against its instance (DESIGN.md §8).
+"""Independent verification of a solution against its instance (docs/design.md §15).
 
 Nothing in the solution is trusted but its flight polylines and viewpoints.  From the instance
 this recomputes, with the *plain reference* implementations (never the fast kernels):
@@ -180,7 +180,7 @@ def _same_point(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _sortie_seconds(problem: Problem, flight: np.ndarray, captures: int) -> float:
-    """Flight time of a sortie by the rule of DESIGN.md §9, computed here, plainly: take-off
+    """Flight time of a sortie by the rule of docs/design.md §14.2, computed here, plainly: take-off
     climb from the ground, each segment the slower of horizontal at cruise and vertical at the
     climb or descent rate, landing descent, and the captures."""
     speed = problem.instance.fleet.speed
@@ -452,7 +452,7 @@ def _candidates_at(problem: Problem, points: np.ndarray) -> np.ndarray:
 def _one_sortie_reach(problem: Problem, takeoff: int | None) -> np.ndarray:
     """``(n_candidates,)`` bool: the candidates one sortie taking off at graph node
     ``takeoff`` can visit within the fleet's endurance and length (both inclusive), by the
-    flight-time rule of DESIGN.md §9 over the hidden flight distances; ``takeoff=None``: a
+    flight-time rule of docs/design.md §14.2 over the hidden flight distances; ``takeoff=None``: a
     sortie that takes off and lands at the candidate itself.  The verifier's own statement of
     the rule, as :func:`_sortie_seconds` is of the flight time: it does not call the
     library's (:func:`tcover.model.missions.single_sortie_reach`), whose answers it checks."""

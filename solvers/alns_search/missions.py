@@ -1,4 +1,4 @@
-"""Mission rules for the search: sorties within the limits, the makespan (DESIGN.md §9).
+"""Mission rules for the search: sorties within the limits, the makespan (docs/design.md §14).
 
 The giant tour keeps one route per UAV (:mod:`~solvers.alns_search.routing`).  With a fleet
 that limits its sorties (``endurance``, ``max_length``) or asks for the ``makespan``, each

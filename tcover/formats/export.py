@@ -25,7 +25,7 @@ One file per mission, in WGS 84 longitude/latitude, with altitudes in one of thr
 Each mission's home (the ``.plan``'s ``plannedHomePosition``, the WPL's row 0, GeoJSON's
 ``home_ground_m``) carries the DEM's height of that ground, for display.  A plan without sorties
 (the paper's problem) has one mission per flying UAV, ``uav<k>.<ext>`` (k from 1); a fleet plan
-(DESIGN.md §9) one per sortie, ``uav<k>-s<j>.<ext>`` (sortie j of UAV k, both from 1), since
+(docs/design.md §14) one per sortie, ``uav<k>-s<j>.<ext>`` (sortie j of UAV k, both from 1), since
 each sortie is one battery and one upload.
 
 Every mission takes off vertically at its first flight vertex (a fleet's launch site for a

@@ -1,6 +1,6 @@
 """Where the metre frame sits on the Earth: georeferences, GeoTIFF input, rasters out.
 
-An instance's frame is metres (DESIGN.md §1).  A :class:`Georeference` maps it to longitude and
+An instance's frame is metres (docs/design.md §2).  A :class:`Georeference` maps it to longitude and
 latitude (WGS 84, EPSG:4326) and back, in one of two ways:
 
 - ``projected``: the frame *is* a projected CRS (a GeoTIFF in UTM, say, or the local azimuthal

@@ -2,10 +2,10 @@
 
 The instance refers to the DEM by its path relative to the instance file, so the two can move
 together.  Outposts are given by longitude and latitude (WGS 84) or in the DEM's own
-coordinates, and written in the instance's metre frame (DESIGN.md §1): the DEM's CRS for a
+coordinates, and written in the instance's metre frame (docs/design.md §2): the DEM's CRS for a
 projected DEM, the local frame of :mod:`tcover.formats.geo` for a geographic one.
 
-A fleet section (DESIGN.md §9) is written when any of its keys is given: launch sites placed
+A fleet section (docs/design.md §14) is written when any of its keys is given: launch sites placed
 like the outposts (one shared by all UAVs, or one per UAV), and the speeds, limits, sorties,
 turnaround, ``return`` and objective as given (the others keep the format's defaults).  Launch
 sites must be inside the DEM and flyable: the node nearest each must be hidden from every

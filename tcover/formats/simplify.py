@@ -8,7 +8,7 @@ corridor and hidden with the margin) replaces the vertices in between.  Viewpoin
 vertices, in order, so coverage is unchanged and a chord is never longer than the path it
 replaces.
 
-A fleet plan (DESIGN.md §9) is simplified sortie by sortie: each sortie keeps its take-off and
+A fleet plan (docs/design.md §14) is simplified sortie by sortie: each sortie keeps its take-off and
 landing vertices (the launch site, with ``return`` the same one) and every viewpoint, and its
 length and flight time are stated again (:func:`tcover.model.fleet.sortie_time`, the ground under
 the first and last vertices as the verifier reads it); a chord is never slower than the path

@@ -1,4 +1,4 @@
-"""Solution files (``tcover-solution/1``, DESIGN.md §7): parse, read, write.
+"""Solution files (``tcover-solution/1``, docs/design.md §16): parse, read, write.
 
 A solution holds, per UAV, the viewpoints in visiting order, the flight polyline through them
 and its length, then the totals, coverage, runtime, bounds and the solver's statistics.

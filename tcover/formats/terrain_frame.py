@@ -15,7 +15,7 @@ leaves the hidden corridor: over a ridge the curve rises with the terrain while 
 stays low.
 
 *How the missions stay hidden.*  Hiddenness is monotone in altitude: the line-of-sight rule
-(DESIGN.md §2) blocks a sight line where some grid-line crossing strictly inside it has terrain
+(docs/design.md §3) blocks a sight line where some grid-line crossing strictly inside it has terrain
 strictly above it, and lowering the target point lowers the sight line at every crossing (the
 crossings and their ``t`` depend on the horizontal positions only) while the range is
 horizontal.  So every point at or below a point that is hidden even ``margin`` higher is

@@ -1,4 +1,4 @@
-"""Candidate viewpoints (DESIGN.md §5): flyable nodes at their ceiling altitude.
+"""Candidate viewpoints (docs/design.md §8): flyable nodes at their ceiling altitude.
 
 The candidates are the flyable nodes on the lattice ``i % s == 0 and j % s == 0`` for the stride
 ``s``; a component of the flight graph that has no lattice node gets one representative, its

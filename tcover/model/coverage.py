@@ -1,13 +1,13 @@
-"""The coverable set ``S_c`` and which flight-graph components get a UAV (DESIGN.md §3, §5).
+"""The coverable set ``S_c`` and which flight-graph components get a UAV (docs/design.md §10).
 
 A target is coverable by a set of candidates if one of them sees it normally, or two of them see
 it partially from directions more than ``opposite_deg`` apart.  A UAV never leaves its component,
 so with ``m`` UAVs only ``m`` components can be flown.  The active components are chosen
 greedily: each step takes the component that adds the most targets not coverable from the
 components chosen so far (ties: more targets coverable from it alone, then the lower label),
-stopping after ``m`` or when no component adds anything.  This is DESIGN.md's "most exclusively
-coverable points", read as the points only that component adds, which also handles several
-components that see the same area.  When the instance gives start positions, the UAVs' components
+stopping after ``m`` or when no component adds anything.  This is the paper's "most
+exclusively coverable points", read as the points only that component adds, which also handles
+several components that see the same area.  When the instance gives start positions, the UAVs' components
 are those of their starts (:func:`fixed_coverage`).  Targets seen only from the other components
 are reported as uncoverable, not silently lost.
 """

@@ -1,4 +1,4 @@
-"""Hidden flight distances ``d(a, b)`` and their polylines, rows on demand (DESIGN.md §4).
+"""Hidden flight distances ``d(a, b)`` and their polylines, rows on demand (docs/design.md §7).
 
 A row is one Dijkstra run (scipy) from a source graph node over the flight graph; it gives the
 distance to every node and the predecessor tree for polylines.  Full rows are kept in a bounded

@@ -1,4 +1,4 @@
-"""The exposure surface (DESIGN.md §3): per outpost the lowest visible altitude ``z_vis``, the
+"""The exposure surface (docs/design.md §4): per outpost the lowest visible altitude ``z_vis``, the
 hidden ceiling, the floor and the flyable mask.
 
 For a node ``p`` and outpost ``o`` (eye at ``H(o) + mast``), ``z_vis_o(p)`` is the lowest altitude

@@ -1,4 +1,4 @@
-"""The operational mission model (DESIGN.md §9): the optional ``fleet`` section of an instance.
+"""The operational mission model (docs/design.md §14): the optional ``fleet`` section of an instance.
 
 Without a ``fleet`` section an instance is the paper's problem: open paths, one sum of lengths.
 With one, each UAV flies up to ``sorties`` *sorties* (one battery each), ``turnaround`` seconds

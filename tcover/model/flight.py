@@ -1,4 +1,4 @@
-"""The hidden flight graph and its components (DESIGN.md §4).
+"""The hidden flight graph and its components (docs/design.md §5).
 
 Every flyable node ``n`` has a flight corridor ``[floor, ceiling]``.  The graph has ``L`` levels
 (``flight.levels``, default 2) in that corridor: level ``k`` flies at
@@ -18,7 +18,7 @@ under the ceiling is hidden.  Any path of the graph is therefore hidden at every
 
 Why levels: the ceiling is jagged between nodes (it follows sight lines grazing the terrain), so
 on rugged terrain most straight segments *at* the ceiling dip into view, while the same segment
-half-way down the corridor is hidden; DESIGN.md §4 allows flying under the surface where that
+half-way down the corridor is hidden; docs/design.md §5 allows flying under the surface where that
 keeps the guarantee.  ``levels = 1`` gives the plain ceiling graph.
 """
 

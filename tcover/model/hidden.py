@@ -3,7 +3,7 @@
 A UAV flies straight 3D segments ``P(s) = A + s (B - A)``, ``s`` in ``[0, 1]``.  A segment is
 *hidden with raise* ``r`` iff for every ``s`` and every outpost whose horizontal range reaches
 ``P(s)``, the sight line from the outpost's eye to ``P(s) + (0, 0, r)`` is blocked by the
-line-of-sight rule of DESIGN.md §2 (some grid-line crossing strictly inside the sight line,
+line-of-sight rule of docs/design.md §3 (some grid-line crossing strictly inside the sight line,
 ``t`` in ``(eps, 1 - eps)``, with the terrain on that grid line strictly above it).  It is *in
 the corridor* iff every point is at least ``clearance`` and at most ``max_agl`` above the
 bilinear terrain.  Both are decided along the whole segment, not at samples:

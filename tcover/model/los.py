@@ -1,4 +1,4 @@
-"""Line of sight over a height field: the one rule (DESIGN.md §2), plainly and fast.
+"""Line of sight over a height field: the one rule (docs/design.md §3), plainly and fast.
 
 A segment A→B is *blocked* iff at some crossing of its horizontal projection with a grid line
 (``x = x_j`` or ``y = y_i``) strictly inside the segment (parameter ``t`` in

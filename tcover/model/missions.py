@@ -1,4 +1,4 @@
-"""Missions of a fleet (DESIGN.md §9): sorties into flights, flight times, makespan, reach.
+"""Missions of a fleet (docs/design.md §14): sorties into flights, flight times, makespan, reach.
 
 A solver returns, per UAV, its sorties as lists of candidate viewpoints
 (:class:`~tcover.solver.SolverResult`); the rules of :mod:`tcover.model.fleet` say where each takes

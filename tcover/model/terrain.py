@@ -1,4 +1,4 @@
-"""The height field: loading it from any source, nodata, and the metre frame (DESIGN.md §1).
+"""The height field: loading it from any source, nodata, and the metre frame (docs/design.md §2).
 
 Node ``(i, j)`` sits at ``x = x0 + j*dx``, ``y = y0 + i*dy`` (metres); row ``i`` grows northwards.
 Sources whose first row is the northern one (ESRI ``.asc``, images, most rasters) are flipped on
@@ -107,7 +107,7 @@ class Terrain:
         """Bilinear interpolation of ``los_heights`` at metre positions (arrays or scalars).
 
         Bilinear interpolation is linear along every grid line, so it agrees with the terrain
-        model of the line-of-sight rule (DESIGN.md §2) on the grid lines.
+        model of the line-of-sight rule (docs/design.md §3) on the grid lines.
         """
         fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.dx, 0.0, self.nx - 1.0)
         fy = np.clip((np.asarray(y, dtype=float) - self.y0) / self.dy, 0.0, self.ny - 1.0)

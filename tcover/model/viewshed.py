@@ -634,6 +634,30 @@ def sweep_decisions(hl, hlT, x0, y0, dx, dy, ex, ey, ez, h_abs, h_step, x_limit_
 
 
 @njit(cache=True)
+def sensor_kind(ex, ey, ez, targ, normals, p, range2, use_cones, cos0, cosmax):
+    """What the sensor makes of the pair eye ``(ex, ey, ez)`` → target ``p`` before the sight
+    line: 0 (out of range; with cones, outside both or the eye on the target), 1 (a normal
+    view) or 2 (a partial view).  ``range2``: the range squared, m² (``inf``: none);
+    ``normals`` is read with cones only.  The one arithmetic of both kernels, so that their
+    rows agree bit for bit."""
+    ddx, ddy, ddz = ex - targ[p, 0], ey - targ[p, 1], ez - targ[p, 2]
+    d2 = ddx * ddx + ddy * ddy + ddz * ddz
+    if d2 > range2:
+        return 0
+    if not use_cones:
+        return 1
+    dist = math.sqrt(d2)
+    if dist == 0.0:
+        return 0
+    c = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
+    if c > cos0:
+        return 1
+    if c > cosmax:
+        return 2
+    return 0
+
+
+@njit(cache=True)
 def _row_bits(hl, hlT, x0, y0, dx, dy, e, targ_flat, targ, normals, range2, use_cones, cos0,
               cosmax, eps, h_abs, h_step, normal_row, partial_row, dec, kinds, stats):
     """One viewpoint's packed rows: range and cones per pair as in the walking kernel, line of
@@ -665,25 +689,12 @@ def _row_bits(hl, hlT, x0, y0, dx, dy, e, targ_flat, targ, normals, range2, use_
     asked = 0
     reach = 0.0  # the walks' length, in cells
     for p in range(n_targets):
-        qx, qy, qz = targ[p, 0], targ[p, 1], targ[p, 2]
-        ddx, ddy, ddz = ex - qx, ey - qy, ez - qz
-        d2 = ddx * ddx + ddy * ddy + ddz * ddz
-        if d2 > range2:
+        kind = sensor_kind(ex, ey, ez, targ, normals, p, range2, use_cones, cos0, cosmax)
+        if kind == 0:
             continue
-        kind = 1
-        if use_cones:
-            dist = math.sqrt(d2)
-            if dist == 0.0:
-                continue
-            cc = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
-            if cc > cos0:
-                kind = 1
-            elif cc > cosmax:
-                kind = 2
-            else:
-                continue
         kinds[asked] = 4 * p + kind
         asked += 1
+        ddx, ddy = ex - targ[p, 0], ey - targ[p, 1]
         h = max(abs(ddx), abs(ddy))
         if h > limit:
             limit = h

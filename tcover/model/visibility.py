@@ -1,4 +1,4 @@
-"""What each candidate viewpoint sees (DESIGN.md §5): one packed bit row per candidate.
+"""What each candidate viewpoint sees (docs/design.md §9): one packed bit row per candidate.
 
 Candidate ``e`` sees target ``p`` (a valid node on the terrain) iff the sight line ``e → p`` is
 unblocked (:mod:`tcover.model.los`), ``|e - p| <= range`` when a range is set, and, in the cone model,
@@ -37,7 +37,7 @@ from tcover.model.los import (
     segments_blocked_reference_batch,
 )
 from tcover.model.terrain import Terrain
-from tcover.model.viewshed import in_threads, sweep_view_bits
+from tcover.model.viewshed import in_threads, sensor_kind, sweep_view_bits
 
 NO_VIEW, NORMAL_VIEW, PARTIAL_VIEW = 0, 1, 2
 
@@ -203,24 +203,11 @@ def _walk_row(hl, x0, y0, dx, dy, ex, ey, ez, targ, normals, range2, use_cones, 
     """One viewpoint's packed rows by the walking kernel (a function of its own: as the body of
     the loop over viewpoints it ran 11% slower, measured)."""
     for p in range(targ.shape[0]):
-        qx, qy, qz = targ[p, 0], targ[p, 1], targ[p, 2]
-        ddx, ddy, ddz = ex - qx, ey - qy, ez - qz
-        d2 = ddx * ddx + ddy * ddy + ddz * ddz
-        if d2 > range2:
+        kind = sensor_kind(ex, ey, ez, targ, normals, p, range2, use_cones, cos0, cosmax)
+        if kind == 0:
             continue
-        kind = 1
-        if use_cones:
-            dist = math.sqrt(d2)
-            if dist == 0.0:
-                continue
-            c = (ddx * normals[p, 0] + ddy * normals[p, 1] + ddz * normals[p, 2]) / dist
-            if c > cos0:
-                kind = 1
-            elif c > cosmax:
-                kind = 2
-            else:
-                continue
-        if segment_blocked(hl, x0, y0, dx, dy, ex, ey, ez, qx, qy, qz, eps):
+        if segment_blocked(hl, x0, y0, dx, dy, ex, ey, ez, targ[p, 0], targ[p, 1], targ[p, 2],
+                           eps):
             continue
         bit = np.uint8(1 << (p & 7))
         if kind == 1:

@@ -281,7 +281,7 @@ def test_existing_files_are_kept_and_an_invalid_plan_is_not_exported(tmp_path, c
 
 
 # --------------------------------------------------------------------------------------------
-# Fleet plans (DESIGN.md §9): one mission per sortie
+# Fleet plans (docs/design.md §14): one mission per sortie
 
 from test_simplify import fleet_case  # noqa: E402
 

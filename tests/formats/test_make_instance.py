@@ -169,7 +169,7 @@ def test_options_outside_the_instance_ranges_are_refused(args, message, tmp_path
 
 
 # --------------------------------------------------------------------------------------------
-# Fleet sections (DESIGN.md §9)
+# Fleet sections (docs/design.md §14)
 
 FLEET_OPTIONS = ["--cruise", "12", "--climb", "4", "--descent", "3", "--capture", "2",
                  "--endurance", "1500", "--return", "--sorties", "6", "--turnaround", "300",

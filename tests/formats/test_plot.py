@@ -104,7 +104,7 @@ def test_html_view_is_a_self_contained_plotly_page_with_every_uav(tmp_path, demo
 
 
 # --------------------------------------------------------------------------------------------
-# Fleet plans (DESIGN.md §9): launch sites, landings, sorties
+# Fleet plans (docs/design.md §14): launch sites, landings, sorties
 
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):

@@ -76,7 +76,7 @@ def test_export_with_simplify_writes_fewer_waypoints(tmp_path, capsys):
 
 
 # --------------------------------------------------------------------------------------------
-# Fleet plans (DESIGN.md §9): simplified sortie by sortie
+# Fleet plans (docs/design.md §14): simplified sortie by sortie
 
 #: The demo terrain's fleet for these tests: (940, 220) is flyable, in its largest component.
 FLEET = {"speed": {"cruise": 12, "climb": 4, "descent": 3, "capture": 2}, "launch": [940, 220],
