@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from solvers.alns_search.kernels import KERNELS
-from solvers.alns_search.missions import Missions
+from solvers.alns_search.missions import Missions, lex_less
 from solvers.alns_search.model import SearchModel
 from solvers.alns_search.operators import exchange_descent
 from solvers.alns_search.plan import Plan
@@ -70,6 +70,7 @@ from solvers.pdv import PDVSolver
 from solvers.sortie_fill import fill_sorties
 from tcover import deadline
 from tcover.deadline import Deadline, DeadlineExpired
+from tcover.model.coverage import coverable_by
 from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, resolve_params
 
 INITS = ("best", "pdv", "decoupled-a")
@@ -285,8 +286,6 @@ class _MissionRun:
         self.clock, self.seed, self.stats = run.clock, run.seed, run.stats
 
     def _seen(self, routes) -> np.ndarray:
-        from tcover.model.coverage import coverable_by
-
         coverage = self.problem.coverage_for(self.uavs)
         visited = np.unique(np.concatenate([np.asarray(r, dtype=np.int64) for r in routes]
                                            or [np.zeros(0, dtype=np.int64)]))
@@ -367,7 +366,7 @@ class _MissionRun:
                         plan.activate_all()
                         plan.improve()
                     after = missions.evaluate(plan.routes())
-                    if after is None or _lex_better(key, after[0]):
+                    if after is None or lex_less(key, after[0]):
                         plan.restore(snap)
                     else:
                         key = after[0]
@@ -390,7 +389,7 @@ class _MissionRun:
                                                                deadline=polish)
                     polish_cut = polish.expired()
                     after = missions.evaluate(plan.routes())
-                    if after is None or _lex_better(key, after[0]):
+                    if after is None or lex_less(key, after[0]):
                         plan.restore(snap)
                     else:
                         key = after[0]
@@ -405,12 +404,12 @@ class _MissionRun:
                         lambda p, rng: search_missions(
                             p, missions, settings, rng, search_clock, confirmed,
                             lambda q: self._exact(missions, q), started=start),
-                        _lex_better)
+                        lex_less)
             except DeadlineExpired:
                 result = None
             if result is not None:
                 final = self._exact(missions, plan)  # the search's best, flown once more
-                if final is not None and _lex_better(final, incumbent[0]):
+                if final is not None and lex_less(final, incumbent[0]):
                     incumbent = (final, self._sorties(missions, plan))
                     stats["improved_on_init"] = True
         stats["improved_on_init"] = stats.get("improved_on_init", False)
@@ -462,9 +461,3 @@ def search_settings(params: dict) -> Settings:
                     noise=float(p["noise"]), accept=p["accept"],
                     start_worse=float(p["start_worse"]), end_worse=float(p["end_worse"]),
                     decay=float(p["decay"]), restart=int(p["restart"]))
-
-
-def _lex_better(a, b) -> bool:
-    from solvers.alns_search.search import _lex_less
-
-    return _lex_less(tuple(a), tuple(b))

@@ -97,7 +97,7 @@ class CPSATSolver:
     @staticmethod
     def _model(problem, uavs, views, normal, partial, targets, clock):
         """The CP-SAT model (distance rows and loops check ``clock``)."""
-        from ortools.sat.python import cp_model
+        from ortools.sat.python import cp_model  # lazy: optional (available() checks it)
 
         cands, vis = problem.candidates, problem.visibility
         n = len(views)
@@ -159,7 +159,7 @@ class CPSATSolver:
 
     def _search(self, model, succ, visit, sizes, problem, uavs, params, seed, clock, views,
                 hint):
-        from ortools.sat.python import cp_model
+        from ortools.sat.python import cp_model  # lazy: optional (available() checks it)
 
         n, starts = len(views), problem.start_nodes
         index = {int(c): k for k, c in enumerate(views)}

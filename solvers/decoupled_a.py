@@ -104,6 +104,7 @@ from solvers.sortie_fill import fill_sorties
 from tcover import deadline
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import SeenTracker, coverable_by
+from tcover.model.missions import ground_height, reachable_candidates
 from tcover.solver import Capabilities, ChoiceParam, Param, SolverResult, importable
 
 #: Integer scale of routing costs: millimetres.
@@ -143,7 +144,7 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
         Guard indices per vehicle in visiting order (``None`` if the time ran out before a
         first solution), and figures of the search.
     """
-    from ortools.constraint_solver import pywrapcp
+    from ortools.constraint_solver import pywrapcp  # lazy: optional (available() checks it)
 
     n = len(distances)
     order = np.random.default_rng(seed).permutation(n)
@@ -204,7 +205,7 @@ def route_guards(distances: np.ndarray, components: np.ndarray, uavs: int, *,
 def search_parameters(solutions: int, seconds: float):
     """Routing's search: cheapest arc first, then guided local search, ended by ``solutions``
     solutions or ``seconds`` (at least a millisecond), whichever comes first."""
-    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2  # lazy: optional
 
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
@@ -349,8 +350,6 @@ class FleetModel:
 
 
 def _height_above_ground(problem, node: int) -> float:
-    from tcover.model.missions import ground_height
-
     return max(float(problem.graph.xyz[int(node), 2]) - ground_height(problem, int(node)), 0.0)
 
 
@@ -748,7 +747,7 @@ def route_fleet(model: FleetModel, net: _Network | None = None, *, solutions: in
         Network nodes per vehicle in visiting order (``None`` if the time ran out before a
         first solution), and figures of the search.
     """
-    from ortools.constraint_solver import pywrapcp
+    from ortools.constraint_solver import pywrapcp  # lazy: optional (available() checks it)
 
     net = _network(model) if net is None else net
     n, n_veh, n_sw = net.n, len(model.vehicles), net.swaps
@@ -983,8 +982,6 @@ class DecoupledASolver:
     # -- fleet instances ------------------------------------------------------------------------
 
     def _solve_fleet(self, problem, uavs, params, seed, clock):
-        from tcover.model.missions import reachable_candidates
-
         start = time.perf_counter()
         fleet = problem.instance.fleet
         coverage = problem.coverage_for(uavs)

@@ -12,7 +12,7 @@ harmonic number); :func:`greedy_bound` gives that factor.
 MILP (``decoupled-a --param guards=exact``): a boolean ``y_k`` per viewpoint, a continuous
 ``0 <= w_ab <= y_a, y_b`` per admissible pair of partial viewers (more than ``opposite_deg``
 apart), ``sum_{N(p)} y + sum_{Q(p)} w >= 1`` per target, minimise ``sum y``.  The data are the
-reduced covering data of ``milp`` (:func:`solvers.milp.reduce_views`: viewpoints that see no
+reduced covering data of ``milp`` (:func:`solvers.cover.reduce_views`: viewpoints that see no
 target dropped, dominated targets dropped, single-viewer targets fixed), so both exact models
 decide coverage by the same rules as :class:`~tcover.model.coverage.SeenTracker`.
 
@@ -25,14 +25,15 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
-import os
-import sys
 import time
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import sparse
 
+from solvers.cover import reduce_views
+from solvers.highs import highspy_module, quiet_highs
 from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
 from tcover.model.coverage import SeenTracker
@@ -104,33 +105,13 @@ def greedy_bound(problem, targets: np.ndarray) -> float:
     return float(sum(1.0 / i for i in range(1, d + 1)))
 
 
-def quiet_highs():
-    """A ``highspy.Highs`` with its output off.  HiGHS 1.16 prints a banner from its constructor,
-    before any option can be set, so standard output is silenced at the descriptor while it is
-    built (it would otherwise land in ``tcover ... --json`` output)."""
-    import highspy
-
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "wb") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            h = highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-    h.setOptionValue("output_flag", False)
-    return h
-
-
 def exact_guard_count(problem, targets: np.ndarray, time_limit: float = 60.0) -> tuple[int, bool]:
     """The fewest guards that see ``targets`` (HiGHS), and whether optimality was proven.
 
     A target is covered by one normal view, or (with cones) by two partial views more than
     ``opposite_deg`` apart: ``sum y_normal + sum w_pair >= 1`` with ``w_ab <= y_a, y_b``.
     """
-    import highspy
-
+    highspy = highspy_module()
     vis, cands = problem.visibility, problem.candidates
     normal, partial = vis.dense(), vis.dense(partial=True)
     h = quiet_highs()
@@ -198,8 +179,6 @@ class GuardInfo:
 
 def _guard_model(problem, targets: np.ndarray, allowed: np.ndarray):
     """The reduced covering data over the ``allowed`` candidates (``milp``'s reductions)."""
-    from solvers.milp import reduce_views  # solvers.milp imports this module
-
     vis = problem.visibility
     tidx = np.flatnonzero(targets)
     normal = vis.dense()[:, tidx] & allowed[:, None]
@@ -211,8 +190,7 @@ def _guard_model(problem, targets: np.ndarray, allowed: np.ndarray):
 
 def _solve_cover(data, seconds: float):
     """The cvxpy model of the cover over ``data``; returns ``(status, y or None, bound)``."""
-    import cvxpy as cp
-    from scipy import sparse
+    import cvxpy as cp  # lazy: heavy, and needed only for guards=exact
 
     rows = [t for t in range(len(data.normal)) if len(data.normal[t]) or data.pairs[t]]
     pair_col: dict[tuple[int, int], int] = {}

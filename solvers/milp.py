@@ -34,10 +34,11 @@ than 1e-6 relative) — unless the clock caps it first; ``statistics.root_stoppe
 HiGHS's own ``time_limit`` counts its run clock over every solve of one model, so each solve
 is given that clock plus the time the deadline leaves (:meth:`_MILPRun._limit_highs`).
 
-Reductions that keep optimality: viewpoints that see no target of ``S_c`` are dropped; a target
-``q`` is dropped when some target ``p`` without partial pairs has ``N(p) ⊆ N(q)``; a target
-with a single normal viewer and no pair fixes that viewer.  Viewpoints whose view is contained in
-another's are kept — routing can make them the better choice.
+Reductions that keep optimality (:func:`solvers.cover.reduce_views`): viewpoints that see no
+target of ``S_c`` are dropped; a target ``q`` is dropped when some target ``p`` without partial
+pairs has ``N(p) ⊆ N(q)``; a target with a single normal viewer and no pair fixes that viewer.
+Viewpoints whose view is contained in another's are kept — routing can make them the better
+choice.
 
 Max-flow runs on integer capacities (scipy, ``int32``, ``CAP_SCALE`` units per unit of flow);
 every cut found is re-checked in floating point before it is added.
@@ -66,17 +67,35 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
-from scipy.sparse.csgraph import connected_components, maximum_flow
+from scipy.sparse.csgraph import (
+    breadth_first_order,
+    connected_components,
+    csgraph_from_dense,
+    dijkstra,
+    maximum_flow,
+)
 
+from solvers.alns import ALNSSolver
 from solvers.alns_search.kernels import KERNELS
-from solvers.guards import quiet_highs
+from solvers.cover import CoverData, admissible_pairs, reduce_views
+from solvers.decoupled_a import DecoupledASolver
+from solvers.decoupled_b import DecoupledBSolver
+from solvers.highs import highspy_module, quiet_highs
 from solvers.pdv import PDVSolver
 from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
 from tcover.errors import InputError
-from tcover.model.missions import ground_height
-from tcover.model.visibility import azimuth_gap, azimuths
-from tcover.solver import BOUND_SCOPE, Capabilities, Param, SolverResult, importable, resolve_params
+from tcover.model.coverage import coverable_by
+from tcover.model.missions import ground_height, mission_plan
+from tcover.solver import (
+    BOUND_SCOPE,
+    Capabilities,
+    Param,
+    SolverResult,
+    importable,
+    needed_capabilities,
+    resolve_params,
+)
 
 CAP_SCALE = 10**6
 TOL = 1e-6
@@ -86,37 +105,6 @@ LP_OPTIONS = {"solver": "simplex", "simplex_strategy": 1, "parallel": "off"}
 
 # --------------------------------------------------------------------------------------------
 # Data: viewpoints, targets with their viewers and pairs, distances, after the reductions.
-
-
-@dataclass
-class CoverData:
-    """The reduced covering data: viewpoint ``k`` is candidate ``cand[k]``."""
-
-    cand: np.ndarray
-    comp: np.ndarray
-    d: np.ndarray | None  # (n, n) flight distances, symmetric (None until add_distances)
-    normal: list[np.ndarray]  # per target: viewpoint indices seeing it normally
-    pairs: list[list[tuple[int, int]]]  # per target: admissible partial pairs
-    viewers: list[np.ndarray]  # per target: every viewpoint seeing it (for covering cuts)
-    fixed: np.ndarray  # viewpoints that must be visited
-    dropped_viewpoints: int = 0
-    dropped_targets: int = 0
-
-    @property
-    def n(self) -> int:
-        return len(self.cand)
-
-
-def _admissible_pairs(problem, p: int, partial: np.ndarray, opposite: float) -> list[tuple]:
-    vis, cands = problem.visibility, problem.candidates
-    if len(partial) < 2:
-        return []
-    az = azimuths(cands.xyz[partial], np.repeat(vis.target_xyz[p][None], len(partial), 0),
-                  np.repeat(vis.tangent_u[p][None], len(partial), 0),
-                  np.repeat(vis.tangent_v[p][None], len(partial), 0))
-    gap = azimuth_gap(az[:, None], az[None, :])
-    a, b = np.nonzero(np.triu(gap > opposite, 1))
-    return [(int(partial[i]), int(partial[j])) for i, j in zip(a, b, strict=True)]
 
 
 def cover_data(problem, uavs: int, distances: bool = True) -> CoverData:
@@ -143,48 +131,6 @@ def cover_views(problem, uavs: int):
     return targets, normal, partial, keep
 
 
-def reduce_views(problem, targets, normal, partial, keep) -> CoverData:
-    """:func:`cover_data` without the distances, from :func:`cover_views`."""
-    clock = deadline.current()
-    vis, cands = problem.visibility, problem.candidates
-    index = np.full(cands.count, -1)
-    index[keep] = np.arange(keep.sum())
-    opposite = vis.cones.opposite_deg if vis.cones is not None else 0.0
-    rows_n, rows_p, rows_v = [], [], []
-    for t, p in enumerate(targets):
-        if t % 1024 == 0:
-            clock.check()
-        rows_n.append(index[np.flatnonzero(normal[:, t])])
-        pairs = [(index[a], index[b]) for a, b in
-                 _admissible_pairs(problem, p, np.flatnonzero(partial[:, t]), opposite)]
-        rows_p.append(pairs)
-        rows_v.append(index[np.flatnonzero(normal[:, t] | partial[:, t])])
-    n = int(keep.sum())
-    # Dominance: q is covered whenever a pair-free p is, if N(p) ⊆ N(q).
-    masks = np.zeros((len(targets), n), dtype=bool)
-    for t, idx in enumerate(rows_n):
-        masks[t, idx] = True
-    alive = np.ones(len(targets), dtype=bool)
-    order = np.argsort(masks.sum(axis=1), kind="stable")
-    for step, t in enumerate(order):
-        if step % 256 == 0:
-            clock.check()
-        if not alive[t] or rows_p[t] or not masks[t].any():
-            continue
-        contains = (masks[:, masks[t]].all(axis=1)) & alive
-        contains[t] = False
-        alive &= ~contains
-    fixed = sorted({int(rows_n[t][0]) for t in np.flatnonzero(alive)
-                    if len(rows_n[t]) == 1 and not rows_p[t]})
-    return CoverData(cand=np.flatnonzero(keep), comp=cands.component[keep], d=None,
-                     normal=[rows_n[t] for t in np.flatnonzero(alive)],
-                     pairs=[rows_p[t] for t in np.flatnonzero(alive)],
-                     viewers=[rows_v[t] for t in np.flatnonzero(alive)],
-                     fixed=np.array(fixed, dtype=np.int64),
-                     dropped_viewpoints=int(cands.count - n),
-                     dropped_targets=int(len(targets) - alive.sum()))
-
-
 def add_distances(problem, data: CoverData) -> CoverData:
     """Fill in ``data.d``: the viewpoints' flight distances, symmetrised (Dijkstra rows agree
     only to the last bits); the oracle checks the current deadline between its rows."""
@@ -207,7 +153,6 @@ class Model:
     y: np.ndarray  # column of y_i
     links: np.ndarray  # (L, 2) endpoints of each edge/arc (node ids; depot/starts/sink below)
     link_cols: np.ndarray
-    link_cost: np.ndarray
     z: np.ndarray | None  # undirected: column of z_i
     directed: bool
     starts: int = 0  # directed: nodes n .. n+starts-1 are the starts, n+starts the sink
@@ -222,8 +167,7 @@ class Model:
 
 
 def _add_cols(h, cost, lower, upper, integer: bool) -> np.ndarray:
-    import highspy
-
+    highspy = highspy_module()
     first = h.getNumCol()
     k = len(cost)
     h.addCols(k, np.asarray(cost, float), np.asarray(lower, float), np.asarray(upper, float), 0,
@@ -242,8 +186,7 @@ def _add_row(h, lower, upper, cols, vals):
 def build_model(data: CoverData, uavs: int, start_rows: np.ndarray | None,
                 start_comps: np.ndarray | None) -> Model:
     """The HiGHS model of the covering paths (directed when start rows are given)."""
-    import highspy
-
+    highspy = highspy_module()
     inf = highspy.kHighsInf
     h = quiet_highs()
     n = data.n
@@ -258,7 +201,7 @@ def build_model(data: CoverData, uavs: int, start_rows: np.ndarray | None,
         cost = data.d[i, j]
         z = _add_cols(h, np.zeros(n), np.zeros(n), np.full(n, 2.0), integer=True)
         link_cols = _add_cols(h, cost, np.zeros(len(cost)), np.ones(len(cost)), integer=True)
-        model = Model(h, n, y, links, link_cols, cost, z, False)
+        model = Model(h, n, y, links, link_cols, z, False)
         incident = [[] for _ in range(n)]
         for col, (a, b) in zip(link_cols, links, strict=True):
             incident[a].append(col)
@@ -279,7 +222,7 @@ def build_model(data: CoverData, uavs: int, start_rows: np.ndarray | None,
         links = np.concatenate(arcs)
         cost = np.concatenate(costs)
         link_cols = _add_cols(h, cost, np.zeros(len(cost)), np.ones(len(cost)), integer=True)
-        model = Model(h, n, y, links, link_cols, cost, None, True, starts=m)
+        model = Model(h, n, y, links, link_cols, None, True, starts=m)
         for k in range(n):  # in(k) = y_k, out(k) = y_k
             for side in (1, 0):
                 cols = link_cols[links[:, side] == k]
@@ -351,8 +294,6 @@ def _capacity_graph(model: Model, values: np.ndarray, extra: int = 0):
 
 
 def _reachable(residual: sparse.csr_matrix, source: int) -> np.ndarray:
-    from scipy.sparse.csgraph import breadth_first_order
-
     reach = np.zeros(residual.shape[0], dtype=bool)
     reach[breadth_first_order(residual, source, directed=True, return_predecessors=False)] = True
     return reach
@@ -394,8 +335,7 @@ def _add_cut(model: Model, inside: np.ndarray, k: int | None) -> None:
     crossing edges, or — by the degree equations ``x(δ(i)) + z_i = 2 y_i`` — the edges inside,
     ``x(E(S)) <= y(S) - y_k`` (``<= y(S) - 1``).  Large ``S`` make the first form dense.
     """
-    import highspy
-
+    highspy = highspy_module()
     inf = highspy.kHighsInf
     a, b = model.links[:, 0], model.links[:, 1]
     in_a = np.zeros(len(a), bool)
@@ -440,8 +380,7 @@ def _add_cut(model: Model, inside: np.ndarray, k: int | None) -> None:
 
 def _link_bounds(model: Model, values: np.ndarray) -> int:
     """Add the violated ``x_e <= y_i`` rows (edges at most their ends' visits)."""
-    import highspy
-
+    highspy = highspy_module()
     x = values[model.link_cols]
     yv = values[model.y]
     added = 0
@@ -833,7 +772,7 @@ def partial_views(problem, targets, normal, partial, keep) -> tuple[CoverData, n
             clock.check()
         key = (tuple(index[np.flatnonzero(normal[:, t])].tolist()),
                tuple((int(index[a]), int(index[b])) for a, b in
-                     _admissible_pairs(problem, p, np.flatnonzero(partial[:, t]), opposite)),
+                     admissible_pairs(problem, p, np.flatnonzero(partial[:, t]), opposite)),
                tuple(index[np.flatnonzero(normal[:, t] | partial[:, t])].tolist()))
         rows[key] = rows.get(key, 0) + 1
     keys = list(rows)
@@ -931,8 +870,7 @@ def build_fleet_model(fd: FleetData, partial: bool = False,
     ``partial``: coverage may fall short (columns ``seen``).  ``skeleton``: only the routing
     (visits, links, degrees, sortie counts, coverage) — its LP is quick to re-solve, and its
     columns are the full model's first ones, so cuts found on it carry over."""
-    import highspy
-
+    highspy = highspy_module()
     inf = highspy.kHighsInf
     data, case, K = fd.cover, fd.case, fd.sorties
     n = data.n
@@ -974,7 +912,7 @@ def build_fleet_model(fd: FleetData, partial: bool = False,
     kind = np.concatenate(kinds)
     src = np.concatenate(srcs)
     link_cols = _add_cols(h, cost, np.zeros(len(cost)), np.ones(len(cost)), integer=True)
-    model = FleetModel(h, n, y, links, link_cols, cost, None, True, starts=n_src, fd=fd,
+    model = FleetModel(h, n, y, links, link_cols, None, True, starts=n_src, fd=fd,
                        kind=kind, src=src)
     if case == "cycles":
         model.loops = _add_cols(h, np.zeros(n), np.zeros(n), np.ones(n), integer=True)
@@ -1203,8 +1141,7 @@ def build_fleet_model(fd: FleetData, partial: bool = False,
 def carry_cuts(source: Model, target: Model) -> int:
     """Add the cut rows of ``source`` (a skeleton) to ``target`` (its full model: the same
     first columns), and its columns fixed to zero; returns how many rows."""
-    import highspy
-
+    highspy = highspy_module()
     lp = source.h.getLp()
     m = lp.a_matrix_
     parts = (np.array(m.value_), np.array(m.index_), np.array(m.start_))
@@ -1235,8 +1172,6 @@ def _fix_zero(h, cols) -> None:
 
 def _shortest(init: np.ndarray, weight: np.ndarray) -> np.ndarray:
     """``v_j = min(init_j, min_i v_i + weight[i, j])`` (Dijkstra from a virtual source)."""
-    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
-
     n = len(init)
     if n == 0:
         return np.zeros(0)
@@ -1311,8 +1246,7 @@ def _first_legs(res: Resource, fd: FleetData, src: np.ndarray, j: np.ndarray,
 def _fleet_coverage(model: FleetModel, data: CoverData, weights) -> None:
     """Coverage rows (pair variables shared); with ``weights`` each row may go unseen, its
     ``s_p`` column saying whether it is seen."""
-    import highspy
-
+    highspy = highspy_module()
     inf = highspy.kHighsInf
     h, y = model.h, model.y
     pair_col: dict = {}
@@ -1551,8 +1485,7 @@ def feasible_values(h, values: np.ndarray, tol: float = 1e-7) -> bool:
         if (np.abs(values[ints] - np.round(values[ints])) > tol).any():
             return False
     m = lp.a_matrix_
-    import highspy
-
+    highspy = highspy_module()
     parts = (np.array(m.value_), np.array(m.index_), np.array(m.start_))
     if m.format_ == highspy.MatrixFormat.kRowwise:
         mat = sparse.csr_matrix(parts, shape=(lp.num_row_, lp.num_col_))
@@ -1657,8 +1590,7 @@ class _MILPRun:
             self.stats["stopped_in"] = "highs"
 
     def _run(self) -> SolverResult:
-        import highspy
-
+        highspy = highspy_module()
         problem, uavs = self.problem, self.uavs
         views = cover_views(problem, uavs)
         n = int(views[3].sum())
@@ -1764,26 +1696,17 @@ class _MILPRun:
         """Plans of the heuristics that support this instance's fleet (``pdv`` first; each
         within the run's deadline), each checked against the limits as the library flies it:
         the fallback, and candidates for the first incumbent."""
-        from tcover.registry import get_solver
-        from tcover.solve import needed_capabilities
-        from tcover.solver import resolve_params
-
         needs = [c for c, _ in needed_capabilities(self.problem.instance)]
         plans, errors = [], {}
-        for name, wanted in (("pdv", {"alpha": 0.7, "beta": 0.22}),
-                             ("decoupled-a", {"solutions": 50, "max_seconds": 2.0}),
-                             ("decoupled-b", {})):
+        for solver, wanted in ((PDVSolver(), {"alpha": 0.7, "beta": 0.22}),
+                               (DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0}),
+                               (DecoupledBSolver(), {})):
             if self.clock.expired():
                 break
-            try:
-                solver = get_solver(name)
-            except InputError:
-                continue
             if not solver.available() or not all(getattr(solver.capabilities, c, False)
                                                   for c in needs):
                 continue
-            declared = {p.name for p in solver.parameters}
-            params = resolve_params(solver, {k: v for k, v in wanted.items() if k in declared})
+            name, params = solver.name, resolve_params(solver, wanted)
             try:
                 result = solver.solve(self.problem, self.uavs, params, self.seed,
                                       self.clock.seconds())
@@ -1804,8 +1727,6 @@ class _MILPRun:
     def _within_limits(self, sorties) -> float | None:
         """The total length of a plan (candidate indices) as :mod:`tcover.model.missions` flies it,
         or ``None`` if a sortie breaks a limit or the count of sorties."""
-        from tcover.model.missions import mission_plan
-
         problem = self.problem
         fleet, starts = problem.instance.fleet, problem.start_nodes
         total = 0.0
@@ -1823,8 +1744,6 @@ class _MILPRun:
         return total
 
     def _seen(self, sorties) -> int:
-        from tcover.model.coverage import coverable_by
-
         coverage = self.problem.coverage_for(self.uavs)
         visited = np.array(sorted({int(k) for u in sorties for s in u for k in s}),
                            dtype=np.int64)
@@ -1868,8 +1787,7 @@ class _MILPRun:
         self._highs_run(h)
         self.stats["mip_solves"] = self.stats.get("mip_solves", 0) + 1
         info = h.getInfo()
-        import highspy
-
+        highspy = highspy_module()
         feasible = info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible
         values = np.array(h.getSolution().col_value) if feasible else None
         return h.getModelStatus(), values
@@ -1941,8 +1859,6 @@ class _MILPRun:
     def _reachable_views(self, views, data: CoverData, fd: FleetData):
         """The covering data of the targets that viewpoints some sortie can visit see, and
         how many targets of ``S_c`` they are; ``None`` if that is all of them."""
-        from tcover.model.coverage import coverable_by
-
         problem = self.problem
         targets, normal, partial, keep = views
         ok = np.zeros(problem.candidates.count, bool)
@@ -1964,8 +1880,7 @@ class _MILPRun:
         sees all of its targets), or ``"retry"`` (its optimum broke a limit as flown).  A plan
         must see ``need`` targets of ``S_c`` to be an incumbent; with ``record`` the model
         is that of the targets some sortie can see, and its optimum is ``partial``."""
-        import highspy
-
+        highspy = highspy_module()
         model = build_fleet_model(fd)
         h = model.h
         if model.hopeless:  # a target's only viewpoint is beyond every sortie
@@ -2061,8 +1976,7 @@ class _MILPRun:
         return self._fleet_stopped(plans, "checking")
 
     def _partial_exact(self, fd: FleetData, data: CoverData, plans, slack: bool):
-        import highspy
-
+        highspy = highspy_module()
         model = build_fleet_model(fd, partial=True)
         h = model.h
         self._fleet_options(h)
@@ -2128,20 +2042,16 @@ class _MILPRun:
         the proof needs) while time is left, in model indices: candidates for the first incumbent (an
         upper bound for reduced-cost fixing and for pruning: the closer it is to the optimum,
         the sooner the proof).  Plans that do not see all of ``S_c`` are skipped."""
-        from solvers.alns import ALNSSolver
-        from solvers.decoupled_a import DecoupledASolver
-        from solvers.decoupled_b import DecoupledBSolver
-
         index = {int(c): k for k, c in enumerate(data.cand)}
-        runs = [("decoupled-b", DecoupledBSolver(), {}),
-                ("decoupled-a", DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0}),
-                ("alns", ALNSSolver(), resolve_params(ALNSSolver(), {"starts": 1}))]
+        runs = [(DecoupledBSolver(), {}),
+                (DecoupledASolver(), {"solutions": 50, "max_seconds": 2.0}),
+                (ALNSSolver(), resolve_params(ALNSSolver(), {"starts": 1}))]
         results = [("pdv", pdv)]
-        for name, solver, params in runs:
+        for solver, params in runs:
             if self.clock.expired():
                 break
-            results.append((name, solver.solve(self.problem, self.uavs, params, self.seed,
-                                               self.clock.seconds())))
+            results.append((solver.name, solver.solve(self.problem, self.uavs, params, self.seed,
+                                                      self.clock.seconds())))
         for name, result in results:
             if result.status == "feasible" and all(k in index for r in result.routes for k in r):
                 yield name, [[index[k] for k in r] for r in result.routes]
@@ -2160,8 +2070,7 @@ class _MILPRun:
         reduced cost would lift the bound above ``upper`` (a known plan's length) is zero in
         every better plan, so its upper bound becomes 0.
         """
-        import highspy
-
+        highspy = highspy_module()
         h = model.h
         ncol = h.getNumCol()
         integrality = [h.getColIntegrality(j)[1] for j in range(ncol)]
@@ -2220,8 +2129,7 @@ class _MILPRun:
 
 
 def _solution(values: np.ndarray):
-    import highspy
-
+    highspy = highspy_module()
     solution = highspy.HighsSolution()
     solution.col_value = values.tolist()
     return solution

@@ -133,10 +133,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from tcover import deadline
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import SeenTracker
+from tcover.model.missions import ground_height, reachable_candidates
 from tcover.solver import Capabilities, Param, SolverResult
 
 #: An insertion cheaper than this (metres) is free: the viewpoint lies on the way.
@@ -399,8 +401,6 @@ class _PDVRun:
         """How far a new stop's row reaches first: :data:`FIRST_REACH` times the median
         straight distance from a candidate to its nearest neighbour (computed once)."""
         if not hasattr(self, "_reach0"):
-            from scipy.spatial import cKDTree
-
             xyz = self.problem.graph.xyz[self.problem.candidates.graph_node]
             if len(xyz) < 2:
                 self._reach0 = 1.0
@@ -878,8 +878,6 @@ class _FleetRun(_PDVRun):
     def __init__(self, problem, uavs, params, time_limit):
         super().__init__(problem, uavs, params, time_limit)
         self.bounded = False  # sorties rank on full rows and their shortest-path trees
-        from tcover.model.missions import ground_height
-
         fleet = problem.instance.fleet
         self.fleet = fleet
         self.objective = fleet.objective
@@ -934,8 +932,6 @@ class _FleetRun(_PDVRun):
         return plans
 
     def _spread_plans(self) -> list[_UAVPlan | None]:
-        from tcover.model.missions import reachable_candidates
-
         blocked = ~reachable_candidates(self.problem, None) & ~self.chosen
         self.chosen |= blocked  # a base must be a sortie on its own
         routes = self._spread()

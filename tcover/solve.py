@@ -34,35 +34,14 @@ from tcover.kernels import compile_kernels, solve_kernels
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
-from tcover.model.problem import Problem
+from tcover.model.problem import Problem, candidate_budget
+from tcover.model.terrain import terrain_shape
 from tcover.registry import check_solver_name, did_you_mean, get_solver
-from tcover.solver import Solver, SolverResult, resolve_params
+from tcover.solver import Solver, SolverResult, needed_capabilities, resolve_params
 
 
 class SolverError(RuntimeError):
     """A solver returned something that is not a plan for the problem it was given."""
-
-
-def needed_capabilities(instance: Instance) -> list[tuple[str, str]]:
-    """What an instance asks of a solver: ``(capability, the key that asks)`` pairs."""
-    need = []
-    if instance.sensor.cones is not None:
-        need.append(("cones", "viewing cones (sensor.cones)"))
-    if instance.starts is not None:
-        need.append(("starts", "start positions (starts)"))
-    fleet = instance.fleet
-    if fleet is not None:
-        if fleet.launch is not None:
-            need.append(("launch", "launch sites (fleet.launch)"))
-        if fleet.return_to_launch:
-            need.append(("returns", "sorties that return (fleet.return)"))
-        if fleet.limited:
-            need.append(("endurance", "a limit per sortie (fleet.endurance or max_length)"))
-        if fleet.sorties > 1:
-            need.append(("sorties", "several sorties per UAV (fleet.sorties)"))
-        if fleet.objective == "makespan":
-            need.append(("makespan", "the makespan objective (fleet.objective)"))
-    return need
 
 
 def check_support(solver: Solver, instance: Instance) -> None:
@@ -115,9 +94,6 @@ def check_before_build(solver: Solver, instance: Instance,
     warnings = []
     limit = values.get("max_viewpoints")
     if isinstance(limit, int):
-        from tcover.model.problem import candidate_budget
-        from tcover.model.terrain import terrain_shape
-
         shape = terrain_shape(instance.terrain, instance.base_dir)  # the header only
         budget = candidate_budget(shape, instance)
         if budget > limit:

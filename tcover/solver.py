@@ -9,6 +9,7 @@ solver cannot do before running it.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -57,6 +58,41 @@ class Capabilities:
 
     def describe(self) -> str:
         return ", ".join(f"{name} {'yes' if getattr(self, name) else 'no'}" for name in self.NAMES)
+
+
+def needed_capabilities(instance) -> list[tuple[str, str]]:
+    """What an instance asks of a solver.
+
+    Parameters
+    ----------
+    instance : tcover.formats.instance.Instance
+        The instance as read (nothing built: the CLI refuses an unsupported one before the
+        model).
+
+    Returns
+    -------
+    list of (str, str)
+        ``(capability, the key that asks)`` pairs, a capability being a field of
+        :class:`Capabilities`.
+    """
+    need = []
+    if instance.sensor.cones is not None:
+        need.append(("cones", "viewing cones (sensor.cones)"))
+    if instance.starts is not None:
+        need.append(("starts", "start positions (starts)"))
+    fleet = instance.fleet
+    if fleet is not None:
+        if fleet.launch is not None:
+            need.append(("launch", "launch sites (fleet.launch)"))
+        if fleet.return_to_launch:
+            need.append(("returns", "sorties that return (fleet.return)"))
+        if fleet.limited:
+            need.append(("endurance", "a limit per sortie (fleet.endurance or max_length)"))
+        if fleet.sorties > 1:
+            need.append(("sorties", "several sorties per UAV (fleet.sorties)"))
+        if fleet.objective == "makespan":
+            need.append(("makespan", "the makespan objective (fleet.objective)"))
+    return need
 
 
 @dataclass(frozen=True)
@@ -243,8 +279,6 @@ def _split(text: str) -> tuple[str, str]:
 
 def importable(module: str) -> bool:
     """Whether ``module`` can be imported (a solver's :meth:`Solver.available`)."""
-    import importlib.util
-
     try:
         return importlib.util.find_spec(module) is not None
     except ModuleNotFoundError:  # a parent package is missing

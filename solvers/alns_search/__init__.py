@@ -7,8 +7,11 @@
 * :mod:`~solvers.alns_search.plan`: a plan under search — the giant tour of all paths and its
   coverage state kept in step (:mod:`~solvers.alns_search.routing`: the tour's layout);
 * :mod:`~solvers.alns_search.kernels`: every numba kernel (coverage counts, tour costs,
-  cheapest insertion, the local search — 2-opt, or-opt, exchange — and the phases of an
-  iteration), in one module so that numba's cache never keeps a stale one;
+  cheapest insertion, the local search — 2-opt, or-opt, exchange —, the phases of an
+  iteration and the split of a route into sorties), in one module so that numba's cache
+  never keeps a stale one;
+* :mod:`~solvers.alns_search.missions`: the fleet's rules — sorties within the limits, the
+  makespan — and how plans' keys compare;
 * :mod:`~solvers.alns_search.operators`: the destroy and repair operators, and the
   set-exchange descent (1-for-1 swaps, 2-for-1 merges);
 * :mod:`~solvers.alns_search.accept`: acceptance criteria and the adaptive operator weights;

@@ -10,6 +10,9 @@ them compiled in.  Sections:
    cheapest insertion, removal savings and the local search (2-opt, or-opt, exchange).
 3. **The phases of an iteration**: destroy, recreate, finish (drop redundant viewpoints and
    local search), the set-exchange delta, restoring a chosen set.
+4. **Sorties** (:mod:`~solvers.alns_search.missions` explains them): the split of a route
+   into sorties within the fleet's limits.
+5. **What a solve calls**, compiled before its clock starts.
 
 Kernels take few arrays each, packed in tuples: ``V`` the view lists
 (:meth:`~solvers.alns_search.model.Views.arrays`), ``S = (chosen, TS, CP, CPA, unique,
@@ -27,7 +30,6 @@ import numpy as np
 from numba import njit
 from numba import types as nt
 
-from solvers.alns_search.missions import split_signature
 from tcover.solver import Kernels
 
 # ============================================================================================
@@ -286,21 +288,6 @@ def tour_cost(tour, D):
     for i in range(L):
         total += dist(tour[i], tour[(i + 1) % L], D)
     return total
-
-
-@njit(cache=True)
-def path_costs(tour, D, m):
-    """Cost of each UAV's path (indexed by separator)."""
-    K = D[0]
-    out = np.zeros(m)
-    L = tour.size
-    u = 0
-    for i in range(L):
-        a = tour[i]
-        if a >= K:
-            u = a - K
-        out[u] += dist(a, tour[(i + 1) % L], D)
-    return out
 
 
 @njit(cache=True)
@@ -1322,7 +1309,81 @@ def exchange_delta(tour, out, V, S, D, opp, gc, gp, kmark, touched, tmark):
 
 
 # ============================================================================================
-# 4. What a solve calls, compiled before its clock starts
+# 4. Sorties (:mod:`~solvers.alns_search.missions` explains them)
+
+
+@njit(cache=True)
+def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time, descent,
+                 capture, turnaround, most, endurance, max_length, by_time):
+    """The best split of a route of ``n`` stops into at most ``most`` sorties.
+
+    Sortie ``i..j`` (stops, inclusive) flies ``to_*[i]`` from its take-off point to stop
+    ``i`` (climbing ``climb[i]`` seconds first), the legs ``cum_*[j] - cum_*[i]``, then
+    ``back_*[j]`` to its landing point and ``descent[j]`` seconds down, plus ``capture`` per
+    stop.  Returns ``(seconds, metres, ends)``: the UAV's time (turnarounds included) and
+    length, and the first stop after each sortie (``ends[-1] == n``); ``seconds = inf`` when
+    no split keeps the limits.  ``by_time`` minimises seconds then metres, else the reverse.
+    """
+    n = to_len.size
+    INF = np.inf
+    f1 = np.full((most + 1, n + 1), INF)
+    f2 = np.full((most + 1, n + 1), INF)
+    parent = np.full((most + 1, n + 1), -1, dtype=np.int64)
+    f1[0, 0] = 0.0
+    f2[0, 0] = 0.0
+    for c in range(1, most + 1):
+        extra = turnaround if c > 1 else 0.0
+        for i in range(n):
+            if f1[c - 1, i] == INF:
+                continue
+            for j in range(i, n):
+                part_t = climb[i] + to_time[i] + cum_time[j] - cum_time[i] \
+                    + capture * (j - i + 1)
+                part_l = to_len[i] + cum_len[j] - cum_len[i]
+                if part_t > endurance or part_l > max_length:
+                    break  # only grows with j
+                t = part_t + back_time[j] + descent[j]
+                ell = part_l + back_len[j]
+                if t > endurance or ell > max_length:
+                    continue
+                if by_time:
+                    a = f1[c - 1, i] + t + extra
+                    b = f2[c - 1, i] + ell
+                else:
+                    a = f1[c - 1, i] + ell
+                    b = f2[c - 1, i] + t + extra
+                if a < f1[c, j + 1] or (a == f1[c, j + 1] and b < f2[c, j + 1]):
+                    f1[c, j + 1] = a
+                    f2[c, j + 1] = b
+                    parent[c, j + 1] = i
+    best_c = -1
+    for c in range(1, most + 1):
+        if f1[c, n] == INF:
+            continue
+        if best_c < 0 or f1[c, n] < f1[best_c, n] or (f1[c, n] == f1[best_c, n]
+                                                      and f2[c, n] < f2[best_c, n]):
+            best_c = c
+    if best_c < 0:
+        return INF, INF, np.zeros(0, dtype=np.int64)
+    ends = np.empty(best_c, dtype=np.int64)
+    j = n
+    for c in range(best_c, 0, -1):
+        ends[c - 1] = j
+        j = parent[c, j]
+    if by_time:
+        return f1[best_c, n], f2[best_c, n], ends
+    return f2[best_c, n], f1[best_c, n], ends
+
+
+def split_signature():
+    """``(split_kernel, argument types)`` as :meth:`Missions.split` calls it: eight float64
+    arrays, then capture, turnaround, sorties, endurance, max_length and by_time."""
+    return split_kernel, (*[nt.float64[::1]] * 8, nt.float64, nt.float64, nt.int64,
+                          nt.float64, nt.float64, nt.boolean)
+
+
+# ============================================================================================
+# 5. What a solve calls, compiled before its clock starts
 
 
 def kernel_signatures(problem):
@@ -1330,7 +1391,7 @@ def kernel_signatures(problem):
     (:class:`tcover.solver.Kernels`): ``V``, ``S`` and ``D`` as the module docstring packs
     them, with the dtypes :mod:`~solvers.alns_search.model` and
     :mod:`~solvers.alns_search.state` give their arrays; with a fleet, the split into sorties
-    (:func:`solvers.alns_search.missions.split_kernel`).  ``tests/test_compile.py`` checks
+    (:func:`split_kernel`).  ``tests/test_compile.py`` checks
     that a solve after they are compiled compiles nothing."""
     i8, f8, b1 = nt.int64, nt.float64, nt.boolean
     I1, F1, B1, U1 = nt.int64[::1], nt.float64[::1], nt.boolean[::1], nt.uint64[::1]

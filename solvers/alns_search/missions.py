@@ -2,10 +2,11 @@
 
 The giant tour keeps one route per UAV (:mod:`~solvers.alns_search.routing`).  With a fleet
 that limits its sorties (``endurance``, ``max_length``) or asks for the ``makespan``, each
-route is *split* into at most ``sorties`` consecutive sorties by :func:`split` (a dynamic
-programme over the route's order, Prins' split for vehicle routing): the split with the least
-UAV time (``makespan``; length breaks ties) or the least length (``length``; time breaks ties)
-among those whose every sortie keeps both limits.  A route no split fits is *infeasible*: the
+route is *split* into at most ``sorties`` consecutive sorties by :meth:`Missions.split` (a
+dynamic programme over the route's order, Prins' split for vehicle routing, run by
+:func:`~solvers.alns_search.kernels.split_kernel`): the split with the least UAV time
+(``makespan``; length breaks ties) or the least length (``length``; time breaks ties) among
+those whose every sortie keeps both limits.  A route no split fits is *infeasible*: the
 search rejects the move that made it.
 
 Sorties are flown as :mod:`tcover.model.missions` flies them: a UAV's first sortie takes off at its
@@ -17,7 +18,7 @@ the oracle's rows of the leg's first stop (``site_row``, ``site_time_rows``) —
 the library draws — except that a leg *into* a launch site is the launch site's tree reversed,
 as the library draws it.  Those figures are the library's to rounding; the plan the search
 returns is nevertheless checked with the library's own :func:`tcover.model.missions.mission_plan`
-(:meth:`Missions.exact_ok`), so a wrong figure can cost a move, never a limit.
+(:meth:`Missions.exact_key`), so a wrong figure can cost a move, never a limit.
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-from numba import types as nt
 
-from tcover.model.fleet import sortie_time  # noqa: F401  (the rule the figures here follow)
+from solvers.alns_search import routing
+from solvers.alns_search.kernels import EPS, split_kernel
+from tcover.model.fleet import makespan
+from tcover.model.missions import ground_height, mission_plan
 
 #: Slack of the library's own limit check (:func:`tcover.solve._mission_plans`).
 REL_SLACK, ABS_SLACK = 1e-9, 1e-9
@@ -39,82 +41,20 @@ def within(value: float, limit: float) -> bool:
     return not math.isfinite(limit) or value <= limit * (1 + REL_SLACK) + ABS_SLACK
 
 
-@njit(cache=True)
-def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time, descent,
-                 capture, turnaround, most, endurance, max_length, by_time):
-    """The best split of a route of ``n`` stops into at most ``most`` sorties.
-
-    Sortie ``i..j`` (stops, inclusive) flies ``to_*[i]`` from its take-off point to stop
-    ``i`` (climbing ``climb[i]`` seconds first), the legs ``cum_*[j] - cum_*[i]``, then
-    ``back_*[j]`` to its landing point and ``descent[j]`` seconds down, plus ``capture`` per
-    stop.  Returns ``(seconds, metres, ends)``: the UAV's time (turnarounds included) and
-    length, and the first stop after each sortie (``ends[-1] == n``); ``seconds = inf`` when
-    no split keeps the limits.  ``by_time`` minimises seconds then metres, else the reverse.
-    """
-    n = to_len.size
-    INF = np.inf
-    f1 = np.full((most + 1, n + 1), INF)
-    f2 = np.full((most + 1, n + 1), INF)
-    parent = np.full((most + 1, n + 1), -1, dtype=np.int64)
-    f1[0, 0] = 0.0
-    f2[0, 0] = 0.0
-    for c in range(1, most + 1):
-        extra = turnaround if c > 1 else 0.0
-        for i in range(n):
-            if f1[c - 1, i] == INF:
-                continue
-            for j in range(i, n):
-                part_t = climb[i] + to_time[i] + cum_time[j] - cum_time[i] \
-                    + capture * (j - i + 1)
-                part_l = to_len[i] + cum_len[j] - cum_len[i]
-                if part_t > endurance or part_l > max_length:
-                    break  # only grows with j
-                t = part_t + back_time[j] + descent[j]
-                ell = part_l + back_len[j]
-                if t > endurance or ell > max_length:
-                    continue
-                if by_time:
-                    a = f1[c - 1, i] + t + extra
-                    b = f2[c - 1, i] + ell
-                else:
-                    a = f1[c - 1, i] + ell
-                    b = f2[c - 1, i] + t + extra
-                if a < f1[c, j + 1] or (a == f1[c, j + 1] and b < f2[c, j + 1]):
-                    f1[c, j + 1] = a
-                    f2[c, j + 1] = b
-                    parent[c, j + 1] = i
-    best_c = -1
-    for c in range(1, most + 1):
-        if f1[c, n] == INF:
-            continue
-        if best_c < 0 or f1[c, n] < f1[best_c, n] or (f1[c, n] == f1[best_c, n]
-                                                      and f2[c, n] < f2[best_c, n]):
-            best_c = c
-    if best_c < 0:
-        return INF, INF, np.zeros(0, dtype=np.int64)
-    ends = np.empty(best_c, dtype=np.int64)
-    j = n
-    for c in range(best_c, 0, -1):
-        ends[c - 1] = j
-        j = parent[c, j]
-    if by_time:
-        return f1[best_c, n], f2[best_c, n], ends
-    return f2[best_c, n], f1[best_c, n], ends
-
-
-def split_signature():
-    """``(split_kernel, argument types)`` as :meth:`Missions.split` calls it: eight float64
-    arrays, then capture, turnaround, sorties, endurance, max_length and by_time."""
-    return split_kernel, (*[nt.float64[::1]] * 8, nt.float64, nt.float64, nt.int64,
-                          nt.float64, nt.float64, nt.boolean)
+def lex_less(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """Key ``a`` better than key ``b``: (primary, secondary) lexicographically, primaries
+    within :data:`~solvers.alns_search.kernels.EPS` (relative to their size) counting as
+    equal."""
+    tol = EPS * max(1.0, abs(b[0]))
+    if a[0] < b[0] - tol:
+        return True
+    return abs(a[0] - b[0]) <= tol and a[1] < b[1] - EPS * max(1.0, abs(b[1]))
 
 
 class Missions:
     """The fleet's rules for one search model (module docstring)."""
 
     def __init__(self, problem, model):
-        from tcover.model.missions import ground_height
-
         fleet = problem.instance.fleet
         self.problem = problem
         self.model = model
@@ -268,9 +208,6 @@ class Missions:
     def exact_key(self, sorties_orig) -> tuple[float, float] | None:
         """The key of a plan given as problem candidates per UAV per sortie, flown by
         :func:`tcover.model.missions.mission_plan`; ``None`` when a sortie breaks a limit."""
-        from tcover.model.fleet import makespan
-        from tcover.model.missions import mission_plan
-
         self.exact_checks += 1
         starts = self.problem.start_nodes
         plans = [mission_plan(self.problem, uav, None if starts is None else int(starts[u]))
@@ -284,12 +221,6 @@ class Missions:
         span = makespan([p.flight_time_s for p in plans])
         total = float(sum(p.length for p in plans))
         return (span, total) if self.by_time else (total, span)
-
-
-def _lex_less(a, b) -> bool:
-    from solvers.alns_search.search import _lex_less as less
-
-    return less(a, b)
 
 
 def _insertion(missions: Missions, u: int, route: list[int], v: int, lo: int,
@@ -322,8 +253,6 @@ def balance(plan, missions: Missions, most: int = 25) -> int:
     """For ``makespan``: move viewpoints off the UAV that lands last, each to its cheapest
     place in another UAV's route, while that lowers the key (the best move first); returns
     how many moved.  The chosen set, hence the coverage, is unchanged."""
-    from solvers.alns_search import routing
-
     model = plan.model
     if model.m < 2:
         return 0
@@ -354,8 +283,8 @@ def balance(plan, missions: Missions, most: int = 25) -> int:
                 cand[c] = rest
                 cand[w] = routes[w][:p] + [v] + routes[w][p:]
                 ev = missions.evaluate(cand)
-                if ev is not None and _lex_less(ev[0], key) and (
-                        best is None or _lex_less(ev[0], best[0])):
+                if ev is not None and lex_less(ev[0], key) and (
+                        best is None or lex_less(ev[0], best[0])):
                     best = (ev[0], cand)
         if best is None:
             break

@@ -65,9 +65,6 @@ class Views:
     def normal_of(self, k: int) -> np.ndarray:
         return self.cand_n_tgt[self.cand_n_ptr[k]:self.cand_n_ptr[k + 1]]
 
-    def partial_of(self, k: int) -> np.ndarray:
-        return self.cand_p_tgt[self.cand_p_ptr[k]:self.cand_p_ptr[k + 1]]
-
     def max_partial_viewers(self) -> int:
         return int(np.diff(self.tgt_p_ptr).max(initial=0))
 

@@ -156,9 +156,6 @@ class Plan:
                 return
             self.cov._grow()
 
-    def best_insertion(self, cands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return kn.insertion_costs(self.tour, np.asarray(cands, dtype=np.int64), self.D)
-
     def drop_redundant(self) -> int:
         """Remove redundant viewpoints (seeing nothing only they see), the one whose removal
         saves most first, until none is left; returns how many."""

@@ -36,7 +36,7 @@ from solvers.alns_search.accept import (
     RouletteWheel,
     SimulatedAnnealing,
 )
-from solvers.alns_search.missions import balance
+from solvers.alns_search.missions import balance, lex_less
 from solvers.alns_search.operators import destroy_operators, exchange_descent, repair_operators
 from solvers.alns_search.plan import Infeasible, Plan
 from solvers.alns_search.routing import EPS
@@ -281,15 +281,6 @@ def merge_starts(results: list[SearchResult], winner: int, better) -> SearchResu
 TIE = 1e-6
 
 
-def _lex_less(a: tuple[float, float], b: tuple[float, float]) -> bool:
-    """``a`` better than ``b``: (primary, secondary) lexicographically, primaries within
-    :data:`EPS` (relative to their size) counting as equal."""
-    tol = EPS * max(1.0, abs(b[0]))
-    if a[0] < b[0] - tol:
-        return True
-    return abs(a[0] - b[0]) <= tol and a[1] < b[1] - EPS * max(1.0, abs(b[1]))
-
-
 def _scalar(key: tuple[float, float]) -> float:
     return key[0] + TIE * key[1]
 
@@ -358,9 +349,9 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
         if cost is None:
             out.rejected_limits += 1
             outcome = REJECTED
-        elif _lex_less(cost, best):
+        elif lex_less(cost, best):
             outcome = BEST
-        elif _lex_less(cost, current):
+        elif lex_less(cost, current):
             outcome = BETTER
         elif accept(rng, _scalar(best), _scalar(current), _scalar(cost), it):
             outcome = ACCEPTED
@@ -389,7 +380,7 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
                 _descend(plan, settings, clock, out)
                 try:
                     after = judged()
-                    after = exact(plan) if after is not None and _lex_less(after, cost) \
+                    after = exact(plan) if after is not None and lex_less(after, cost) \
                         else None
                 except DeadlineExpired:
                     after = None
@@ -403,7 +394,7 @@ def search_missions(plan: Plan, missions, settings: Settings, rng: np.random.Gen
         wheel.update(d, r, outcome)
         stats["destroy"][destroy[d].name][outcome] += 1
         stats["repair"][repair[r].name][outcome] += 1
-        if settings.restart and it - last_best >= settings.restart and _lex_less(best, current):
+        if settings.restart and it - last_best >= settings.restart and lex_less(best, current):
             plan.restore(best_snap)
             current = best
             last_best = it

@@ -92,13 +92,6 @@ class CoverageState:
     def remove(self, v: int) -> None:
         kn.remove_viewpoint(int(v), self.V, self.S, self.opp)
 
-    def set_to(self, chosen: np.ndarray) -> None:
-        """Make the chosen set equal ``chosen`` (bool ``(K,)``) by the fewest changes."""
-        for v in np.flatnonzero(self.chosen & ~chosen):
-            self.remove(v)
-        for v in np.flatnonzero(chosen & ~self.chosen):
-            self.add(v)
-
     def uncovered_of(self, nodes) -> np.ndarray:
         return kn.uncovered_of(np.asarray(nodes, dtype=np.int64), self.V, self.S, self.tmark)
 

@@ -116,10 +116,6 @@ def altitude_note(altitude: str, datum: str | None) -> str:
             "MAV_FRAME_GLOBAL)")
 
 
-#: Kept for callers of the time before ``--altitude``: the ``amsl`` sentence.
-ALTITUDE_NOTE = altitude_note("amsl", None)
-
-
 @dataclass(frozen=True)
 class MissionItem:
     """One mission command; ``params`` are MAVLink's seven (NaN: unused/unchanged)."""
@@ -544,18 +540,3 @@ def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike,
         if fmt == "kml":
             write_text_atomic(extra[1], format_nofly_kml(fence), overwrite=True)
     return paths
-
-
-def export(solution: Solution, terrain: Terrain, georef: Georeference, fmt: str,
-           folder: str | os.PathLike, *, overwrite: bool = False,
-           fleet_cruise: float | None = None, altitude: str = "relative",
-           datum: str | None = None, nofly=None, **plan_options) -> list[Path]:
-    """Write one file per mission into ``folder`` (module docstring); returns the paths.
-    ``fleet_cruise`` is a fleet's cruise speed (it adds the speed item and replaces the
-    ``.plan``'s ``cruise_speed``); ``nofly`` the no-fly polygons for the geofence."""
-    if fmt not in FORMATS:
-        raise InputError("--format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
-    missions = build_missions(solution, terrain, georef, fleet_cruise=fleet_cruise,
-                              altitude=altitude, datum=datum)
-    return write_missions(missions, fmt, folder, crs_name=georef.crs_name, overwrite=overwrite,
-                          nofly=nofly, georef=georef, **plan_options)

@@ -18,10 +18,15 @@ GeoTIFFs are read with rasterio: north-up rasters only (no rotation), the first 
 from the file (or the instance), rows flipped so that row 0 is the southern one.  They are opened
 with GDAL's GTiff driver only, so a file named ``.tif`` that is something else -- a VRT, which
 can read any other file or URL -- is refused rather than followed.
+
+pyproj and rasterio are imported where a georeferenced input or output needs them, not at the
+top: every build imports this module, and the two load PROJ and GDAL (about 0.2 s and 0.5 s
+here), which a generated or ``.npy`` terrain never uses.
 """
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from tcover.errors import InputError
+from tcover.formats.files import write_bytes_atomic
 
 GEOTIFF_SUFFIXES = (".tif", ".tiff")
 WGS84 = "EPSG:4326"
@@ -233,20 +239,16 @@ def write_raster(path: str | os.PathLike, values: np.ndarray, terrain, *,
     The GeoTIFF is north-up, float32, nodata NaN, in the terrain's CRS (its georeference) or,
     for a frame without one, in plain frame metres with no CRS.
     """
-    from tcover.formats.files import write_bytes_atomic
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".npy":
-        import io
-
         buffer = io.BytesIO()
         np.save(buffer, values)
         write_bytes_atomic(path, buffer.getvalue(), overwrite=overwrite)
         return
     if suffix not in GEOTIFF_SUFFIXES:
         raise InputError(str(path), "must end in .tif, .tiff or .npy")
-    import rasterio
+    rasterio = _rasterio()
     from rasterio.io import MemoryFile
     from rasterio.transform import Affine
 

@@ -22,6 +22,8 @@ from pathlib import Path
 from tcover.errors import InputError
 from tcover.formats.files import check_input_file
 from tcover.formats.instance import parse_instance
+from tcover.model.exposure import compute_exposure
+from tcover.model.flight import build_flight_graph
 from tcover.model.problem import check_memory
 from tcover.model.terrain import load_terrain, terrain_shape
 
@@ -147,9 +149,6 @@ def _fleet_section(grid, frame: str, launch: list[list[float]], given: dict) -> 
 
 def _check_flyable(instance, grid) -> None:
     """Refuse a launch site whose nearest node is not in the flight graph."""
-    from tcover.model.exposure import compute_exposure
-    from tcover.model.flight import build_flight_graph
-
     graph = build_flight_graph(grid, compute_exposure(grid, instance.outposts, instance.flight),
                                instance.flight)
     sites = instance.fleet.launch

@@ -53,7 +53,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import contourpy
 import numpy as np
+from matplotlib.path import Path
+from scipy.spatial import cKDTree
 
 #: Level of the contour: just below 0, so that a saddle's centre (0) is on the flyable side.
 LEVEL = -1e-9
@@ -137,8 +140,6 @@ def _field(terrain, mask: np.ndarray, flights=None):
     spacing = min(t.dx, t.dy) / 8
     points = _flight_points(flights, spacing)
     if len(points):
-        from scipy.spatial import cKDTree
-
         ii, jj = np.nonzero(mask)
         near, _ = cKDTree(points).query(np.column_stack([t.x0 + jj * t.dx, t.y0 + ii * t.dy]))
         # the boundary crosses a grid edge at a / (1 + a) of it from the no-fly node, and the
@@ -151,8 +152,6 @@ def _field(terrain, mask: np.ndarray, flights=None):
 
 def _filled(xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> list[list[np.ndarray]]:
     """Per polygon of ``z <= LEVEL``: its outer ring, then its holes (closed rings)."""
-    import contourpy
-
     gen = contourpy.contour_generator(xs, ys, z, name="serial",
                                       fill_type=contourpy.FillType.OuterOffset)
     points, offsets = gen.filled(-2.0, LEVEL)
@@ -162,8 +161,6 @@ def _filled(xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> list[list[np.ndarr
 
 def _pieces(xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> list[np.ndarray]:
     """The hole-free pieces of the region ``z <= LEVEL`` (closed outer rings)."""
-    from matplotlib.path import Path
-
     out, todo = [], [(xs, z)]
     while todo:
         sx, sz = todo.pop()
@@ -330,8 +327,6 @@ def _cross(a1, a2, b1, b2) -> np.ndarray:
 def flights_crossing(ring: np.ndarray, segments: tuple[np.ndarray, np.ndarray]) -> int:
     """How many flight segments (``(starts, ends)``, ``(k, 2)`` each) meet a ring's boundary
     or lie inside it."""
-    from matplotlib.path import Path
-
     starts, ends = segments
     if not len(starts):
         return 0
@@ -387,8 +382,6 @@ def nofly_polygons(terrain, mask: np.ndarray, tolerance: float, flights=None) ->
         def allowed(chain, a, b, forbidden=forbidden):
             """Whether the chord ``chain[a] -> chain[b]`` moves no forbidden node across the
             boundary (nor onto it), nor takes in a point of a flight."""
-            from matplotlib.path import Path
-
             between = chain[a:b + 1]
             (bx0, by0), (bx1, by1) = between.min(axis=0), between.max(axis=0)
             if len(points):

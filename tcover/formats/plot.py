@@ -38,8 +38,17 @@ from __future__ import annotations
 import io
 import math
 
+import matplotlib as mpl
 import numpy as np
+from matplotlib.colors import LightSource
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.patheffects import Normal, Stroke
+from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
+from tcover.errors import InputError
+from tcover.formats.nofly import LEVEL, _field, nofly_mask
 from tcover.formats.solution import Solution
 from tcover.model.problem import Problem
 from tcover.model.visibility import terrain_targets
@@ -146,8 +155,6 @@ def _overlay(mask: np.ndarray, colour) -> np.ndarray:
 
 def _hillshade(t, heights: np.ndarray) -> np.ndarray:
     """``(ny, nx, 3)`` grey hillshade, row 0 north (for ``imshow(origin="upper")``)."""
-    from matplotlib.colors import LightSource
-
     relief = float(np.ptp(heights)) or 1.0
     light = LightSource(azdeg=315, altdeg=40)
     shade = light.hillshade(heights[::-1], vert_exag=max(
@@ -166,8 +173,6 @@ def axis_ticks(problem: Problem, axis: str, lo: float, hi: float):
     """``(positions in frame metres, labels, title)`` of the ``"x"`` or ``"y"`` axis between
     ``lo`` and ``hi`` metres, in the DEM's coordinates (module docstring; no positions for a
     local frame)."""
-    from matplotlib.ticker import MaxNLocator
-
     ref = problem.terrain.georef
     if ref is None:
         return None, None, "x (m, east)" if axis == "x" else "y (m, north)"
@@ -205,10 +210,6 @@ def _geo_ticks(ax, problem: Problem) -> None:
 def _nofly_outline(ax, problem: Problem, solution: Solution | None, zorder: float = 3) -> bool:
     """Hatch and outline the no-fly area: the geofence's boundary for this plan's flights,
     unsimplified (:mod:`tcover.formats.nofly`)."""
-    import matplotlib as mpl
-
-    from tcover.formats.nofly import LEVEL, _field, nofly_mask
-
     mask = nofly_mask(problem)
     if not mask.any():
         return False
@@ -226,10 +227,6 @@ def _map_axes(ax, problem: Problem, solution: Solution | None, grid: np.ndarray,
               by_uav: np.ndarray | None = None) -> list:
     """Draw the map on ``ax``; returns the legend handles (``by_uav``: the grid of
     :func:`uav_coverage_grid`, to colour the seen ground by UAV)."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-    from matplotlib.patheffects import Normal, Stroke
-
     t = problem.terrain
     extent = (t.x0 - t.dx / 2, t.x1 + t.dx / 2, t.y0 - t.dy / 2, t.y1 + t.dy / 2)
     heights = np.where(t.valid, t.heights, np.nanmin(t.heights))
@@ -338,8 +335,6 @@ def _map_axes(ax, problem: Problem, solution: Solution | None, grid: np.ndarray,
 
 def _scale_and_north(ax, problem: Problem, anchor_y: float = 0.0) -> None:
     """A scale bar and a north arrow in the right margin, outside the data area."""
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
-
     t = problem.terrain
     width = (t.x1 - t.x0) + t.dx
     bar = _nice_length(width)
@@ -372,12 +367,21 @@ def _title(problem: Problem, solution: Solution | None, grid: np.ndarray) -> str
     return f"{head}\nseen {seen:,} of {coverable:,} coverable{share}; {of_targets}"
 
 
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend (files, no screen).  Imported here, not at the
+    top: the backend must be chosen before pyplot loads, and choosing it at import would
+    override the backend of any program that imports this module."""
+    mpl.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def plot_map(problem: Problem, solution: Solution | None = None, *, view: str = "2d",
              dpi: int = 130, coverage_by_uav: bool = False, fmt: str = "png") -> bytes:
     """The map's bytes (module docstring) in the image format ``fmt``: any of matplotlib's
     (``png``, ``jpg``, ``pdf``, ``svg``, ``tif``, ``webp``, ...)."""
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig = map_figure(problem, solution, view=view, coverage_by_uav=coverage_by_uav)
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=dpi, bbox_inches="tight")
@@ -388,11 +392,7 @@ def plot_map(problem: Problem, solution: Solution | None = None, *, view: str = 
 def map_figure(problem: Problem, solution: Solution | None = None, *, view: str = "2d",
                coverage_by_uav: bool = False):
     """The map's matplotlib figure (the caller closes it)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     grid = coverage_grid(problem, solution)
     by_uav = uav_coverage_grid(problem, solution) \
         if coverage_by_uav and solution is not None else None
@@ -421,10 +421,6 @@ def map_figure(problem: Problem, solution: Solution | None = None, *, view: str 
 
 
 def _surface_axes(ax, problem: Problem, solution: Solution | None) -> None:
-    from matplotlib.colors import LightSource
-
-    from tcover.formats.nofly import nofly_mask
-
     t = problem.terrain
     step = max(1, math.ceil(max(t.shape) / 120))  # at most ~120² facets
     ys = t.y0 + np.arange(0, t.ny, step) * t.dy
@@ -482,13 +478,10 @@ def plot_html(problem: Problem, solution: Solution | None = None) -> str:
     exposed ground in red, the outposts, the launch sites, and each UAV's flight (each
     sortie) and viewpoints in the map's UAV colours."""
     try:
-        import plotly.graph_objects as go
+        import plotly.graph_objects as go  # the optional viz extra
     except ImportError:
-        from tcover.errors import InputError
-
         raise InputError("-o", "an .html view needs plotly (pip install 'tcover[viz]')") \
             from None
-    from tcover.formats.nofly import nofly_mask
 
     t = problem.terrain
     step = max(1, math.ceil(max(t.shape) / 250))  # at most ~250² cells in the browser

@@ -59,6 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tcover.model.hidden import hidden_segments
+
 #: Metres the flown curve may rise above the verified chord, or the height above the terrain
 #: fall below the floor, by rounding (the corridor's slack of :mod:`tcover.model.hidden`).
 FOLLOW_SLACK = 1e-9
@@ -359,8 +361,6 @@ class FollowCheck:
 def check_followed(problem, flight: np.ndarray, followed: Followed) -> FollowCheck:
     """Check the terrain-following flight of ``followed`` against the verified ``flight``
     (module docstring), with the fast exact kernel for the envelope."""
-    from tcover.model.hidden import hidden_segments
-
     spec = problem.instance.flight
     flight = np.asarray(flight, dtype=np.float64).reshape(-1, 3)
     above = 0

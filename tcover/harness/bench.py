@@ -35,6 +35,7 @@ import datetime
 import hashlib
 import itertools
 import json
+import multiprocessing
 import os
 import platform
 import signal
@@ -42,6 +43,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
@@ -438,9 +440,6 @@ def run_local(tasks: Sequence[Task], workers: int) -> Iterator[list[dict]]:
             for row in iter_task(task):
                 yield [row]
         return
-    import multiprocessing
-    from multiprocessing.connection import wait
-
     # spawn, not fork: OR-Tools and numba keep threads that a forked child must not inherit.
     context = multiprocessing.get_context("spawn")
     queue = collections.deque(tasks)
@@ -490,7 +489,7 @@ def run_local(tasks: Sequence[Task], workers: int) -> Iterator[list[dict]]:
 def run_dask(tasks: Sequence[Task], client) -> Iterator[list[dict]]:
     """Rows of each task as it finishes, on the Dask distributed cluster of ``client`` (a
     :class:`distributed.Client`, :func:`tcover.model.cluster.connect`)."""
-    from distributed import as_completed
+    from distributed import as_completed  # the optional dask extra (a client exists: it is in)
 
     futures = {client.submit(run_task, task, pure=False): task for task in tasks}
     try:

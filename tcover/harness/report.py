@@ -26,6 +26,7 @@ failed.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -263,14 +264,14 @@ def failures(rows: Sequence[dict]) -> list[dict]:
 
 
 def _png(figure) -> bytes:
-    import io
-
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
     return buffer.getvalue()
 
 
 def _figure():
+    """matplotlib's pyplot on the Agg backend (imported here: the backend must be chosen before
+    pyplot loads, and choosing it at import would override an importing program's)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -15,7 +15,8 @@ bit for bit (``tests/model/test_cluster.py`` compares them on a local two-worker
   them all, as after a local build; the workers hold the terrain and one chunk's rows each.
 
 Workers need tcover (the same version) and numba importable: ``pip install 'tcover[dask]'`` on
-every machine of the cluster.  Dask ``distributed`` itself is the ``dask`` extra; without it, or
+every machine of the cluster.  Dask ``distributed`` itself is the ``dask`` extra, imported
+where a scheduler is used (so this module loads without it); without it, or
 with a scheduler that cannot be reached, :func:`connect` refuses with one line naming
 ``--scheduler``.
 """
@@ -29,6 +30,7 @@ import socket
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from tcover.errors import InputError
@@ -49,7 +51,7 @@ def _refuse(scheduler: str, why: str) -> InputError:
 
 
 async def _handshake(address: str, timeout: float) -> None:
-    from distributed.comm import connect as open_comm
+    from distributed.comm import connect as open_comm  # the optional extra
 
     comm = await asyncio.wait_for(open_comm(address, timeout=timeout), timeout)
     await comm.close()
@@ -64,7 +66,7 @@ def _probe(scheduler: str, timeout: float) -> None:
     once), then, for ``tcp://``, Dask's own handshake on a private event loop in a thread of
     its own (cancelled after ``timeout``).  Other schemes are left to the client.
     """
-    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.addressing import parse_address, parse_host_port  # optional extra
 
     try:
         scheme, location = parse_address(scheduler)
@@ -147,8 +149,6 @@ class _Grid:
 def _rows_task(grid: _Grid, points: np.ndarray, sensor: SensorSpec):
     """Worker side: the packed normal and partial rows of ``points`` (the local kernel, one
     numba thread)."""
-    import numba
-
     terrain = Terrain(heights=grid.los_heights, valid=np.ones(grid.los_heights.shape, bool),
                       los_heights=grid.los_heights, dx=grid.dx, dy=grid.dy, x0=grid.x0,
                       y0=grid.y0)
@@ -197,7 +197,7 @@ def cluster_view_bits(client, terrain: Terrain, points: np.ndarray, targets: Tar
                  target_xyz=np.ascontiguousarray(targets.xyz, dtype=np.float64),
                  normals=(np.ascontiguousarray(targets.normals, dtype=np.float64) if use_cones
                           else np.zeros((0, 3))))
-    from distributed import as_completed
+    from distributed import as_completed  # optional extra (a client exists: it is in)
 
     futures = {}
     try:

@@ -505,14 +505,6 @@ class DistanceOracle:
         comp.flags.writeable = False
         return comp
 
-    def has_row_within(self, source: int, radius: float) -> bool:
-        """Whether :meth:`site_row_within` ``(source, radius)`` would compute nothing."""
-        source = int(source)
-        if source in self._site_rows:
-            return True
-        have = self._within.get(source)
-        return self.rows == "bounded" and have is not None and have[1] >= radius
-
     def site_row_within(self, source: int, radius: float, *,
                         grow: float = GROWTH) -> tuple[np.ndarray, float]:
         """Distances from graph node ``source`` to the sites within ``radius``, and how far

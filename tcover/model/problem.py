@@ -8,7 +8,6 @@ the terrain is known (outposts inside it, start positions flyable, memory).
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,14 +19,16 @@ import numpy as np
 from tcover.errors import InputError
 from tcover.formats.instance import MAX_UAVS, Instance
 from tcover.formats.validate import show_number
+from tcover.model import memory
 from tcover.model.candidates import Candidates, select_candidates
-from tcover.model.cluster import client_for
+from tcover.model.cluster import client_for, cluster_view_bits
 from tcover.model.coverage import Coverage, choose_coverage, fixed_coverage
 from tcover.model.distances import ROW_CACHE_BYTES, DistanceOracle
 from tcover.model.exposure import Exposure, compute_exposure
-from tcover.model.flight import FlightGraph, build_flight_graph
+from tcover.model.flight import EDGE_CHUNK, FlightGraph, build_flight_graph
+from tcover.model.missions import check_reach
 from tcover.model.terrain import Terrain, load_terrain, terrain_shape
-from tcover.model.visibility import Visibility, compute_visibility
+from tcover.model.visibility import Visibility, compute_visibility, view_bits
 
 #: Segments the flight graph tests at a time, each holding about this many bytes while it is
 #: tested (end points, indices, mask, kept lengths; :data:`tcover.model.flight.EDGE_CHUNK`).
@@ -115,18 +116,6 @@ class Problem:
         }
 
 
-def available_memory() -> int:
-    """Bytes of memory available to this process (``MemAvailable``, else physical memory)."""
-    try:
-        with open("/proc/meminfo") as handle:
-            for line in handle:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-
-
 def check_uavs(uavs: int) -> None:
     """Refuse a UAV count outside ``1 ..`` :data:`~tcover.formats.instance.MAX_UAVS` before any work
     (ten million UAVs would otherwise run for minutes)."""
@@ -197,7 +186,6 @@ def build_memory(shape: tuple[int, int], instance: Instance, *, targets: int | N
     bits = k * math.ceil(v / 8) * rows
     t = numba.get_num_threads() if threads is None else int(threads)
     filtered = cones or instance.sensor.range is not None
-    from tcover.model.flight import EDGE_CHUNK
 
     lf = levels * f
     edges = 8 * lf + (levels - 1) * f
@@ -232,23 +220,13 @@ def estimate_build_bytes(shape: tuple[int, int], instance: Instance, *,
     return int(SLACK * peak) + ROW_CACHE_BYTES + FIXED_BYTES
 
 
-def format_bytes(count: int) -> str:
-    """A memory size for messages: GiB, or a larger binary unit for absurd sizes."""
-    size, unit = count / 2**30, "GiB"
-    for larger in ("TiB", "PiB", "EiB"):
-        if size < 1024:
-            break
-        size, unit = size / 1024, larger
-    return f"{size:.1f} {unit}"
-
-
 def check_memory(shape: tuple[int, int], instance: Instance, available: int | None = None):
     """Refuse a build that would not fit in memory, before allocating anything large."""
     need = estimate_build_bytes(shape, instance)
-    have = available_memory() if available is None else available
+    have = memory.available_memory() if available is None else available
     if need > 0.8 * have:
         raise InputError("terrain", f"a {shape[0]}×{shape[1]} grid needs about "
-                         f"{format_bytes(need)} to build, more than the {format_bytes(have)} "
+                         f"{memory.format_bytes(need)} to build, more than the {memory.format_bytes(have)} "
                          "available (use a coarser grid, a candidates stride/max or fewer "
                          "flight.levels)")
 
@@ -364,7 +342,8 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         start_nodes = _start_nodes(instance, terrain, graph, uavs)
         candidates = stage("candidates", select_candidates, graph, terrain.nx,
                            instance.candidates)
-        visibility = stage("visibility", partial(compute_visibility, client=client), terrain,
+        bits = view_bits if client is None else partial(cluster_view_bits, client)
+        visibility = stage("visibility", partial(compute_visibility, bits=bits), terrain,
                            candidates, instance.sensor)
     coverage = stage("coverage", plan_coverage, visibility, candidates, graph, start_nodes, uavs)
     fleet = instance.fleet
@@ -375,7 +354,5 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
                       distances=distances, start_nodes=start_nodes, timings=timings)
     problem._coverage_cache[uavs] = coverage
     if fleet is not None:
-        from tcover.model.missions import check_reach
-
         check_reach(problem)
     return problem

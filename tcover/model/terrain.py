@@ -28,6 +28,8 @@ from tcover.formats.instance import (
     TerrainSpec,
     read_text,
 )
+from tcover.model import memory
+from tcover.model.generate import generate_heights
 
 #: Bytes per node that loading a terrain needs at its peak (the stored array, its float64
 #: copy, the flipped copy, masks and the nodata-filled heights), rounded up.
@@ -344,8 +346,6 @@ def _raw_heights(spec: TerrainSpec, base_dir: Path | None) -> _Raw:
     if spec.heights is not None:
         return _Raw(spec.heights, cell, origin, nodata, "terrain.heights", north_first, spec.crs)
     if spec.generator is not None:
-        from tcover.model.generate import generate_heights
-
         g = spec.generator
         heights = generate_heights(g.family, g.rows, g.cols, relief=g.relief, seed=g.seed)
         return _Raw(heights, cell, origin, nodata, "terrain.generator", north_first, spec.crs)
@@ -413,13 +413,12 @@ def _check_load_memory(shape: tuple[int, int], where: str) -> None:
     Callers that build a model check the whole build first (:func:`tcover.model.problem.check_memory`);
     this guards every other use of :func:`load_terrain`.
     """
-    from tcover.model.problem import available_memory, format_bytes  # problem imports this module
-
     need = shape[0] * shape[1] * LOAD_BYTES_PER_NODE
-    have = available_memory()
+    have = memory.available_memory()
     if need > 0.8 * have:
-        raise InputError(where, f"a {shape[0]}×{shape[1]} grid needs about {format_bytes(need)} "
-                         f"to load, more than the {format_bytes(have)} available")
+        raise InputError(where, f"a {shape[0]}×{shape[1]} grid needs about "
+                         f"{memory.format_bytes(need)} to load, more than the "
+                         f"{memory.format_bytes(have)} available")
 
 
 def _check_heights(heights: np.ndarray, valid: np.ndarray, where: str, stored_row) -> None:

@@ -356,21 +356,16 @@ def view_bits(terrain: Terrain, points: np.ndarray, targets: Targets, sensor: Se
 
 
 def compute_visibility(terrain: Terrain, candidates: Candidates, sensor: SensorSpec, *,
-                       client=None) -> Visibility:
-    """Visibility rows of every candidate over every valid target (the kernel
-    :func:`walk_or_sweep` picks for the job's size).
+                       bits=view_bits) -> Visibility:
+    """Visibility rows of every candidate over every valid target.
 
-    With a Dask ``client`` (:mod:`tcover.model.cluster`) the rows are computed on its cluster, in
-    chunks of candidates, with the same kernel: the same rows bit for bit.
+    ``bits`` computes the packed rows, called as :func:`view_bits` is (the default: the kernel
+    :func:`walk_or_sweep` picks for the job's size); the build passes
+    :func:`tcover.model.cluster.cluster_view_bits` bound to a Dask client to compute them on
+    its cluster, in chunks of candidates, with the same kernel: the same rows bit for bit.
     """
     targets = terrain_targets(terrain)
-    if client is None:
-        normal_bits, partial_bits = view_bits(terrain, candidates.xyz, targets, sensor)
-    else:
-        from tcover.model.cluster import cluster_view_bits
-
-        normal_bits, partial_bits = cluster_view_bits(client, terrain, candidates.xyz, targets,
-                                                      sensor)
+    normal_bits, partial_bits = bits(terrain, candidates.xyz, targets, sensor)
     return Visibility(target_flat=targets.flat, target_xyz=targets.xyz, normals=targets.normals,
                       tangent_u=targets.tangent_u, tangent_v=targets.tangent_v,
                       normal_bits=normal_bits, partial_bits=partial_bits, cones=sensor.cones)

@@ -35,6 +35,17 @@ def test_write_then_read_is_lossless(solution, tmp_path):
     assert format_solution(again) == format_solution(solution)
 
 
+def test_the_flown_length_is_recomputed_from_the_polylines_not_read_from_the_file(solution):
+    """A reader's check of a file: ``flown_length`` sums the flights, whatever ``length`` says."""
+    data = json.loads(format_solution(solution))
+    data["uavs"][0]["length"] += 100.0
+    data["total_length"] += 100.0
+    forged = parse_solution(json.dumps(data))
+    assert forged.total_length == pytest.approx(solution.total_length + 100.0)
+    assert forged.flown_length() == pytest.approx(solution.total_length, rel=1e-12)
+    assert forged.uavs[0].flown_length == pytest.approx(solution.uavs[0].length, rel=1e-12)
+
+
 def test_the_file_has_the_documented_keys(solution):
     data = json.loads(format_solution(solution))
     assert data["format"] == "tcover-solution/1"

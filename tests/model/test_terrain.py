@@ -194,14 +194,14 @@ def test_an_npy_header_is_read_without_mapping_or_reading_the_values(tmp_path, m
     spec = _spec(tmp_path, {"file": "big.npy", "cell_size": 1})
     assert terrain_shape(spec, tmp_path) == (100_000, 100_000)
     # load_terrain alone (no build) still refuses it before reading a value
-    monkeypatch.setattr("tcover.model.problem.available_memory", lambda: 8 * 2**30)
+    monkeypatch.setattr("tcover.model.memory.available_memory", lambda: 8 * 2**30)
     with pytest.raises(InputError, match=r"^terrain: a 100000×100000 grid needs about 596\.0 GiB "
                        r"to load, more than the 8\.0 GiB available$"):
         load_terrain(spec, tmp_path)
 
 
 def test_a_generated_grid_too_large_to_load_is_refused_before_it_is_generated(monkeypatch):
-    monkeypatch.setattr("tcover.model.problem.available_memory", lambda: 2**30)
+    monkeypatch.setattr("tcover.model.memory.available_memory", lambda: 2**30)
     spec = parse_instance(json.dumps({"format": "tcover-instance/1", "uavs": 1, "terrain": {
         "generator": {"family": "hills", "seed": 1, "rows": 10_000, "cols": 10_000},
         "cell_size": 1}})).terrain

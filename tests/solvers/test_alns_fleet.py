@@ -13,7 +13,7 @@ from test_pdv_fleet import FLEETS, KNIGHT, UP_DOWN, _random_fleet_instance, line
 
 from conftest import build
 from solvers.alns_search import missions as alns_missions
-from solvers.alns_search.missions import split_kernel
+from solvers.alns_search.kernels import split_kernel
 from tcover.errors import InputError
 from tcover.formats.solution import format_solution
 from tcover.model import distances

@@ -81,7 +81,7 @@ def test_highs_prints_nothing_to_standard_output():
     import subprocess
     import sys
 
-    code = ("from solvers.guards import quiet_highs\n"
+    code = ("from solvers.highs import quiet_highs\n"
             "h = quiet_highs(); h.addVar(0, 1); h.run(); print('ok')")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True)

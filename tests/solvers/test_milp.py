@@ -161,7 +161,7 @@ def test_highs_time_limits_count_from_its_own_run_clock():
     far plus what the deadline leaves."""
     import highspy
 
-    from solvers.guards import quiet_highs
+    from solvers.highs import quiet_highs
     from solvers.milp import _MILPRun
 
     h = quiet_highs()
