@@ -15,8 +15,11 @@ this recomputes, with the *plain reference* implementations (never the fast kern
   partial pairs by :func:`~tcover.model.visibility.views_opposite`), and so the coverage of ``S_c``
   for the instance's UAV count (or the count the caller gives), never the solution's own;
 * the claims: no more UAVs than that count, a lower bound no larger than the length, a gap that
-  is the one the bound gives, ``optimal`` only with a bound equal to the length from a solver
-  that proves bounds, ``infeasible`` only for a plan that does not see everything.
+  is the one the bound gives, ``optimal`` only with a bound equal to the length, and a bound or
+  ``optimal`` only with the model it holds on stated (``statistics.optimal_on``, recorded by the
+  exact solvers: the file says it, not the plug-ins installed here; :data:`BUILT_IN_EXACT`'s
+  older files excepted), ``infeasible`` only for a
+  plan that does not see everything.
 
 The coverable set ``S_c`` itself is a fact of the model built from the instance (it is the
 denominator and the set that must be seen).  The fast rows only *propose* which viewpoint may
@@ -45,7 +48,6 @@ from tcover.model.visibility import (
     view_kinds_reference_batch,
     views_opposite,
 )
-from tcover.registry import get_solver
 
 #: Metres of slack for comparing positions and corridor bounds.
 TOLERANCE = 1e-6
@@ -570,12 +572,16 @@ def _check_unreached(report: Verification, problem: Problem, solution: Solution,
             return
 
 
-def _proves_bounds(solver: str) -> bool:
-    """Whether the named solver is registered here as exact (one that can prove bounds)."""
-    try:
-        return get_solver(solver).capabilities.exact
-    except InputError:
-        return False
+#: tcover's own exact solvers: their files from before they recorded ``optimal_on`` state a
+#: bound without it, and stay valid.
+BUILT_IN_EXACT = ("milp", "cpsat")
+
+
+def _states_its_bound(solution: Solution) -> bool:
+    """Whether the file says what its lower bound holds on (``statistics.optimal_on``, which
+    exact solvers record), or comes from one of :data:`BUILT_IN_EXACT`.  The file decides,
+    not the plug-ins installed here: it verifies the same on every machine."""
+    return "optimal_on" in solution.statistics or solution.solver in BUILT_IN_EXACT
 
 
 def _check_claims(report: Verification, solution: Solution) -> None:
@@ -583,10 +589,11 @@ def _check_claims(report: Verification, solution: Solution) -> None:
     flown, bound, gap, status = (report.total_length, solution.lower_bound, solution.gap,
                                  solution.status)
     slack = TOLERANCE * max(1.0, flown)
-    if (bound is not None or status == "optimal") and not _proves_bounds(solution.solver):
-        report.add("claim", f"{solution.solver!r} is not a solver registered here that proves "
-                   "bounds, yet the solution claims " + ("optimality" if status == "optimal"
-                                                         else f"a lower bound of {bound:g} m"))
+    if (bound is not None or status == "optimal") and not _states_its_bound(solution):
+        report.add("claim", "the solution claims " + ("optimality" if status == "optimal"
+                                                      else f"a lower bound of {bound:g} m")
+                   + f", but {solution.solver!r} does not state what its bound holds on "
+                   "(statistics.optimal_on, which exact solvers record)")
     if bound is not None and bound > flown + slack:
         report.add("claim", f"the lower bound {bound:.6f} m exceeds the length flown "
                    f"{flown:.6f} m")

@@ -16,6 +16,7 @@ from tcover.formats.instance import parse_instance
 from tcover.formats.solution import UAVPlan, Unreached, write_solution
 from tcover.model.missions import plan_of_sorties
 from tcover.solve import solve
+from tcover.solver import BOUND_SCOPE
 from tcover.verify import Violation, verify_solution
 
 
@@ -238,8 +239,8 @@ def test_the_far_vertex_file_exits_1(capsys):
 
 @pytest.mark.parametrize("name, messages", [
     ("demo-heuristic-claims-optimal.solution.json",
-     ["'pdv' is not a solver registered here that proves bounds, yet the solution claims "
-      "optimality"]),
+     ["the solution claims optimality, but 'pdv' does not state what its bound holds on "
+      "(statistics.optimal_on, which exact solvers record)"]),
     ("demo-bound-above-length.solution.json",
      ["the lower bound 22928.627045 m exceeds the length flown 2292.862704 m",
       "the gap -9 is negative"]),
@@ -255,13 +256,33 @@ def test_claims_the_plan_contradicts_are_violations(name, messages, capsys):
 def test_optimal_needs_a_bound_equal_to_the_length(demo):
     problem, solution = demo
     claims = dataclasses.replace(solution, solver="milp", status="optimal",
-                                 lower_bound=0.9 * solution.total_length, gap=0.1)
+                                 lower_bound=0.9 * solution.total_length, gap=0.1,
+                                 statistics={"optimal_on": BOUND_SCOPE})
     report = verify_solution(problem.instance, claims, problem)
     assert [v.message for v in report.violations] == [
         f"status optimal needs a lower bound equal to the length flown "
         f"({solution.total_length:.6f} m), not {0.9 * solution.total_length:.6f} m"]
     honest = dataclasses.replace(claims, status="time_limit")
     assert verify_solution(problem.instance, honest, problem).valid
+
+
+def test_a_bound_is_judged_by_what_the_file_states_not_by_the_plug_ins_installed(demo):
+    """An exact solver records what its bound holds on (statistics.optimal_on); a file that
+    states it verifies whatever solvers are installed here, and one that does not is refused
+    (unless it is one of tcover's own exact solvers' files from before they recorded it)."""
+    problem, solution = demo
+    bound = 0.9 * solution.total_length
+    stated = dataclasses.replace(solution, solver="a plug-in not installed here",
+                                 status="time_limit", lower_bound=bound, gap=0.1,
+                                 statistics={"optimal_on": BOUND_SCOPE})
+    assert verify_solution(problem.instance, stated, problem).valid
+    unstated = dataclasses.replace(stated, statistics={})
+    assert [v.message for v in verify_solution(problem.instance, unstated, problem).violations] \
+        == [f"the solution claims a lower bound of {bound:g} m, but 'a plug-in not installed "
+            "here' does not state what its bound holds on (statistics.optimal_on, which exact "
+            "solvers record)"]
+    older = dataclasses.replace(unstated, solver="milp")  # milp's files before optimal_on
+    assert verify_solution(problem.instance, older, problem).valid
 
 
 def test_a_sliver_in_view_between_samples_is_a_violation():
