@@ -45,7 +45,7 @@ def check_solver_name(name: str) -> None:
     """
     names = solver_names()
     if name not in names:
-        raise InputError("--solver", f"unknown solver {name!r}{did_you_mean(name, names)} "
+        raise InputError("solver", f"unknown solver {name!r}{did_you_mean(name, names)} "
                          f"(registered: {', '.join(names) or 'none'})")
 
 
@@ -60,11 +60,11 @@ def get_solver(name: str) -> Solver:
     """
     points = _entry_points()
     if name not in points:
-        raise InputError("--solver", f"unknown solver {name!r} (registered: "
+        raise InputError("solver", f"unknown solver {name!r} (registered: "
                          f"{', '.join(sorted(points)) or 'none'})")
     target = points[name].load()
     solver = target() if isinstance(target, type) else target
     if not isinstance(solver, Solver) or solver.name != name:
-        raise InputError("--solver", f"entry point {name!r} ({points[name].value}) is not a "
+        raise InputError("solver", f"entry point {name!r} ({points[name].value}) is not a "
                          "tcover solver of that name")
     return solver

@@ -34,7 +34,7 @@ from tcover.kernels import compile_kernels, solve_kernels
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
-from tcover.model.problem import Problem, candidate_budget
+from tcover.model.problem import Problem, candidate_budget, check_uavs
 from tcover.model.terrain import terrain_shape
 from tcover.registry import check_solver_name, did_you_mean, get_solver
 from tcover.solver import Solver, SolverResult, needed_capabilities, resolve_params
@@ -48,11 +48,11 @@ def check_support(solver: Solver, instance: Instance) -> None:
     """Refuse an instance that needs what the solver does not support or has not installed
     (from the instance alone, so the CLI can refuse before building anything)."""
     if not solver.available():
-        raise InputError("--solver", f"{solver.name} is not available here (its dependencies "
+        raise InputError("solver", f"{solver.name} is not available here (its dependencies "
                          "are not installed)")
     for capability, what in needed_capabilities(instance):
         if not getattr(solver.capabilities, capability):
-            raise InputError("--solver", f"{solver.name} does not support {what}")
+            raise InputError("solver", f"{solver.name} does not support {what}")
 
 
 def named_solver(name: str) -> Solver:
@@ -69,7 +69,7 @@ def check_param_names(solver: Solver, params: Mapping[str, Any] | Iterable[str])
              else [text.partition("=")[0].strip() for text in params])
     for name in names:
         if name and name not in declared:
-            raise InputError(f"--param {name}", f"{solver.name} has no such parameter"
+            raise InputError(f"param {name}", f"{solver.name} has no such parameter"
                              f"{did_you_mean(name, declared)} (it has "
                              f"{', '.join(declared) or 'none'})")
 
@@ -277,13 +277,9 @@ def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,
     """
     solver = named_solver(solver) if isinstance(solver, str) else solver
     uavs = problem.uavs if uavs is None else uavs
-    if uavs < 1:
-        raise InputError("--uavs", f"must be at least 1, got {uavs}")
-    if problem.start_nodes is not None and uavs != len(problem.start_nodes):
-        raise InputError("--uavs", f"{uavs} UAVs but the instance gives "
-                         f"{len(problem.start_nodes)} start positions")
+    check_uavs(uavs, None if problem.start_nodes is None else len(problem.start_nodes))
     if time_limit is not None and not (time_limit >= 0):
-        raise InputError("--time-limit", f"must be a non-negative number of seconds, got {time_limit}")
+        raise InputError("time_limit", f"must be a non-negative number of seconds, got {time_limit}")
     check_support(solver, problem.instance)
     check_param_names(solver, params)
     values = resolve_params(solver, params)

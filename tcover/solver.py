@@ -108,7 +108,7 @@ class Param:
 
     def parse(self, text: str) -> Any:
         """The value of ``--param name=text``; :class:`InputError` if it does not fit."""
-        where = f"--param {self.name}"
+        where = f"param {self.name}"
         if self.kind is bool:
             if text.lower() in ("1", "true", "yes", "on"):
                 return True
@@ -124,7 +124,7 @@ class Param:
         return value
 
     def check(self, value: Any) -> None:
-        where = f"--param {self.name}"
+        where = f"param {self.name}"
         if self.kind is not bool and not math.isfinite(value):
             raise InputError(where, "must be finite")
         if self.low is not None and value < self.low:
@@ -146,7 +146,7 @@ class ChoiceParam(Param):
 
     def check(self, value: Any) -> None:
         if value not in self.choices:
-            raise InputError(f"--param {self.name}", f"must be one of {', '.join(self.choices)},"
+            raise InputError(f"param {self.name}", f"must be one of {', '.join(self.choices)},"
                              f" not {value!r}")
 
 
@@ -259,7 +259,7 @@ def resolve_params(solver: Solver, given: Mapping[str, Any] | Iterable[str] = ()
     for name, value in items:
         if name not in declared:
             known = ", ".join(declared) or "none"
-            raise InputError(f"--param {name}", f"{solver.name} has no such parameter (it has "
+            raise InputError(f"param {name}", f"{solver.name} has no such parameter (it has "
                              f"{known})")
         param = declared[name]
         if isinstance(value, str):
@@ -273,7 +273,7 @@ def resolve_params(solver: Solver, given: Mapping[str, Any] | Iterable[str] = ()
 def _split(text: str) -> tuple[str, str]:
     name, sep, value = text.partition("=")
     if not sep or not name:
-        raise InputError("--param", f"expected name=value, got {text!r}")
+        raise InputError("param", f"expected name=value, got {text!r}")
     return name.strip(), value.strip()
 
 

@@ -39,7 +39,7 @@ from tcover.formats.instance import Instance
 from tcover.formats.solution import Solution, polyline_length, viewpoint_vertices
 from tcover.model.coverage import coverable_by
 from tcover.model.hidden import corridor_violation_reference, exposed_parameter_reference, raise_for
-from tcover.model.problem import Problem, build_problem, placed_sites
+from tcover.model.problem import Problem, build_problem, check_uavs, placed_sites
 from tcover.model.visibility import (
     NORMAL_VIEW,
     PARTIAL_VIEW,
@@ -339,9 +339,7 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
     if not solution.uavs:
         report.add("uavs", "the solution has no UAVs")
         return report
-    if instance.starts is not None and uavs != len(instance.starts):
-        raise InputError("--uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
-                         "start positions")
+    check_uavs(uavs, None if instance.starts is None else len(instance.starts))
     key, sites = placed_sites(instance, uavs)
     if len(solution.uavs) > uavs:
         report.add("uavs", f"the solution has {len(solution.uavs)} UAVs but the instance allows "

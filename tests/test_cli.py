@@ -277,8 +277,8 @@ def test_ten_million_uavs_on_the_command_line_are_refused_at_once(capsys):
                      "--uavs", uavs]) == 2
     assert time.perf_counter() - start < 5
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[0] == "tcover: error: uavs: must be at most 1000, got 10000000"
-    assert err[1] == "tcover: error: uavs: must be at most 1000, got 1.00e+30"
+    assert err[0] == "tcover: error: --uavs: must be at most 1000, got 10000000"
+    assert err[1] == "tcover: error: --uavs: must be at most 1000, got 1.00e+30"
 
 
 def test_non_finite_numbers_on_the_command_line_are_refused(capsys):

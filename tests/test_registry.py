@@ -20,7 +20,7 @@ def test_builtin_solvers_are_registered_through_entry_points():
 
 
 def test_unknown_solver_names_the_registered_ones():
-    with pytest.raises(InputError, match=r"--solver: unknown solver 'nope' \(registered: .*pdv"):
+    with pytest.raises(InputError, match=r"^solver: unknown solver 'nope' \(registered: .*pdv"):
         get_solver("nope")
 
 

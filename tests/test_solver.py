@@ -16,12 +16,12 @@ def test_defaults_fill_unset_parameters():
 
 
 @pytest.mark.parametrize("given, message", [
-    (["gamma=1"], "--param gamma: pdv has no such parameter (it has alpha, beta)"),
-    (["alpha=high"], "--param alpha: must be a number, not 'high'"),
-    (["alpha=1.5"], "--param alpha: must be at most 1, got 1.5"),
-    (["beta=-0.1"], "--param beta: must be at least 0, got -0.1"),
-    (["alpha"], "--param: expected name=value, got 'alpha'"),
-    (["alpha=nan"], "--param alpha: must be finite"),
+    (["gamma=1"], "param gamma: pdv has no such parameter (it has alpha, beta)"),
+    (["alpha=high"], "param alpha: must be a number, not 'high'"),
+    (["alpha=1.5"], "param alpha: must be at most 1, got 1.5"),
+    (["beta=-0.1"], "param beta: must be at least 0, got -0.1"),
+    (["alpha"], "param: expected name=value, got 'alpha'"),
+    (["alpha=nan"], "param alpha: must be finite"),
 ])
 def test_bad_parameters_are_refused_with_the_reason(given, message):
     with pytest.raises(InputError) as info:

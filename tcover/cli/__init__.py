@@ -15,7 +15,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from tcover.cli.common import EXIT_BAD_INPUT, EXIT_OK, Terminated, on_sigterm
+from tcover.cli.common import EXIT_BAD_INPUT, EXIT_OK, Terminated, as_option, on_sigterm
 from tcover.cli.parser import COMMANDS, build_parser, check_arguments, check_negative_values
 from tcover.errors import InputError
 
@@ -26,6 +26,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``tcover`` command; returns the exit status (130 after Ctrl-C, 143 after
     SIGTERM: both clean up on the way out)."""
     previous_sigterm = on_sigterm()
+    args = None
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
         check_negative_values(argv)
@@ -40,7 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # here, so that a closed pipe is caught below
         return status
     except InputError as exc:
-        print(f"tcover: error: {exc}", file=sys.stderr)
+        print(f"tcover: error: {exc if args is None else as_option(exc, args)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Terminated:
         print("tcover: terminated", file=sys.stderr)

@@ -40,6 +40,27 @@ def floats(text: str, what: str, counts: tuple[int, ...]) -> list[float]:
     return values
 
 
+#: The library names the parameter it refuses (``uavs``, ``time_limit``, ``param alpha``,
+#: ``outpost 2``); the command line names the option that set it (the first of these a
+#: command has and was given).
+OPTIONS = {"uavs": ("--uavs",), "time_limit": ("--time-limit",), "solver": ("--solver", "--solvers"),
+           "param": ("--param",), "scheduler": ("--scheduler",), "altitude": ("--altitude",),
+           "format": ("--format",), "max_items": ("--max-items",), "origin": ("--origin",),
+           "vertical_datum": ("--vertical-datum",), "outpost": ("--outpost",),
+           "launch": ("--launch",)}
+
+
+def as_option(exc: InputError, args) -> InputError:
+    """``exc`` naming the command-line option instead of the library's parameter, when the
+    command has that option and it was set (a ``uavs`` error with no ``--uavs`` given is about
+    the instance's own ``uavs`` key and stays so)."""
+    head, _, rest = exc.where.partition(" ")
+    for flag in OPTIONS.get(head, ()):
+        if getattr(args, flag[2:].replace("-", "_"), None) not in (None, [], ()):
+            return InputError(flag + (f" {rest}" if rest else ""), exc.why)
+    return exc
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM as an exception, so that everything on the way out cleans up (the atomic
     writer's temporary file, a bench's worker processes); exit status 143."""

@@ -50,7 +50,7 @@ def _export_altitude(args: argparse.Namespace, terrain, margin: float):
     when unknown), refusing ``--altitude amsl`` without one, and the line saying on stderr
     which reference the missions use."""
 
-    declared = parse_vertical_datum(args.vertical_datum) if args.vertical_datum else None
+    declared = parse_vertical_datum(args.vertical_datum, "--vertical-datum") if args.vertical_datum else None
     stated = crs_vertical_datum(terrain.georef.crs) if terrain.georef is not None else None
     if declared is not None and stated is not None and declared.name != stated.name:
         raise InputError("--vertical-datum", f"the DEM's CRS states {stated.name!r}, not "

@@ -90,9 +90,9 @@ def _explain_outside(exc: InputError, args: argparse.Namespace, outposts, launch
     """``make-instance``'s refusal of a position outside the DEM, restated with the DEM's
     extent in the frame the position was given in (and a hint at swapped coordinates)."""
     where = exc.where.split()
-    if "lies outside the DEM" not in exc.why or where[0] not in ("--outpost", "--launch"):
+    if "lies outside the DEM" not in exc.why or where[0] not in ("outpost", "launch"):
         return exc
-    points = outposts if where[0] == "--outpost" else launch
+    points = outposts if where[0] == "outpost" else launch
     k = int(where[1]) - 1 if len(where) > 1 else 0
     try:
         grid = _dem_terrain(args)

@@ -213,7 +213,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
     :class:`~tcover.model.fleet.Speeds`) the flown path's; :func:`check_terrain_missions`
     checks them."""
     if altitude not in ALTITUDES:
-        raise InputError("--altitude", f"must be one of {', '.join(ALTITUDES)}, not {altitude!r}")
+        raise InputError("altitude", f"must be one of {', '.join(ALTITUDES)}, not {altitude!r}")
     frame = ALTITUDES[altitude]
     nan = float("nan")
     missions = []
@@ -294,7 +294,7 @@ def check_terrain_missions(problem, missions: list[Mission]) -> None:
             continue
         found = check_followed(problem, mission.verified, mission.followed)
         if not found.ok:
-            raise InputError("--altitude", f"terrain: {mission.name}'s terrain-following path "
+            raise InputError("altitude", f"terrain: {mission.name}'s terrain-following path "
                              f"does not check ({found.above_chord} legs above the verified "
                              f"flight, {found.low} waypoints outside the corridor, "
                              f"{found.exposed} of {found.pieces} pieces not proven hidden); "
@@ -302,11 +302,11 @@ def check_terrain_missions(problem, missions: list[Mission]) -> None:
         if fleet is None or mission.sortie is None:
             continue
         if fleet.endurance is not None and mission.flight_time_s > fleet.endurance:
-            raise InputError("--altitude", f"terrain: {mission.name} flown terrain-following "
+            raise InputError("altitude", f"terrain: {mission.name} flown terrain-following "
                              f"takes {mission.flight_time_s:,.0f} s, more than fleet.endurance "
                              f"{fleet.endurance:g} s; fly --altitude relative")
         if fleet.max_length is not None and mission.length_m > fleet.max_length:
-            raise InputError("--altitude", f"terrain: {mission.name} flown terrain-following "
+            raise InputError("altitude", f"terrain: {mission.name} flown terrain-following "
                              f"is {mission.length_m:,.0f} m long, more than fleet.max_length "
                              f"{fleet.max_length:g} m; fly --altitude relative")
 
@@ -353,7 +353,7 @@ def check_items(missions: list[Mission], max_items: int, *, simplified: bool = F
         if len(over) > 1 else ""
     hint = "even simplified as far as hidden chords go" if simplified else \
         "--simplify replaces runs of vertices by hidden chords"
-    raise InputError("--max-items", f"{first.name} has {len(first.items):,} items, more than "
+    raise InputError("max_items", f"{first.name} has {len(first.items):,} items, more than "
                      f"{max_items:,}{more}; {hint}")
 
 
@@ -517,7 +517,7 @@ def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike,
     among the returned paths).  Nothing is written when one of the files exists (unless
     ``overwrite``)."""
     if fmt not in FORMATS:
-        raise InputError("--format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
+        raise InputError("format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
     if not missions:
         raise InputError("solution", "no UAV visits a viewpoint; there is nothing to export")
     folder = Path(folder)

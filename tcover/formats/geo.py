@@ -117,9 +117,9 @@ def local_georeference(lon: float, lat: float) -> Georeference:
     """A frame whose ``(0, 0)`` is at ``lon``, ``lat``: the azimuthal equidistant projection
     centred there (distances and directions from the centre exact)."""
     if not (-180 <= lon <= 180 and -90 < lat < 90):
-        raise InputError("--origin", f"longitude {lon} / latitude {lat} out of range")
+        raise InputError("origin", f"longitude {lon} / latitude {lat} out of range")
     crs = _crs(f"+proj=aeqd +lat_0={lat!r} +lon_0={lon!r} +datum=WGS84 +units=m +no_defs",
-               "--origin")
+               "origin")
     return Georeference(kind="projected", crs=crs.to_wkt())
 
 
@@ -318,7 +318,7 @@ def crs_vertical_datum(crs_text: str | None) -> VerticalDatum | None:
     return VerticalDatum(name=found.name, metres=found.metres, source="the DEM's CRS")
 
 
-def parse_vertical_datum(text: str, where: str = "--vertical-datum") -> VerticalDatum:
+def parse_vertical_datum(text: str, where: str = "vertical_datum") -> VerticalDatum:
     """A declared vertical datum: an alias (:data:`VERTICAL_ALIASES`), an EPSG code, a name
     or WKT that pyproj reads as a vertical CRS (``"EGM96 height"``, ``"EPSG:5703"``)."""
     from pyproj import CRS

@@ -83,7 +83,7 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
     grid = load_terrain(instance.terrain, instance.base_dir)
     placed = []
     for k, (u, v, mast, *reach) in enumerate(outposts):
-        x, y = _place(grid, frame, u, v, f"--outpost {k + 1}", "--outpost")
+        x, y = _place(grid, frame, u, v, f"outpost {k + 1}", "outpost")
         placed.append({"x": round(x, 3), "y": round(y, 3), "mast": mast,
                        **({"range": reach[0]} if reach else {})})
     data["outposts"] = placed
@@ -136,8 +136,8 @@ def _fleet_section(grid, frame: str, launch: list[list[float]], given: dict) -> 
         section["speed"] = speed
     sites = []
     for k, (u, v) in enumerate(launch):
-        x, y = _place(grid, frame, u, v, "--launch" if len(launch) == 1 else f"--launch {k + 1}",
-                      "--launch")
+        x, y = _place(grid, frame, u, v, "launch" if len(launch) == 1 else f"launch {k + 1}",
+                      "launch")
         sites.append([round(x, 3), round(y, 3)])
     if sites:
         section["launch"] = sites[0] if len(sites) == 1 else sites
@@ -155,7 +155,7 @@ def _check_flyable(instance, grid) -> None:
     for k, (x, y) in enumerate(sites):
         i, j = grid.nearest_node(x, y)
         if graph.graph_id[i * grid.nx + j] < 0:
-            where = "--launch" if len(sites) == 1 else f"--launch {k + 1}"
+            where = "launch" if len(sites) == 1 else f"launch {k + 1}"
             raise InputError(where, f"the node nearest ({x:.1f}, {y:.1f}) m is not flyable "
                              "(exposed to an outpost, nodata, or no room between floor and "
                              "ceiling)")

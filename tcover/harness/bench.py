@@ -145,11 +145,11 @@ def parse_param_grid(texts: Iterable[str], solvers: Sequence[str]) -> dict[str, 
         name, sep, values = text.partition("=")
         name = name.strip()
         if not sep or not name or not values.strip():
-            raise InputError("--param", f"expected name=v1,v2,..., got {text!r}")
+            raise InputError("param", f"expected name=v1,v2,..., got {text!r}")
         if name not in declared:
-            raise InputError(f"--param {name}", f"none of {', '.join(solvers)} has this parameter")
+            raise InputError(f"param {name}", f"none of {', '.join(solvers)} has this parameter")
         if name in grid:
-            raise InputError(f"--param {name}", "given twice")
+            raise InputError(f"param {name}", "given twice")
         grid[name] = [v.strip() for v in values.split(",") if v.strip()]
     for solver in solvers:
         param_grid(solver, grid)  # refuse bad values before any run starts

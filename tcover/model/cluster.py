@@ -47,7 +47,7 @@ MAX_CHUNK = 64
 
 
 def _refuse(scheduler: str, why: str) -> InputError:
-    return InputError("--scheduler", f"cannot reach {scheduler}: {why}")
+    return InputError("scheduler", f"cannot reach {scheduler}: {why}")
 
 
 async def _handshake(address: str, timeout: float) -> None:
@@ -108,7 +108,7 @@ def connect(scheduler: str):
     try:
         from distributed import Client
     except ImportError:
-        raise InputError("--scheduler", "needs Dask distributed (pip install "
+        raise InputError("scheduler", "needs Dask distributed (pip install "
                          "'tcover[dask]')") from None
     _probe(scheduler, CONNECT_TIMEOUT)
     try:
@@ -189,7 +189,7 @@ def cluster_view_bits(client, terrain: Terrain, points: np.ndarray, targets: Tar
         return normal, partial
     threads = sum(client.nthreads().values())
     if threads == 0:
-        raise InputError("--scheduler", "the cluster has no workers")
+        raise InputError("scheduler", "the cluster has no workers")
     chunk = chunk_size(points.shape[0], threads) if chunk is None else max(int(chunk), 1)
     grid = _Grid(los_heights=np.ascontiguousarray(terrain.los_heights, dtype=np.float64),
                  x0=terrain.x0, y0=terrain.y0, dx=terrain.dx, dy=terrain.dy,
@@ -215,7 +215,7 @@ def cluster_view_bits(client, terrain: Terrain, points: np.ndarray, targets: Tar
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - KilledWorker, CommClosedError, ImportError there
-        raise InputError("--scheduler", f"the visibility stage failed on the cluster: "
+        raise InputError("scheduler", f"the visibility stage failed on the cluster: "
                          f"{type(exc).__name__}: {exc}") from None
     finally:
         for future in futures:  # what is left after a failure or an interrupt

@@ -116,13 +116,16 @@ class Problem:
         }
 
 
-def check_uavs(uavs: int) -> None:
+def check_uavs(uavs: int, starts: int | None = None) -> None:
     """Refuse a UAV count outside ``1 ..`` :data:`~tcover.formats.instance.MAX_UAVS` before any work
-    (ten million UAVs would otherwise run for minutes)."""
+    (ten million UAVs would otherwise run for minutes), or one that differs from the number of
+    start positions the instance gives (``starts``; ``None``: it gives none)."""
     if uavs < 1:
         raise InputError("uavs", f"must be at least 1, got {uavs}")
     if uavs > MAX_UAVS:
         raise InputError("uavs", f"must be at most {MAX_UAVS}, got {show_number(uavs)}")
+    if starts is not None and uavs != starts:
+        raise InputError("uavs", f"{uavs} UAVs but the instance gives {starts} start positions")
 
 
 def candidate_budget(shape: tuple[int, int], instance: Instance) -> int:
@@ -283,9 +286,7 @@ def plan_coverage(visibility: Visibility, candidates: Candidates, graph: FlightG
     """The coverage for ``uavs`` UAVs: chosen components, or the start positions' ones."""
     if start_nodes is None:
         return choose_coverage(visibility, candidates, uavs)
-    if len(start_nodes) != uavs:
-        raise InputError("uavs", f"{uavs} UAVs but the instance gives {len(start_nodes)} start "
-                         "positions")
+    check_uavs(uavs, len(start_nodes))
     return fixed_coverage(visibility, candidates, uavs,
                           [graph.component_of(n) for n in start_nodes])
 
@@ -318,10 +319,7 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         that failed.
     """
     uavs = instance.uavs if uavs is None else uavs
-    check_uavs(uavs)
-    if instance.starts is not None and len(instance.starts) != uavs:
-        raise InputError("uavs", f"{uavs} UAVs but the instance gives {len(instance.starts)} "
-                         "start positions")
+    check_uavs(uavs, None if instance.starts is None else len(instance.starts))
     timings: dict[str, float] = {}
 
     def stage(name, func, *args):

@@ -150,7 +150,7 @@ def test_local_georeference_puts_the_frame_origin_at_the_given_point():
     assert lon == pytest.approx(8.5, abs=1e-12) and lat == pytest.approx(47.4, abs=1e-12)
     lon, lat = ref.to_lonlat(1000.0, 0.0)
     assert Geod(ellps="WGS84").inv(8.5, 47.4, lon, lat)[2] == pytest.approx(1000, abs=1e-6)
-    with pytest.raises(InputError, match="--origin"):
+    with pytest.raises(InputError, match="^origin: longitude 200"):
         local_georeference(200, 0)
 
 

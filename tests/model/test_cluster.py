@@ -94,17 +94,17 @@ def test_an_unreachable_scheduler_is_refused_before_any_stage(monkeypatch):
     monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 0.5)
     address = f"tcp://127.0.0.1:{_closed_port()}"
     stages = []
-    with pytest.raises(InputError, match=rf"^--scheduler: cannot reach {address}: "):
+    with pytest.raises(InputError, match=rf"^scheduler: cannot reach {address}: "):
         build_problem(parse_instance(json.dumps(instance_dict())), scheduler=address,
                       progress=stages.append)
     assert stages == []
-    with pytest.raises(InputError, match=r"^--scheduler: cannot reach nonsense: .*port"):
+    with pytest.raises(InputError, match=r"^scheduler: cannot reach nonsense: .*port"):
         build_problem(parse_instance(json.dumps(instance_dict())), scheduler="nonsense")
 
 
 def test_without_distributed_the_option_says_what_to_install(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
-    with pytest.raises(InputError, match=r"^--scheduler: needs Dask distributed \(pip install "
+    with pytest.raises(InputError, match=r"^scheduler: needs Dask distributed \(pip install "
                        r"'tcover\[dask\]'\)$"):
         cluster.connect("tcp://127.0.0.1:8786")
     assert main(["info", str(ROOT / "instances" / "demo.json"), "--quiet", "--scheduler",
@@ -148,7 +148,7 @@ def test_a_listener_that_never_answers_is_refused_after_the_timeout(monkeypatch)
         silent.bind(("127.0.0.1", 0))
         silent.listen(8)  # the kernel accepts; nobody ever reads or writes
         address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
-        with pytest.raises(InputError, match=rf"^--scheduler: cannot reach {address}: no Dask "
+        with pytest.raises(InputError, match=rf"^scheduler: cannot reach {address}: no Dask "
                            r"scheduler answered within 0\.5 s$"):
             cluster.connect(address)
 
