@@ -81,8 +81,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="tcover", description="Hidden multi-UAV terrain coverage.")
     parser.add_argument("--version", action="version", version=f"tcover {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    _model_commands(sub)
+    _suite_commands(sub)
+    _export_command(sub)
+    _map_commands(sub)
+    _make_instance_command(sub)
+    return parser
 
 
+def _model_commands(sub) -> None:
+    """The commands info, solvers, solve and verify: the model and one plan."""
     info = sub.add_parser("info", help="build an instance's model and print its figures",
                           description="Build the model of an instance (exposure surface, hidden "
                           "flight graph, candidates, visibility) and print its figures.")
@@ -133,6 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--any-instance", action="store_true",
                         help="check even if the solution records another instance's digest")
 
+
+def _suite_commands(sub) -> None:
+    """The commands suite, optima, gaps, bench and report: suites of instances and their tables."""
     suite = sub.add_parser("suite", help="write the instance files of a suite spec",
                            description="Expand a suite spec (tcover-suite/1) into one instance "
                            "file per instance; the same spec always gives the same files.")
@@ -186,6 +197,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("-o", "--output", required=True, help="folder for results.jsonl")
     bench.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    report = sub.add_parser("report", help="tables and figures from a bench's results",
+                            description="Write FOLDER/report.md and PNG figures recomputed "
+                            "from FOLDER/results.jsonl.")
+    report.add_argument("folder", help="a bench's output folder")
+    report.add_argument("--overwrite", action="store_true")
+
+
+def _export_command(sub) -> None:
+    """The commands export: ground-station missions and map files."""
     exp = sub.add_parser("export", help="ground-station missions and map files of a solution",
                          description="Write one file per mission into a folder: per UAV "
                          "(uav1.plan, ...), or per sortie of a fleet plan (uav1-s1.plan, "
@@ -236,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="no geofence in the .plan and no no-fly files")
     exp.add_argument("--overwrite", action="store_true")
 
+
+def _map_commands(sub) -> None:
+    """The commands exposure and plot: rasters and maps."""
     ras = sub.add_parser("exposure", help="the exposure surface as a georeferenced raster",
                          description="Write the exposure surface of all outposts (the lowest "
                          "altitude any outpost sees above each cell; +inf where none does) as a "
@@ -263,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="colour the seen ground by the UAV that sees it (who sees what)")
     plot.add_argument("--overwrite", action="store_true")
 
+
+def _make_instance_command(sub) -> None:
+    """The commands make-instance: an instance file for a DEM."""
     make = sub.add_parser("make-instance", help="an instance file for a DEM",
                           description="Write a tcover-instance/1 file for a DEM (GeoTIFF, "
                           ".asc, .npy, .npz) with outposts (and a fleet's launch sites) by "
@@ -317,13 +343,6 @@ def build_parser() -> argparse.ArgumentParser:
     make.add_argument("--overwrite", action="store_true")
     make.add_argument("--quiet", action="store_true",
                       help="do not describe what was built on stderr")
-
-    report = sub.add_parser("report", help="tables and figures from a bench's results",
-                            description="Write FOLDER/report.md and PNG figures recomputed "
-                            "from FOLDER/results.jsonl.")
-    report.add_argument("folder", help="a bench's output folder")
-    report.add_argument("--overwrite", action="store_true")
-    return parser
 
 
 def package_version() -> str:

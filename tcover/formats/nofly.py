@@ -51,12 +51,14 @@ default fence further until it fits, and refuses a ``.plan`` whose fence does no
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import contourpy
 import numpy as np
 from matplotlib.path import Path
 from scipy.spatial import cKDTree
+
+from tcover.errors import InputError
 
 #: Level of the contour: just below 0, so that a saddle's centre (0) is on the flyable side.
 LEVEL = -1e-9
@@ -106,6 +108,54 @@ def fence_overflow(nofly: NoFly, firmware: str) -> str | None:
             return (f"ArduPilot (Copter on a Pixhawk) stores {FENCE_LIMITS['ardupilot']} bytes of "
                     "fence, 8 a vertex and 2 a polygon")
     return None
+
+
+#: Times the default fence tolerance is doubled, at most, to fit the autopilot's geofence.
+FENCE_DOUBLINGS = 6
+
+
+def fitted_nofly(problem, flights, *, firmware: str | None, tolerance: float | None) -> NoFly:
+    """The no-fly polygons of a plan's flights, simplified to ``tolerance`` metres (default:
+    one cell) and, for a ``firmware``'s geofence (``None``: no geofence to fit), fitted to it
+    (:func:`fence_overflow`): a default tolerance is doubled until the polygons fit (at most
+    :data:`FENCE_DOUBLINGS` times, while that still removes vertices).
+
+    Raises
+    ------
+    InputError
+        Naming ``fence_tolerance`` when the geofence cannot hold the polygons.
+    """
+    t = problem.terrain
+    mask = nofly_mask(problem)
+    nofly = nofly_polygons(t, mask, max(t.dx, t.dy) if tolerance is None else tolerance, flights)
+    why = None if firmware is None else fence_overflow(nofly, firmware)
+    if why is None:
+        return nofly
+    # a ring keeps three vertices: past that, no tolerance fits
+    floor = replace(nofly, polygons=tuple(p[:3] for p in nofly.polygons))
+    doublings = FENCE_DOUBLINGS if tolerance is None else 0
+    while doublings and fence_overflow(floor, firmware) is None:
+        doublings -= 1
+        wider = nofly_polygons(t, mask, 2 * nofly.tolerance, flights)
+        if wider.vertices >= nofly.vertices:
+            break
+        nofly = wider
+        why = fence_overflow(nofly, firmware)
+        if why is None:
+            return nofly
+    size = f"{nofly.vertices:,} vertices in {len(nofly.polygons):,} polygons"
+    if fence_overflow(floor, firmware) is not None:
+        raise InputError("fence_tolerance", f"the geofence's {len(nofly.polygons):,} no-fly "
+                         f"polygons need at least three vertices each ({size} simplified to "
+                         f"{nofly.tolerance:.4g} m), and {why}; export with --no-fence (or "
+                         "--format geojson for the no-fly map)")
+    if tolerance is not None:
+        raise InputError("fence_tolerance", f"the geofence needs {size} simplified to "
+                         f"{nofly.tolerance:.4g} m, and {why}; give a larger --fence-tolerance "
+                         "or --no-fence")
+    raise InputError("fence_tolerance", f"the geofence needs {size} even simplified to "
+                     f"{nofly.tolerance:.4g} m, and {why}; export with --no-fence (or --format "
+                     "geojson for the no-fly map)")
 
 
 def nofly_mask(problem) -> np.ndarray:
