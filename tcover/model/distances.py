@@ -412,6 +412,10 @@ class DistanceOracle:
         """``(k, 3)`` metre positions of the shortest hidden path from ``a`` to ``b``."""
         return self.graph.xyz[self.path(a, b)]
 
+    def _check_speeds(self) -> None:
+        if self.speeds is None:
+            raise ValueError("this oracle has no speeds (the instance has no fleet section)")
+
     def time(self, a: int, b: int) -> float:
         """Seconds of flight along :meth:`polyline` ``(a, b)`` (``inf`` across components).
 
@@ -420,8 +424,7 @@ class DistanceOracle:
         ValueError
             Without ``speeds``.
         """
-        if self.speeds is None:
-            raise ValueError("this oracle has no speeds (the instance has no fleet section)")
+        self._check_speeds()
         if not np.isfinite(self.distance(a, b)):
             return math.inf
         return float(segment_times(self.polyline(a, b), self.speeds).sum())
@@ -465,8 +468,7 @@ class DistanceOracle:
         ValueError
             Without ``speeds``.
         """
-        if self.speeds is None:
-            raise ValueError("this oracle has no speeds (the instance has no fleet section)")
+        self._check_speeds()
         source = int(source)
         if source not in self._site_times:
             deadline.current().check()

@@ -37,14 +37,19 @@ def _random_segments(rng, terrain, eye, count):
     return ends[:count], ends[count:]
 
 
+def _terrain_and_outpost_position(grid, seed):
+    """The drawn terrain, a generator seeded ``seed`` and an outpost position drawn on it."""
+    heights, x0, y0, dx, dy = grid
+    t = make_terrain(heights, dx, dy, x0, y0)
+    rng = np.random.default_rng(seed)
+    return t, rng, rng.uniform(t.x0, t.x1), rng.uniform(t.y0, t.y1)
+
+
 @settings(max_examples=40)
 @given(grid=height_grids(), seed=st.integers(0, 2**31), mast=st.floats(0, 15),
        reach=st.one_of(st.just(math.inf), st.floats(1, 30)))
 def test_the_kernel_and_the_reference_agree_on_random_terrains(grid, seed, mast, reach):
-    heights, x0, y0, dx, dy = grid
-    t = make_terrain(heights, dx, dy, x0, y0)
-    rng = np.random.default_rng(seed)
-    ox, oy = rng.uniform(t.x0, t.x1), rng.uniform(t.y0, t.y1)
+    t, rng, ox, oy = _terrain_and_outpost_position(grid, seed)
     eye = np.array([ox, oy, float(t.height_at(ox, oy)) + mast])
     a, b = _random_segments(rng, t, eye, 25)
     hidden_by_kernel = [outpost_hides_segment(t.los_heights, t.x0, t.y0, t.dx, t.dy, *eye, reach,
@@ -59,10 +64,7 @@ def test_the_kernel_and_the_reference_agree_on_random_terrains(grid, seed, mast,
 @given(grid=height_grids(), seed=st.integers(0, 2**31), mast=st.floats(0, 15),
        reach=st.one_of(st.just(math.inf), st.floats(1, 30)))
 def test_accepted_segments_are_hidden_at_2000_samples_per_cell(grid, seed, mast, reach):
-    heights, x0, y0, dx, dy = grid
-    t = make_terrain(heights, dx, dy, x0, y0)
-    rng = np.random.default_rng(seed)
-    ox, oy = rng.uniform(t.x0, t.x1), rng.uniform(t.y0, t.y1)
+    t, rng, ox, oy = _terrain_and_outpost_position(grid, seed)
     outposts = (Outpost(ox, oy, mast, None if math.isinf(reach) else reach),)
     flight = FlightSpec(clearance=0.0, max_agl=1e4, margin=0.25)
     exposure = compute_exposure(t, outposts, flight)
