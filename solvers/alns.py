@@ -25,9 +25,9 @@ them shorter while they keep seeing every coverable target.
 5. **Independent starts** (``starts``): the search runs that many times from the polished
    plan, each with its own random stream and the whole ``iterations``, and the best plan is
    kept (:func:`~solvers.alns_search.search.best_of_starts`).  A search that settles in a poor
-   basin tends to stay there however long it runs (s45-37-undulations-r80 with 5 UAVs: 10%
-   above ``milp``'s proven optimum at 2,000 and at 8,000 iterations from seed 0); another
-   stream from the same plan often does not.  Start 0 is the single search itself.
+   basin tends to stay there however long it runs; another stream from the same plan often
+   does not (the case that showed it: reports/solver_notes.md).  Start 0 is the single search
+   itself.
 
 Distances come from the model's oracle only, as rows from the viewpoints that enter a tour
 (:class:`~solvers.alns_search.model.DistanceRows`), never a matrix over all candidates.
@@ -108,9 +108,8 @@ class ALNSSolver:
         Param("end_worse", float, 0.0001, "the same at the end of the budget", 0.0, 1.0),
         Param("ruin", float, 0.2, "largest share of the viewpoints one ruin removes", 0.0, 1.0),
         Param("ruin_max", int, 12, "and at most this many", 1, 100_000),
-        # 6, not 3: plans of 15 viewpoints (suite45's) then lose up to 40% in one ruin, as
-        # ALNS for routing draws (Ropke & Pisinger 2006); measured on 20 generated terrains
-        # not in the repository, 3 better and 1 worse of 80 cases, means 0.0-0.4% shorter.
+        # 6, not 3: plans of 15 viewpoints then lose up to 40% in one ruin, as ALNS for
+        # routing draws (Ropke & Pisinger 2006); how 6 compared with 3: reports/solver_notes.md.
         Param("ruin_min", int, 6, "but up to this many on small plans", 1, 100_000),
         Param("k", int, 8, "nearest tour viewpoints a merge pairs a viewpoint with", 1, 100_000),
         Param("noise", float, 0.1, "relative noise on the recreate scores", 0.0, 1.0),
@@ -131,6 +130,17 @@ class ALNSSolver:
 
 
 class _Run:
+    """One solve without mission rules (module docstring); :class:`_MissionRun` reuses its
+    initial plans, clocks and fallback.
+
+    Parameters
+    ----------
+    problem, uavs, params, seed
+        As :meth:`ALNSSolver.solve` gets them (``params`` resolved).
+    clock
+        The solve's :class:`~tcover.deadline.Deadline` (active).
+    """
+
     def __init__(self, problem, uavs, params, seed, clock):
         self.problem = problem
         self.uavs = uavs
@@ -139,7 +149,9 @@ class _Run:
         self.clock = clock
         self.stats: dict[str, Any] = {}
 
-    def _initial_results(self) -> dict[str, SolverResult]:
+    def initial_results(self) -> dict[str, SolverResult]:
+        """The initial plans ``init`` asks for, by solver name, each within its share of the
+        time limit (module docstring)."""
         which = self.params["init"]
         names = ["pdv", "decoupled-a"] if which == "best" else [which]
         out = {}
@@ -178,12 +190,21 @@ class _Run:
         the answer is ``time_limit`` like that of a search the clock stopped."""
         return polish_cut or any(r.status == "time_limit" for r in inits.values())
 
+    def capped(self, inits: dict[str, SolverResult], polish_cut: bool) -> bool:
+        """Whether a clock capped the solve (the search, the limit or the start); if so,
+        ``statistics.stopped_by`` says ``time_limit``."""
+        capped = self.stats["stopped_by"] == "time_limit" or self.clock.expired() or \
+            self.start_cut(inits, polish_cut)
+        if capped:
+            self.stats["stopped_by"] = "time_limit"
+        return capped
+
     def run(self) -> SolverResult:
         fleet = self.problem.instance.fleet
         if fleet is not None and (fleet.limited or fleet.objective == "makespan"):
             return _MissionRun(self).run()
         start = time.perf_counter()
-        inits = self._initial_results()
+        inits = self.initial_results()
         init_seconds = time.perf_counter() - start
         self.stats.update(init_seconds=init_seconds,
                           init_status={k: r.status for k, r in inits.items()})
@@ -192,65 +213,78 @@ class _Run:
                                 statistics=self.stats)
         try:
             model = SearchModel.from_problem(self.problem, self.uavs)
-            plans = {}
-            for name, result in inits.items():
-                plan = Plan(model, [model.local(r) for r in result.routes])
-                plans[name] = plan
+            plans = {name: Plan(model, [model.local(r) for r in result.routes])
+                     for name, result in inits.items()}
         except DeadlineExpired:
-            return self._fallback(inits, "the deadline, building the search model")
+            return self.fallback(inits, "the deadline, building the search model")
         feasible = {k: p for k, p in plans.items() if p.feasible()}
         if not feasible:
             # the initial plans were cut short (or cannot see everything): the best of them
-            return self._fallback(inits, "no complete initial plan")
+            return self.fallback(inits, "no complete initial plan")
         self.stats["init_lengths"] = {k: plans[k].cost() for k in plans}
+        plan, result, polish_cut = self._polish_and_search(feasible, start)
+        routes = [model.orig[np.asarray(r, dtype=np.int64)].tolist() for r in plan.routes()]
+        if result is not None:
+            self.stats.update(search_statistics(result, init_seconds))
+        else:
+            self.stats.update(iterations=0, stopped_by="time_limit")
+        self.stats.update(length=plan.cost(), distance_rows=model.rows.count - 2 * model.m)
+        capped = self.capped(inits, polish_cut)
+        return SolverResult(routes, "time_limit" if capped else "feasible",
+                            statistics=self.stats)
+
+    def _polish_and_search(self, feasible: dict[str, Plan], started: float):
+        """Polish the complete initial plans, then search from the shortest.
+
+        Returns
+        -------
+        plan, result, polish_cut
+            The plan to answer with (the search's best; when the deadline struck in the
+            polish, the shortest complete plan as it stands), the search's
+            :class:`~solvers.alns_search.search.SearchResult` (``None`` without a search), and
+            whether the polish's descent was cut by its clock.
+        """
         polish_cut = False
         try:
-            for plan in feasible.values():
-                plan.drop_redundant()
-                plan.activate_all()
-                plan.improve()
-            self.stats["polished_lengths"] = {k: p.cost() for k, p in feasible.items()}
-            name = min(feasible, key=lambda k: (feasible[k].cost(), list(INITS).index(k)))
-            plan = feasible[name]
-            self.stats["init"] = name
+            plan = self._polished_best(feasible)
             search_clock = self.clock.within(self.params["max_seconds"])
-            polish = self.polish_clock(search_clock)
-            snap = plan.snapshot()
-            try:
-                self.stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
-                                                                deadline=polish)
-            except DeadlineExpired:
-                plan.restore(snap)
-            polish_cut = polish.expired()  # the descent returns when its deadline passes
+            polish_cut = self._exchange_polish(plan, search_clock)
             self.stats["init_polished_length"] = plan.cost()
             settings = search_settings(self.params)
             self.clock.note("alns: search")
             result = best_of_starts(
                 plan, int(self.params["starts"]), self.seed, search_clock,
-                lambda p, rng: search(p, settings, rng, search_clock, started=start),
+                lambda p, rng: search(p, settings, rng, search_clock, started=started),
                 lambda a, b: a < b - EPS)
         except DeadlineExpired:  # in the polish: the best complete plan as it stands
-            plan = min(feasible.values(), key=lambda p: p.cost())
-            result = None
-        routes = [model.orig[np.asarray(r, dtype=np.int64)].tolist() for r in plan.routes()]
-        stats = self.stats
-        if result is not None:
-            stats.update(iterations=result.iterations, stopped_by=result.stopped_by,
-                         accepted=result.accepted, operators=result.operators,
-                         exchanges=result.exchanges, trajectory=result.trajectory,
-                         trajectory_seconds=result.trajectory_seconds,
-                         search_seconds=result.seconds - init_seconds,
-                         starts=result.starts, best_start=result.winner)
-        else:
-            stats.update(iterations=0, stopped_by="time_limit")
-        stats.update(length=plan.cost(), distance_rows=model.rows.count - 2 * model.m)
-        capped = stats["stopped_by"] == "time_limit" or self.clock.expired() or \
-            self.start_cut(inits, polish_cut)
-        if capped:
-            stats["stopped_by"] = "time_limit"
-        return SolverResult(routes, "time_limit" if capped else "feasible", statistics=stats)
+            return min(feasible.values(), key=lambda p: p.cost()), None, polish_cut
+        return plan, result, polish_cut
 
-    def _fallback(self, inits: dict[str, SolverResult], why: str) -> SolverResult:
+    def _polished_best(self, feasible: dict[str, Plan]) -> Plan:
+        """Every complete initial plan without its redundant viewpoints and improved by the
+        local search over its whole tour; the shortest (``pdv`` on a tie)."""
+        for plan in feasible.values():
+            plan.drop_redundant()
+            plan.activate_all()
+            plan.improve()
+        self.stats["polished_lengths"] = {k: p.cost() for k, p in feasible.items()}
+        name = min(feasible, key=lambda k: (feasible[k].cost(), list(INITS).index(k)))
+        self.stats["init"] = name
+        return feasible[name]
+
+    def _exchange_polish(self, plan: Plan, search_clock: Deadline) -> bool:
+        """The set-exchange descent on the start plan within :meth:`polish_clock`; a
+        descent the deadline interrupts is undone.  Returns whether its clock cut it."""
+        polish = self.polish_clock(search_clock)
+        snap = plan.snapshot()
+        try:
+            self.stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
+                                                            deadline=polish)
+        except DeadlineExpired:
+            plan.restore(snap)
+        return polish.expired()  # the descent returns when its deadline passes
+
+    def fallback(self, inits: dict[str, SolverResult], why: str) -> SolverResult:
         """The best initial plan as it is (status ``time_limit`` when a limit cut it)."""
         name = "pdv" if "pdv" in inits else next(iter(inits))
         result = inits[name]
@@ -286,6 +320,7 @@ class _MissionRun:
         self.clock, self.seed, self.stats = run.clock, run.seed, run.stats
 
     def _seen(self, routes) -> np.ndarray:
+        """The coverable targets the viewpoints of ``routes`` see (a boolean mask)."""
         coverage = self.problem.coverage_for(self.uavs)
         visited = np.unique(np.concatenate([np.asarray(r, dtype=np.int64) for r in routes]
                                            or [np.zeros(0, dtype=np.int64)]))
@@ -312,7 +347,7 @@ class _MissionRun:
 
     def run(self) -> SolverResult:
         start = time.perf_counter()
-        inits = self.run_._initial_results()
+        inits = self.run_.initial_results()
         init_seconds = time.perf_counter() - start
         stats = self.stats
         stats.update(init_seconds=init_seconds, init_status={k: r.status for k, r in inits.items()},
@@ -320,93 +355,35 @@ class _MissionRun:
         if not inits:
             return SolverResult([[] for _ in range(self.uavs)], "time_limit", statistics=stats)
         coverable = int(self.problem.coverage_for(self.uavs).coverable.sum())
-        judged = {}
         try:
-            probe = Missions(self.problem, SearchModel.from_problem(self.problem, self.uavs))
-            for name, result in inits.items():
-                own = result.sorties if result.sorties is not None else \
-                    [[r] for r in result.routes]
-                seen = self._seen(result.routes)
-                key = probe.exact_key(own)
-                if key is not None:
-                    judged[name] = (int(seen.sum()), key, own, seen)
+            judged = self._judge(inits)
         except DeadlineExpired:
-            return self.run_._fallback(inits, "the deadline, judging the initial plans")
+            return self.run_.fallback(inits, "the deadline, judging the initial plans")
         if not judged:
-            return self.run_._fallback(inits, "no initial plan within the limits")
+            return self.run_.fallback(inits, "no initial plan within the limits")
         order = list(INITS)
-        ref = min(judged, key=lambda k: (-judged[k][0], judged[k][1], order.index(k)))
+        ranked = sorted(judged, key=lambda k: (-judged[k][0], judged[k][1], order.index(k)))
+        ref = ranked[0]
         n_seen, best_key, best_sorties, seen = judged[ref]
-        complete = n_seen == coverable
         stats.update(init_keys={k: list(v[1]) for k, v in judged.items()},
                      init_seen={k: v[0] for k, v in judged.items()}, init=ref)
         # The plan to beat, as problem candidates per UAV per sortie.
         incumbent = (best_key, [[list(map(int, s)) for s in uav] for uav in best_sorties])
         try:
             model = SearchModel.from_problem(self.problem, self.uavs,
-                                             keep=None if complete else seen)
+                                             keep=None if n_seen == coverable else seen)
             missions = Missions(self.problem, model)
-            starts = []
-            for name in sorted(judged, key=lambda k: (-judged[k][0], judged[k][1],
-                                                       order.index(k))):
-                if judged[name][0] < n_seen:
-                    continue
-                plan = Plan(model, [model.local(r) for r in inits[name].routes])
-                if not plan.feasible():
-                    continue
-                got = missions.evaluate(plan.routes())
-                if got is None:
-                    continue
-                key = got[0]
-                for step in ("drop", "improve"):
-                    snap = plan.snapshot()
-                    if step == "drop":
-                        plan.drop_redundant()
-                    else:
-                        plan.activate_all()
-                        plan.improve()
-                    after = missions.evaluate(plan.routes())
-                    if after is None or lex_less(key, after[0]):
-                        plan.restore(snap)
-                    else:
-                        key = after[0]
-                starts.append((key, order.index(name), name, plan))
+            starts = [self._polished_start(inits, name, model, missions)
+                      for name in ranked if judged[name][0] >= n_seen]
+            starts = [s for s in starts if s is not None]
         except DeadlineExpired:
             starts = []
             missions = None
-        plan = None
+        result, polish_cut = None, False
         if starts:
             key, _, name, plan = min(starts, key=lambda s: (s[0], s[1]))
             stats["search_start"] = name
-        result, polish_cut = None, False
-        if plan is not None:
-            try:
-                search_clock = self.clock.within(self.params["max_seconds"])
-                polish = self.run_.polish_clock(search_clock)
-                snap = plan.snapshot()
-                try:
-                    stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
-                                                               deadline=polish)
-                    polish_cut = polish.expired()
-                    after = missions.evaluate(plan.routes())
-                    if after is None or lex_less(key, after[0]):
-                        plan.restore(snap)
-                    else:
-                        key = after[0]
-                except DeadlineExpired:
-                    plan.restore(snap)
-                confirmed = self._exact(missions, plan)
-                if confirmed is not None:
-                    self.clock.note("alns: search")
-                    settings = search_settings(self.params)
-                    result = best_of_starts(
-                        plan, int(self.params["starts"]), self.seed, search_clock,
-                        lambda p, rng: search_missions(
-                            p, missions, settings, rng, search_clock, confirmed,
-                            lambda q: self._exact(missions, q), started=start),
-                        lex_less)
-            except DeadlineExpired:
-                result = None
+            result, polish_cut = self._search(plan, key, missions, start)
             if result is not None:
                 final = self._exact(missions, plan)  # the search's best, flown once more
                 if final is not None and lex_less(final, incumbent[0]):
@@ -414,14 +391,7 @@ class _MissionRun:
                     stats["improved_on_init"] = True
         stats["improved_on_init"] = stats.get("improved_on_init", False)
         if result is not None:
-            stats.update(iterations=result.iterations, stopped_by=result.stopped_by,
-                         accepted=result.accepted, operators=result.operators,
-                         exchanges=result.exchanges, trajectory=result.trajectory,
-                         trajectory_seconds=result.trajectory_seconds,
-                         search_seconds=result.seconds - init_seconds,
-                         rejected_by_limits=result.rejected_limits,
-                         balance_moves=result.balanced, starts=result.starts,
-                         best_start=result.winner)
+            stats.update(search_statistics(result, init_seconds, missions=True))
         else:
             stats.update(iterations=0, stopped_by="time_limit" if self.clock.expired()
                          else "no search")
@@ -434,14 +404,83 @@ class _MissionRun:
                      missions.by_time else key[0])
         flat = [[k for s in uav for k in s] for uav in sorties]
         complete = bool(self._seen(flat).sum() == coverable)
-        capped = stats["stopped_by"] == "time_limit" or self.clock.expired() or \
-            self.run_.start_cut(inits, polish_cut)
-        if capped:
-            stats["stopped_by"] = "time_limit"
+        capped = self.run_.capped(inits, polish_cut)
         return self._result(sorties, capped, complete, stats)
 
+    def _judge(self, inits: dict[str, SolverResult]) -> dict[str, tuple]:
+        """The initial plans whose own sorties the library flies within the limits, by name:
+        ``(targets seen, mission key, sorties, seen mask)``."""
+        judged = {}
+        probe = Missions(self.problem, SearchModel.from_problem(self.problem, self.uavs))
+        for name, result in inits.items():
+            own = result.sorties if result.sorties is not None else \
+                [[r] for r in result.routes]
+            seen = self._seen(result.routes)
+            key = probe.exact_key(own)
+            if key is not None:
+                judged[name] = (int(seen.sum()), key, own, seen)
+        return judged
+
+    def _polished_start(self, inits: dict[str, SolverResult], name: str, model: SearchModel,
+                        missions: Missions):
+        """Initial plan ``name`` on the giant tour, its redundant viewpoints dropped and then
+        the local search run over its whole tour, each step kept only if its sorties are no
+        worse: ``(key, rank of name, name, plan)``, or ``None`` when it fits no split."""
+        plan = Plan(model, [model.local(r) for r in inits[name].routes])
+        if not plan.feasible():
+            return None
+        got = missions.evaluate(plan.routes())
+        if got is None:
+            return None
+        key = got[0]
+        snap = plan.snapshot()
+        plan.drop_redundant()
+        key = _no_worse(plan, key, missions, snap)
+        snap = plan.snapshot()
+        plan.activate_all()
+        plan.improve()
+        key = _no_worse(plan, key, missions, snap)
+        return key, list(INITS).index(name), name, plan
+
+    def _search(self, plan: Plan, key: tuple, missions: Missions, started: float):
+        """The set-exchange descent (kept if no worse) and the search from ``plan``.
+
+        Returns
+        -------
+        result, polish_cut
+            The search's :class:`~solvers.alns_search.search.SearchResult` (``None`` when the
+            deadline struck or the library did not confirm the start), and whether the
+            descent was cut by its clock.
+        """
+        polish_cut = False
+        try:
+            search_clock = self.clock.within(self.params["max_seconds"])
+            polish = self.run_.polish_clock(search_clock)
+            snap = plan.snapshot()
+            try:
+                self.stats["init_exchanges"] = exchange_descent(plan, k=self.params["k"],
+                                                                deadline=polish)
+                polish_cut = polish.expired()
+                _no_worse(plan, key, missions, snap)
+            except DeadlineExpired:
+                plan.restore(snap)
+            confirmed = self._exact(missions, plan)
+            if confirmed is None:
+                return None, polish_cut
+            self.clock.note("alns: search")
+            settings = search_settings(self.params)
+            return best_of_starts(
+                plan, int(self.params["starts"]), self.seed, search_clock,
+                lambda p, rng: search_missions(
+                    p, missions, settings, rng, search_clock, confirmed,
+                    lambda q: self._exact(missions, q), started=started),
+                lex_less), polish_cut
+        except DeadlineExpired:
+            return None, polish_cut
+
     @staticmethod
-    def _sorties(missions: Missions, plan: Plan) -> list[list[list[int]]]:
+    def _sorties(missions: Missions, plan: Plan) -> list[list[list[int]]] | None:
+        """The plan's sorties as problem candidates per UAV (``None``: it fits no split)."""
         got = missions.evaluate(plan.routes())
         if got is None:
             return None
@@ -449,8 +488,35 @@ class _MissionRun:
         return [[[int(orig[k]) for k in s] for s in uav] for uav in got[1]]
 
     def _exact(self, missions: Missions, plan: Plan):
+        """The plan's mission key as the library flies its sorties (``None``: they break a
+        limit or fit no split)."""
         sorties = self._sorties(missions, plan)
         return None if sorties is None else missions.exact_key(sorties)
+
+
+def _no_worse(plan: Plan, key: tuple, missions: Missions, snap) -> tuple:
+    """Keep the plan's change since ``snap`` if its sorties still fit a split and their key is
+    no worse than ``key``, else restore ``snap``; returns the plan's key."""
+    after = missions.evaluate(plan.routes())
+    if after is None or lex_less(key, after[0]):
+        plan.restore(snap)
+        return key
+    return after[0]
+
+
+def search_statistics(result, init_seconds: float, missions: bool = False) -> dict:
+    """The statistics of a search (:class:`~solvers.alns_search.search.SearchResult`);
+    ``init_seconds`` is what the initial plans took; ``missions`` adds the mission rules'
+    figures."""
+    stats = dict(iterations=result.iterations, stopped_by=result.stopped_by,
+                 accepted=result.accepted, operators=result.operators,
+                 exchanges=result.exchanges, trajectory=result.trajectory,
+                 trajectory_seconds=result.trajectory_seconds,
+                 search_seconds=result.seconds - init_seconds)
+    if missions:
+        stats.update(rejected_by_limits=result.rejected_limits, balance_moves=result.balanced)
+    stats.update(starts=result.starts, best_start=result.winner)
+    return stats
 
 
 def search_settings(params: dict) -> Settings:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import time
 
 import numpy as np
 import pytest
@@ -26,9 +27,12 @@ from solvers.alns_search.operators import exchange_descent, try_exchange
 from solvers.alns_search.plan import Infeasible, Plan
 from solvers.alns_search.search import start_rng
 from solvers.alns_search.state import CoverageState, recount
+from solvers.decoupled_a import DecoupledASolver
+from tcover import deadline
 from tcover.errors import InputError
 from tcover.formats.instance import read_instance
 from tcover.formats.solution import format_solution
+from tcover.model.coverage import coverable_by
 from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.verify import verify_solution
@@ -115,8 +119,6 @@ def test_two_partial_views_see_a_target_only_more_than_120_degrees_apart():
 
 
 def test_the_counts_match_the_library_coverage_on_a_cone_instance():
-    from tcover.model.coverage import coverable_by
-
     problem = build(instances.NAMED["cones"]())
     model = SearchModel.from_problem(problem, problem.uavs)
     cov = CoverageState(model.views, model.opposite_deg)
@@ -554,11 +556,6 @@ def test_a_time_limit_leaves_the_search_its_share(monkeypatch):
     """The second initial plan gets at most half of what the limit leaves, the search the
     rest: here decoupled-a takes all the time it is given (it waits for its deadline, as on a
     real DEM under load) and the search still runs (reports/limits.md measures jacksboro)."""
-    import time
-
-    from solvers.decoupled_a import DecoupledASolver
-    from tcover import deadline
-
     real = DecoupledASolver.solve
 
     def all_it_is_given(self, problem, uavs, params, seed, time_limit):
@@ -591,12 +588,12 @@ def test_a_limit_that_does_not_strike_changes_nothing():
     assert _text(capped) == _text(free)
 
 
-@pytest.mark.parametrize("given, key", [(["init=greedy"], "--param init"),
-                                        (["iterations=-1"], "--param iterations"),
-                                        (["accept=tabu"], "--param accept"),
-                                        (["ruin=1.5"], "--param ruin"),
-                                        (["k=0"], "--param k"),
-                                        (["starts=0"], "--param starts")])
+@pytest.mark.parametrize("given, key", [(["init=greedy"], "param init"),
+                                        (["iterations=-1"], "param iterations"),
+                                        (["accept=tabu"], "param accept"),
+                                        (["ruin=1.5"], "param ruin"),
+                                        (["k=0"], "param k"),
+                                        (["starts=0"], "param starts")])
 def test_parameters_are_range_checked(given, key):
     problem = build(instances.NAMED["small-hills-25"]())
     with pytest.raises(InputError, match=key):

@@ -14,6 +14,9 @@ from test_pdv_fleet import FLEETS, KNIGHT, UP_DOWN, _random_fleet_instance, line
 from conftest import build
 from solvers.alns_search import missions as alns_missions
 from solvers.alns_search.kernels import split_kernel
+from solvers.alns_search.missions import Missions, balance
+from solvers.alns_search.model import SearchModel
+from solvers.alns_search.plan import Plan
 from tcover.errors import InputError
 from tcover.formats.solution import format_solution
 from tcover.model import distances
@@ -112,10 +115,6 @@ def test_makespan_moves_work_off_the_uav_that_lands_last():
     fleet = {"launch": [150, 10], "return": True, "objective": "makespan",
              "speed": {"cruise": 10, "climb": 2, "descent": 2, "capture": 10}}
     problem = build(line(fleet, uavs=2))
-    from solvers.alns_search.missions import Missions, balance
-    from solvers.alns_search.model import SearchModel
-    from solvers.alns_search.plan import Plan
-
     model = SearchModel.from_problem(problem, 2)
     plan = Plan(model, [model.local([0, 1, 2, 3]), []])
     m = Missions(problem, model)

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
 
 import instances
-from conftest import build
-from solvers.decoupled_a import chain_routes, route_guards
+from conftest import build, instance_dict
+from solvers.decoupled_a import DecoupledASolver
+from solvers.decoupled_a.paths import chain_routes, route_guards
 from solvers.guards import greedy_guards
+from tcover.errors import InputError
+from tcover.formats.instance import parse_instance
+from tcover.solve import solve
+from tcover.solver import resolve_params
+from tcover.verify import verify_solution
 
 
 def _path(order, d):
@@ -95,12 +102,6 @@ def test_chain_routes_give_one_route_per_component_when_routing_has_no_time():
 
 
 def _solve_verified(data, uavs=None, **params):
-    import json
-
-    from tcover.formats.instance import parse_instance
-    from tcover.solve import solve
-    from tcover.verify import verify_solution
-
     problem = build(data) if uavs is None else build(data, uavs=uavs)
     solution = solve(problem, "decoupled-a", uavs=uavs, params={"solutions": 60, **params},
                      time_limit=60)
@@ -112,10 +113,6 @@ def _solve_verified(data, uavs=None, **params):
 
 
 def test_guards_parameter_is_a_checked_choice_defaulting_to_greedy():
-    from solvers.decoupled_a import DecoupledASolver
-    from tcover.errors import InputError
-    from tcover.solver import resolve_params
-
     solver = DecoupledASolver()
     assert resolve_params(solver)["guards"] == "greedy"
     assert resolve_params(solver, ["guards=exact"])["guards"] == "exact"
@@ -142,8 +139,6 @@ def test_exact_guards_plan_verifies_with_no_more_guards_than_greedy(name):
 
 
 def test_default_guards_give_the_same_plan_as_before():
-    from solvers.decoupled_a import DecoupledASolver
-
     problem = build(instances.cones())
     a = DecoupledASolver().solve(problem, 2, {"solutions": 60, "max_seconds": 10.0}, 0, None)
     b = DecoupledASolver().solve(problem, 2, {"solutions": 60, "max_seconds": 10.0,
@@ -157,8 +152,6 @@ def test_default_guards_give_the_same_plan_as_before():
 
 
 def test_exact_guards_on_a_fleet_instance_verify():
-    from conftest import instance_dict
-
     data = instance_dict(name="strip", terrain={"heights": np.zeros((3, 41)).tolist(),
                                                 "cell_size": 10},
                          outposts=[], uavs=2, flight={"clearance": 5, "max_agl": 20,

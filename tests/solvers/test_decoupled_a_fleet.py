@@ -10,18 +10,21 @@ from __future__ import annotations
 import functools
 import itertools
 import json
+import time
 
 import numpy as np
 import pytest
 
 import instances
 from conftest import build, instance_dict
-from solvers import decoupled_a as da
+from solvers.decoupled_a.fleet_model import fleet_model
+from solvers.decoupled_a.fleet_network import build_network, decode_routes
+from solvers.decoupled_a.fleet_routing import greedy_fleet, route_fleet
 from solvers.guards import greedy_guards
 from tcover.formats.instance import parse_instance
 from tcover.formats.solution import format_solution
 from tcover.model import distances
-from tcover.model.missions import mission_plan, reachable_candidates
+from tcover.model.missions import mission_plan, reachable_candidates, single_sortie_reach
 from tcover.solve import solve
 from tcover.verify import verify_solution
 
@@ -162,8 +165,6 @@ def _random_data(seed: int) -> dict:
 @functools.cache
 def _longest_single_sortie(seed: int, launch: bool, back: bool) -> tuple[float, float]:
     """The longest one-viewpoint sortie's length and time (the limits are set from them)."""
-    from tcover.model.missions import single_sortie_reach
-
     probe = build(_random_data(seed) | {"fleet": _random_fleet_keys(seed, launch, back)})
     start = None if probe.start_nodes is None else int(probe.start_nodes[0])
     length, seconds = single_sortie_reach(probe, start)
@@ -226,10 +227,10 @@ def test_the_model_times_bound_the_library_times_from_above():
     cov = problem.coverage
     guards, _ = greedy_guards(problem, cov.coverable,
                               np.isin(problem.candidates.component, cov.active_components))
-    model = da.fleet_model(problem, guards, problem.uavs)
-    net = da._network(model)
-    routes, _ = da.route_fleet(model, net, solutions=30, initial=da.greedy_fleet(model, net))
-    sorties = da._decode(model, net, problem.uavs, routes)
+    model = fleet_model(problem, guards, problem.uavs)
+    net = build_network(model)
+    routes, _ = route_fleet(model, net, solutions=30, initial=greedy_fleet(model, net))
+    sorties = decode_routes(model, net, problem.uavs, routes)
     checked = 0
     for v, route in enumerate(routes):
         nodes = [net.start[v], *route, net.end[v]]
@@ -289,9 +290,9 @@ def test_greedy_sorties_keep_every_limit():
     problem = build(data)
     cov = problem.coverage
     guards, _ = greedy_guards(problem, cov.coverable, np.ones(problem.candidates.count, bool))
-    model = da.fleet_model(problem, guards, 1)
-    net = da._network(model)
-    sorties = da._decode(model, net, 1, da.greedy_fleet(model, net))
+    model = fleet_model(problem, guards, 1)
+    net = build_network(model)
+    sorties = decode_routes(model, net, 1, greedy_fleet(model, net))
     plan = mission_plan(problem, sorties[0], int(problem.start_nodes[0]))
     assert 2 <= len(plan.sorties) <= 3
     assert all(s.flight_time_s <= 200.0 for s in plan.sorties)
@@ -310,8 +311,6 @@ def test_a_deadline_gives_a_plan_within_the_limits(limit, monkeypatch):
         @staticmethod
         def dijkstra(*args, indices, limit=None, **kwargs):
             if limit is None:
-                import time
-
                 time.sleep(0.05 * np.size(indices))
             return real(*args, indices=indices, limit=np.inf if limit is None else limit,
                         **kwargs)

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 import instances
 from conftest import build, instance_dict
-from solvers.pdv import FREE, PDVSolver, Route
+from solvers.pdv import PDVSolver
+from solvers.pdv.route import FREE, Route
 from tcover.formats.instance import parse_instance
 from tcover.model.coverage import SeenTracker, coverable_by
 from tcover.model.visibility import NORMAL_VIEW, PARTIAL_VIEW, view_reference, views_opposite
