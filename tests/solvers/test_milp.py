@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import time
 
+import highspy
 import numpy as np
 import pytest
 
 import instances
 from conftest import build
-from solvers.milp import cover_data
+from solvers.highs import quiet_highs
+from solvers.milp.cuts import cycles_without_ends
+from solvers.milp.highs_run import HighsRun
+from solvers.milp.model import build_model, cover_data
+from solvers.milp.routes import routes_of, values_of
+from tcover.errors import InputError
 from tcover.solve import solve
 from tcover.verify import verify_solution
 from tiny import TINY, exhaustive_optimum, flow_optimum
@@ -115,8 +121,6 @@ def test_the_first_incumbent_is_the_shortest_heuristic_plan_alns_included():
 
 def test_cycles_no_path_reaches_are_repaired_into_paths():
     """A timed-out incumbent may hold subtours: they are cut open and joined to the paths."""
-    from solvers.milp import build_model, cycles_without_ends, routes_of, values_of
-
     problem = build(instances.small_hills(), uavs=1)
     data = cover_data(problem, 1)
     model = build_model(data, 1, None, None)
@@ -159,11 +163,6 @@ def test_highs_time_limits_count_from_its_own_run_clock():
     one ``Highs``: a limit of only the time left stopped the root cut loop's re-solves early
     ("Time limit reached" with most of a 60 s limit left).  The limit set is the run clock so
     far plus what the deadline leaves."""
-    import highspy
-
-    from solvers.highs import quiet_highs
-    from solvers.milp import _MILPRun
-
     h = quiet_highs()
     h.addVars(2, np.zeros(2), np.full(2, 10.0))
     h.changeColsCost(2, np.arange(2, dtype=np.int32), np.ones(2))
@@ -171,9 +170,15 @@ def test_highs_time_limits_count_from_its_own_run_clock():
     while h.getRunTime() < 0.2:  # re-solves until the run clock shows (a few thousand)
         h.run()
     ran = h.getRunTime()
-    run = _MILPRun(None, 1, {}, 0, 30.0)
+    run = HighsRun(None, 1, {}, 0, 30.0)
     run._limit_highs(h)
     limit = h.getOptionValue("time_limit")[1]
     assert ran + 29.9 < limit <= ran + 30.0  # the time left alone would be at most 30
     h.run()
     assert h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+
+
+def test_a_model_larger_than_max_viewpoints_is_refused_naming_the_parameter(demo_problem):
+    with pytest.raises(InputError, match=r"^param max_viewpoints: milp: \d+ viewpoints are more "
+                       r"than 5 \(use a coarser"):
+        solve(demo_problem, "milp", params={"max_viewpoints": 5})
