@@ -26,8 +26,8 @@ import time
 from pathlib import Path
 
 from tcover.formats.files import write_text_atomic
+from tcover.formats.fleet import Fleet
 from tcover.formats.instance import read_instance
-from tcover.model.fleet import Fleet
 from tcover.model.problem import build_problem
 from tcover.registry import get_solver, solver_names
 from tcover.solve import needed_capabilities, solve

@@ -210,7 +210,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
     reference (module docstring; the caller checks that ``amsl`` has a ``datum``).  For
     ``terrain`` the waypoints are :func:`tcover.formats.terrain_frame.follow_flight`'s, and
     length and flight time (with the fleet's ``speed``, a
-    :class:`~tcover.model.fleet.Speeds`) the flown path's; :func:`check_terrain_missions`
+    :class:`~tcover.formats.fleet.Speeds`) the flown path's; :func:`check_terrain_missions`
     checks them."""
     if altitude not in ALTITUDES:
         raise InputError("altitude", f"must be one of {', '.join(ALTITUDES)}, not {altitude!r}")

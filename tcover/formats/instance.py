@@ -21,8 +21,8 @@ import numpy as np
 
 from tcover.errors import InputError
 from tcover.formats.files import read_regular_bytes, write_text_atomic
+from tcover.formats.fleet import Fleet, fleet_to_dict, parse_fleet
 from tcover.formats.validate import check_keys, integer, join_key, load_json, number, pair, type_name
-from tcover.model.fleet import Fleet, fleet_to_dict, parse_fleet
 
 FORMAT = "tcover-instance/1"
 FAMILIES = ("hills", "valleys", "ridges", "flat", "undulations", "mixed")

@@ -311,7 +311,7 @@ def _arc(h: float, e1: float, e2: float, lo: float, hi: float) -> float:
 def followed_cost(terrain, flight: np.ndarray, followed: Followed, speed=None
                   ) -> tuple[float, float]:
     """Length (m) and time in the air (s; ``speed`` a fleet's
-    :class:`~tcover.model.fleet.Speeds`, else 0) of the terrain-following flight of
+    :class:`~tcover.formats.fleet.Speeds`, else 0) of the terrain-following flight of
     ``followed``, take-off and landing excluded: the curve's exact arc length, and the fleet's
     time model (:func:`tcover.model.fleet.segment_times`: the slower of the horizontal leg at
     cruise speed and the vertical one at the climb or descent rate) applied to each piece on

@@ -56,7 +56,8 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from tcover import deadline
-from tcover.model.fleet import Speeds, segment_times
+from tcover.formats.fleet import Speeds
+from tcover.model.fleet import segment_times
 from tcover.model.flight import FlightGraph
 
 #: Default memory budget of the full-row cache, bytes.

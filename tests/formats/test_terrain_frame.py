@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from conftest import ROOT
 from tcover.cli import main
+from tcover.formats.fleet import Speeds
 from tcover.formats.instance import read_instance
 from tcover.formats.simplify import simplify_solution
 from tcover.formats.solution import read_solution
@@ -27,7 +28,7 @@ from tcover.formats.terrain_frame import (
     followed_cost,
 )
 from tcover.harness.audit import audit_segments
-from tcover.model.fleet import Speeds, segment_times
+from tcover.model.fleet import segment_times
 from tcover.model.hidden import raise_for
 from tcover.model.los import segment_blocked_reference
 from tcover.model.problem import build_problem

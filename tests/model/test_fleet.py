@@ -10,9 +10,10 @@ import pytest
 
 from conftest import build, instance_dict
 from tcover.errors import InputError
+from tcover.formats.fleet import Speeds, parse_fleet
 from tcover.formats.instance import format_instance, parse_instance
 from tcover.formats.solution import format_solution, parse_solution
-from tcover.model.fleet import Speeds, parse_fleet, segment_times, sortie_time
+from tcover.model.fleet import segment_times, sortie_time
 from tcover.solve import make_solution, solve
 from tcover.solver import SolverResult
 from tcover.verify import verify_solution
