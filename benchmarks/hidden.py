@@ -20,7 +20,7 @@ script with ``--no-audit --json old.json`` and ``PYTHONPATH`` pointing at that c
 runs ``tcover solve --solver pdv -o`` and ``tcover export --format waypoints --altitude terrain
 --firmware ardupilot``, with and without ``--simplify``, reads the written ``.waypoints`` back,
 and checks the path ArduPilot flies through them over the DEM (the height above the bilinear
-terrain interpolated along each leg, :mod:`tcover.formats.terrain_frame`): exactly, by the plain
+terrain interpolated along each leg, :mod:`tcover.planner.terrain_frame`): exactly, by the plain
 references (:func:`tcover.model.hidden.exposed_parameter_reference` raised by the margin, and
 :func:`tcover.model.hidden.corridor_violation_reference`) on the straight pieces of the flown
 path's upper envelope, and by sampling it ``--per-cell`` times per cell side with each
@@ -107,12 +107,12 @@ def exact_flown(problem, verified: np.ndarray, followed) -> dict:
     """The flown path's upper envelope through the plain references: pieces in view of an
     outpost (``seen``), within the margin of one (``margin``), below the floor, above
     ``max_agl``; and the flown heights above the terrain below the floor."""
-    from tcover.formats.terrain_frame import flown_envelope
     from tcover.model.hidden import (
         corridor_violation_reference,
         exposed_parameter_reference,
         raise_for,
     )
+    from tcover.planner.terrain_frame import flown_envelope
     from tcover.verify import MARGIN_SLACK, TOLERANCE
 
     t, spec, ex = problem.terrain, problem.instance.flight, problem.exposure
@@ -138,8 +138,8 @@ def sampled_flown(problem, points: np.ndarray, agl: np.ndarray, per_cell: int) -
     times per cell side: metres of it in view of an outpost (at or above its lowest visible
     altitude there), the most it rises above that altitude (m; negative: below it), and the
     samples below the floor."""
-    from tcover.formats.terrain_frame import flown_samples
     from tcover.model.los import LOS_EPS, required_heights
+    from tcover.planner.terrain_frame import flown_samples
 
     t, ex = problem.terrain, problem.exposure
     q, length = flown_samples(t, points, agl, min(t.dx, t.dy) / per_cell)
@@ -165,9 +165,9 @@ def terrain_exports(path: Path, per_cell: int) -> list[dict]:
     import tempfile
 
     from tcover.cli import main
-    from tcover.formats.export import build_missions
-    from tcover.formats.simplify import simplify_solution
     from tcover.formats.solution import read_solution
+    from tcover.planner.export import build_missions
+    from tcover.planner.simplify import simplify_solution
 
     instance = read_instance(path)
     problem = build_problem(instance)
@@ -225,7 +225,7 @@ def terrain_exports(path: Path, per_cell: int) -> list[dict]:
 def fence_counts(problem, flights) -> dict:
     """The geofence's vertices per tolerance (:data:`FENCE_CELLS`), vetted against every
     flyable node (``any_plan``) and against these ``flights`` (``these``), and what fits."""
-    from tcover.formats.nofly import fence_overflow, nofly_mask, nofly_polygons
+    from tcover.planner.nofly import fence_overflow, nofly_mask, nofly_polygons
 
     t = problem.terrain
     mask = nofly_mask(problem)
@@ -253,7 +253,7 @@ def render_terrain(rows: list[dict], per_cell: int) -> list[str]:
         "", "## Terrain-following exports (`--altitude terrain`, MAVLink frame 10)", "",
         "Between two waypoints an autopilot in frame 10 holds the height above the terrain "
         "interpolated along the leg, not the verified straight chord. `tcover export` adds "
-        "waypoints on the legs (`tcover/formats/terrain_frame.py`) until that path is nowhere "
+        "waypoints on the legs (`tcover/planner/terrain_frame.py`) until that path is nowhere "
         "above the verified flight nor below the floor, and checks it exactly before writing. "
         "Here each real DEM is solved (`tcover solve --solver pdv -o`) and exported (`tcover "
         "export --format waypoints --altitude terrain --firmware ardupilot`, with and without "
@@ -291,7 +291,7 @@ def render_terrain(rows: list[dict], per_cell: int) -> list[str]:
               "path there with them). A leg's flown path is quadratic per cell; *pieces* are "
               "the envelope's straight segments, about one per cell crossed.", "",
               "## The geofence per `--fence-tolerance`", "",
-              "Vertices of the no-fly polygons (`tcover/formats/nofly.py`) of the same plans "
+              "Vertices of the no-fly polygons (`tcover/planner/nofly.py`) of the same plans "
               "(unsimplified flights). *Any plan*: every chord vetted against every flyable node, "
               "as export did before — past one cell the node separation, not the tolerance, "
               "binds. *These flights*: vetted against the missions' flights only, as export does "

@@ -15,6 +15,7 @@ import pytest
 
 from conftest import DATA, ROOT
 from tcover.cli import main
+from tcover.cli import solve as cli_solve
 
 MALFORMED = DATA / "malformed"
 CASES = json.loads((MALFORMED / "cases.json").read_text(encoding="utf-8"))
@@ -424,7 +425,7 @@ def demo_solution(tmp_path_factory):
 
 
 def _geo_dem(path):
-    """The 20 × 24 GeoTIFF of tests/formats/test_make_instance.py's ``geo`` (EPSG:4326)."""
+    """The 20 × 24 GeoTIFF of tests/planner/test_make_instance.py's ``geo`` (EPSG:4326)."""
     import numpy as np
 
     rasterio = pytest.importorskip("rasterio")
@@ -604,7 +605,10 @@ def test_progress_does_not_change_the_plan_and_quiet_silences_it(tmp_path, capsy
     assert a.total_length == b.total_length
 
 
-def test_pdv_and_alns_say_how_far_they_got(tmp_path, capsys):
+def test_pdv_and_alns_say_how_far_they_got(tmp_path, capsys, monkeypatch):
+    # every stage on its own line: with the usual one line a second, which stages show
+    # depends on how fast the machine is
+    monkeypatch.setattr(cli_solve, "PROGRESS_INTERVAL_S", 0.0)
     assert main(["solve", DEMO, "--solver", "pdv", "-o", str(tmp_path / "pdv.json")]) == 0
     assert "viewpoints placed" in capsys.readouterr().err
     assert main(["solve", DEMO, "--solver", "alns", "-o", str(tmp_path / "alns.json")]) == 0

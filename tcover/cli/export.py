@@ -10,7 +10,13 @@ from tcover.cli.common import EXIT_INVALID, EXIT_OK, clock, floats, warn
 from tcover.cli.inputs import read_pair
 from tcover.cli.verify import format_verification
 from tcover.errors import InputError
-from tcover.formats.export import (
+from tcover.formats.files import check_output_file
+from tcover.formats.geo import crs_vertical_datum, local_georeference, parse_vertical_datum
+from tcover.formats.solution import write_solution
+from tcover.model.fleet import makespan, uav_time
+from tcover.model.problem import build_problem
+from tcover.model.terrain import load_terrain
+from tcover.planner.export import (
     build_missions,
     check_items,
     check_terrain_missions,
@@ -20,15 +26,9 @@ from tcover.formats.export import (
     nofly_paths,
     write_missions,
 )
-from tcover.formats.files import check_output_file
-from tcover.formats.geo import crs_vertical_datum, local_georeference, parse_vertical_datum
-from tcover.formats.nofly import fitted_nofly
-from tcover.formats.simplify import simplify_solution
-from tcover.formats.solution import write_solution
-from tcover.formats.terrain_frame import follow_flight
-from tcover.model.fleet import makespan, uav_time
-from tcover.model.problem import build_problem
-from tcover.model.terrain import load_terrain
+from tcover.planner.nofly import fitted_nofly
+from tcover.planner.simplify import simplify_solution
+from tcover.planner.terrain_frame import follow_flight
 from tcover.verify import verify_solution
 
 
@@ -164,7 +164,7 @@ def _simplified(args: argparse.Namespace, instance, problem, solution, fleet_cru
 def _fence(args: argparse.Namespace, problem, solution):
     """The no-fly polygons (``None`` with ``--no-fence``), clear of the flights as flown (a
     terrain frame's added waypoints lie on these horizontal tracks), fitted to a ``.plan``'s
-    geofence (:func:`tcover.formats.nofly.fitted_nofly`)."""
+    geofence (:func:`tcover.planner.nofly.fitted_nofly`)."""
     if args.no_fence:
         return None
     flights = [plan.flight for plan in solution.uavs if len(plan.flight)]

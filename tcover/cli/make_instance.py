@@ -16,10 +16,10 @@ from tcover.cli.common import EXIT_OK, floats
 from tcover.errors import InputError
 from tcover.formats.files import write_text_atomic
 from tcover.formats.instance import parse_instance, read_instance
-from tcover.formats.make_instance import frame_metres, make_instance
 from tcover.model.coverage_check import coverage_check
 from tcover.model.problem import build_problem
 from tcover.model.terrain import load_terrain, terrain_shape
+from tcover.planner.make_instance import frame_metres, make_instance
 
 #: ``make-instance`` builds the model to state the candidates and ``|S_c|``, and to check a
 #: fleet's limits as ``solve`` will, when the grid has at most this many nodes (a few

@@ -11,8 +11,8 @@ from tcover.cli.inputs import read_pair
 from tcover.errors import InputError
 from tcover.formats.files import write_bytes_atomic
 from tcover.formats.instance import read_instance
-from tcover.formats.plot import plot_html, plot_map
 from tcover.model.problem import build_problem
+from tcover.planner.plot import plot_html, plot_map
 from tcover.verify import check_instance_digest
 
 #: What ``plot -o`` writes, by its extension: images matplotlib's Agg canvas renders in that

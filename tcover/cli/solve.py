@@ -111,11 +111,12 @@ class SolveProgress:
     a watcher thread.  It only reads the clock and the oracle's counters, so the solve does the
     same steps with it or without."""
 
-    def __init__(self, name: str, problem, stream=None, *, interval: float = PROGRESS_INTERVAL_S,
-                 heartbeat: float = HEARTBEAT_S):
+    def __init__(self, name: str, problem, stream=None, *, interval: float | None = None,
+                 heartbeat: float | None = None):
         self.name, self.problem = name, problem
         self.stream = sys.stderr if stream is None else stream
-        self.interval, self.heartbeat = interval, heartbeat
+        self.interval = PROGRESS_INTERVAL_S if interval is None else interval
+        self.heartbeat = HEARTBEAT_S if heartbeat is None else heartbeat
         self.started = time.perf_counter()
         self.stage = f"{name}: solving"
         self.printed = -math.inf  # when the last line went out

@@ -1,8 +1,9 @@
-"""File formats, inputs and exports: what comes in from disk and what goes out.
+"""File formats: what comes in from disk and the plans that go back out as files.
 
-Instance and solution files (parsing, validating, writing), terrain files and their place on
-the Earth, ``tcover make-instance``, and the mission files, no-fly polygons, simplified routes
-and plots made from a plan.  In the flow model -> solvers -> solution -> verify -> report ->
-CLI it sits at both ends of the model: it parses what the model is built from, and holds and
-writes what the solvers produced and the verifier checked.
+Instance files and their sections (parsing, validating, writing; the ``fleet`` section in
+:mod:`~tcover.formats.fleet`), solution files, terrain files' paths and their place on the Earth
+(:mod:`~tcover.formats.geo`).  In the flow instance -> built problem -> solver -> solution ->
+verify -> report -> CLI it sits at the start: the model is built from what it parses, and it
+imports nothing of the model.  What a planner makes from a verified plan (missions, no-fly
+polygons, maps) is :mod:`tcover.planner`'s.
 """

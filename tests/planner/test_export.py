@@ -355,10 +355,10 @@ def test_a_fleets_terrain_missions_state_the_flown_time_and_keep_the_limits(flee
     from types import SimpleNamespace
 
     from tcover.errors import InputError
-    from tcover.formats.export import build_missions, check_terrain_missions
     from tcover.formats.geo import local_georeference
-    from tcover.formats.terrain_frame import followed_cost
     from tcover.model.fleet import makespan, uav_time
+    from tcover.planner.export import build_missions, check_terrain_missions
+    from tcover.planner.terrain_frame import followed_cost
 
     instance, _, problem, solution_path, solution = fleet
     assert _export(instance, solution_path, "geojson", tmp_path / "gj", *ORIGIN, "--altitude",
@@ -414,9 +414,9 @@ def test_a_fleet_sets_the_cruise_speed_itself(fleet, tmp_path, capsys):
 
 def test_max_items_refuses_naming_the_mission_or_simplifies_until_it_fits(fleet, tmp_path,
                                                                          capsys):
-    from tcover.formats.export import build_missions
     from tcover.formats.geo import local_georeference
-    from tcover.formats.simplify import simplify_solution
+    from tcover.planner.export import build_missions
+    from tcover.planner.simplify import simplify_solution
 
     instance, _, problem, solution_path, solution = fleet
     georef = local_georeference(8.5, 47.4)
@@ -575,7 +575,7 @@ def test_open_sorties_are_relative_to_their_own_take_off(tmp_path):
 def test_the_geofence_holds_every_exposed_node_and_no_flight_vertex(tmp_path):
     from matplotlib.path import Path as MplPath
 
-    from tcover.formats.nofly import nofly_mask
+    from tcover.planner.nofly import nofly_mask
 
     instance, solution = _mission(tmp_path, "utm")
     assert _export(instance, solution, "plan", tmp_path / "plan") == 0
@@ -604,7 +604,7 @@ def test_the_geofence_holds_every_exposed_node_and_no_flight_vertex(tmp_path):
     lon, lat = terrain.georef.to_lonlat(terrain.x0 + jj * terrain.dx, terrain.y0 + ii * terrain.dy)
     assert inside(np.column_stack([lon, lat])).all()
     # it may take in hidden ground these missions do not fly over, never their flights
-    from tcover.formats.nofly import flights_crossing
+    from tcover.planner.nofly import flights_crossing
 
     for k in (1, 2):  # the flight vertices, take-off and landing of every mission, and the
         _, items = _plan_items(tmp_path / "plan", f"uav{k}")  # segments between them
@@ -653,7 +653,7 @@ def demo_plan(tmp_path_factory):
 
 def test_missions_beyond_what_the_autopilot_stores_are_warned_one_line_each(
         demo_plan, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("tcover.formats.export.ITEM_LIMITS", {"px4": 20, "ardupilot": 50})
+    monkeypatch.setattr("tcover.planner.export.ITEM_LIMITS", {"px4": 20, "ardupilot": 50})
     demo = ["export", DEMO_INSTANCE, str(demo_plan), "--origin=14,46", "--no-fence"]
     assert main(demo + ["--format", "plan", "-o", str(tmp_path / "a")]) == 0
     out, err = capsys.readouterr()
@@ -677,8 +677,8 @@ def test_missions_beyond_what_the_autopilot_stores_are_warned_one_line_each(
 
 
 def test_the_real_limits_are_pxs_500_and_copters_718_commands_less_home():
-    from tcover.formats.export import ITEM_LIMITS
-    from tcover.formats.nofly import FENCE_LIMITS
+    from tcover.planner.export import ITEM_LIMITS
+    from tcover.planner.nofly import FENCE_LIMITS
 
     assert ITEM_LIMITS == {"px4": 500, "ardupilot": 717}
     assert FENCE_LIMITS == {"px4": 63, "ardupilot": 560}
@@ -706,7 +706,7 @@ def test_a_plans_geofence_fits_the_firmware_or_is_refused(tmp_path, capsys, monk
         sizes = [len(p["polygon"]) for p in fence["polygons"]]
         assert sum(sizes) <= 63 and 5 + sum(2 + 8 * n for n in sizes) <= 560
     # three vertices a polygon at the least: a fence no tolerance fits is refused at once
-    monkeypatch.setattr("tcover.formats.nofly.FENCE_LIMITS", {"px4": 5, "ardupilot": 560})
+    monkeypatch.setattr("tcover.planner.nofly.FENCE_LIMITS", {"px4": 5, "ardupilot": 560})
     capsys.readouterr()
     assert _export(instance, solution, "plan", tmp_path / "q") == 2
     err = capsys.readouterr().err

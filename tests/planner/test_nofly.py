@@ -1,4 +1,4 @@
-"""The no-fly polygons (``tcover/formats/nofly.py``): hole-free pieces that tile the exposed area,
+"""The no-fly polygons (``tcover/planner/nofly.py``): hole-free pieces that tile the exposed area,
 simplified within the tolerance, with every no-fly node inside and every other node outside."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from matplotlib.path import Path
 
-from tcover.formats.nofly import _crosses_itself, _field, _filled, nodes_inside, nofly_polygons
 from tcover.model.terrain import Terrain
+from tcover.planner.nofly import _crosses_itself, _field, _filled, nodes_inside, nofly_polygons
 
 
 def _terrain(mask: np.ndarray, dx: float = 20.0, dy: float = 20.0, x0=0.0, y0=0.0) -> Terrain:
@@ -109,7 +109,7 @@ def test_random_masks_keep_every_node_on_its_side(ny, nx, seed, share, tolerance
 def test_the_polygons_keep_clear_of_the_flights_they_are_given():
     """A hidden chord may pass a third of a cell from an exposed node: half-way boundaries would
     cut it; given the flights, the boundary is pulled in towards that node."""
-    from tcover.formats.nofly import _segments, flights_crossing
+    from tcover.planner.nofly import _segments, flights_crossing
 
     mask = np.zeros((7, 9), bool)
     mask[2:5, 3:6] = True
@@ -127,7 +127,7 @@ def test_the_polygons_keep_clear_of_the_flights_they_are_given():
 
 
 def test_a_flight_between_two_adjacent_exposed_nodes_is_reported():
-    from tcover.formats.nofly import _segments, flights_crossing
+    from tcover.planner.nofly import _segments, flights_crossing
 
     mask = np.zeros((5, 5), bool)
     mask[2, 1:4] = True
@@ -144,7 +144,7 @@ def test_the_tolerance_shrinks_a_fence_given_its_flights():
     about the same vertices whatever the tolerance; given the missions' flights the fence may
     take in hidden ground they do not use, and a larger tolerance gives fewer vertices -- with
     every exposed node still inside and no flight met."""
-    from tcover.formats.nofly import _segments, flights_crossing
+    from tcover.planner.nofly import _segments, flights_crossing
 
     rng = np.random.default_rng(11)
     yy, xx = np.mgrid[0:50, 0:60]
@@ -167,7 +167,7 @@ def test_the_tolerance_shrinks_a_fence_given_its_flights():
 
 
 def test_a_fence_fits_px4_by_vertices_and_ardupilot_by_bytes():
-    from tcover.formats.nofly import NoFly, fence_overflow
+    from tcover.planner.nofly import NoFly, fence_overflow
 
     def fence(*sizes):
         rings = tuple(np.zeros((n, 2)) for n in sizes)

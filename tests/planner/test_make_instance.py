@@ -124,7 +124,7 @@ def _sparse(path, rows, cols):
 
 def test_a_dem_too_large_for_memory_is_refused_from_its_header(tmp_path, capsys, monkeypatch):
     from tcover.errors import InputError
-    from tcover.formats.make_instance import make_instance
+    from tcover.planner.make_instance import make_instance
 
     dem = _sparse(tmp_path / "sparse.tif", 100_000, 100_000)
     read = []

@@ -1,4 +1,4 @@
-"""Terrain-following missions (``tcover/formats/terrain_frame.py``): the path an autopilot flies
+"""Terrain-following missions (``tcover/planner/terrain_frame.py``): the path an autopilot flies
 in MAVLink frame 10 stays under the verified straight flight, above the floor, hidden.
 
 The flown path is rebuilt independently of the module's own algebra: sampled points of the
@@ -16,9 +16,15 @@ from conftest import ROOT
 from tcover.cli import main
 from tcover.formats.fleet import Speeds
 from tcover.formats.instance import read_instance
-from tcover.formats.simplify import simplify_solution
 from tcover.formats.solution import read_solution
-from tcover.formats.terrain_frame import (
+from tcover.harness.audit import audit_segments
+from tcover.model.fleet import segment_times
+from tcover.model.hidden import raise_for
+from tcover.model.los import segment_blocked_reference
+from tcover.model.problem import build_problem
+from tcover.model.terrain import Terrain
+from tcover.planner.simplify import simplify_solution
+from tcover.planner.terrain_frame import (
     _arc,
     check_followed,
     flown_envelope,
@@ -27,12 +33,6 @@ from tcover.formats.terrain_frame import (
     follow_leg,
     followed_cost,
 )
-from tcover.harness.audit import audit_segments
-from tcover.model.fleet import segment_times
-from tcover.model.hidden import raise_for
-from tcover.model.los import segment_blocked_reference
-from tcover.model.problem import build_problem
-from tcover.model.terrain import Terrain
 
 DEMO = ROOT / "instances" / "demo.json"
 

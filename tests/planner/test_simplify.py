@@ -10,8 +10,8 @@ import pytest
 from conftest import ROOT, instance_dict
 from tcover.cli import main
 from tcover.formats.instance import parse_instance, read_instance
-from tcover.formats.simplify import simplify_solution
 from tcover.model.problem import build_problem
+from tcover.planner.simplify import simplify_solution
 from tcover.solve import solve
 from tcover.verify import verify_solution
 

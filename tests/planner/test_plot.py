@@ -12,9 +12,9 @@ import pytest
 from conftest import ROOT
 from tcover.cli import main
 from tcover.formats.instance import read_instance
-from tcover.formats.plot import _nice_length, coverage_grid
 from tcover.formats.solution import read_solution
 from tcover.model.problem import build_problem
+from tcover.planner.plot import _nice_length, coverage_grid
 from tcover.verify import verify_solution
 
 DEMO = ROOT / "instances" / "demo.json"
@@ -97,7 +97,7 @@ def test_html_view_is_a_self_contained_plotly_page_with_every_uav(tmp_path, demo
     flying = [k for k, p in enumerate(read_solution(demo_solution).uavs) if len(p.viewpoints)]
     assert flying and all(f"UAV {k + 1} viewpoints" in text for k in flying)
     assert "outposts" in text
-    from tcover.formats.plot import _plotly_colour
+    from tcover.planner.plot import _plotly_colour
 
     # each UAV's path and viewpoints in the map's colour for that UAV
     assert all(text.count(f'"color":"{_plotly_colour(k)}"') >= 2 for k in flying)
@@ -121,7 +121,7 @@ def test_a_fleet_map_draws_launch_sites_landings_and_each_sortie(fleet, tmp_path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tcover.formats.plot import _map_axes, plot_map, sortie_style
+    from tcover.planner.plot import _map_axes, plot_map, sortie_style
 
     instance_path, _, problem, solution_path, solution = fleet
     bare, planned = tmp_path / "bare.png", tmp_path / "planned.png"
@@ -172,7 +172,7 @@ def _geo_problem(tmp_path, kind):
 def test_axes_are_in_the_dems_coordinates(tmp_path, kind):
     import matplotlib.pyplot as plt
 
-    from tcover.formats.plot import map_figure
+    from tcover.planner.plot import map_figure
 
     problem, solution, _, _ = _geo_problem(tmp_path, kind)
     fig = map_figure(problem, solution)
@@ -204,7 +204,7 @@ def test_legend_scale_bar_and_north_arrow_are_outside_the_data_area(fleet):
     from matplotlib.text import Annotation
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-    from tcover.formats.plot import map_figure
+    from tcover.planner.plot import map_figure
 
     _, _, problem, _, solution = fleet
     for view in ("2d", "3d"):
@@ -224,7 +224,7 @@ def test_legend_scale_bar_and_north_arrow_are_outside_the_data_area(fleet):
 
 
 def test_the_title_states_seen_of_coverable_and_coverable_of_targets(demo_solution):
-    from tcover.formats.plot import _title
+    from tcover.planner.plot import _title
 
     instance = read_instance(DEMO)
     solution = read_solution(demo_solution)
@@ -240,7 +240,7 @@ def test_the_title_states_seen_of_coverable_and_coverable_of_targets(demo_soluti
 def test_overlay_colours_read_apart_from_each_other_the_terrain_and_the_uavs():
     from matplotlib.colors import rgb_to_hsv
 
-    from tcover.formats.plot import NOFLY, SEEN, UNCOVERABLE, UNSEEN, uav_colour
+    from tcover.planner.plot import NOFLY, SEEN, UNCOVERABLE, UNSEEN, uav_colour
 
     overlays = [SEEN[:3], UNSEEN[:3], NOFLY]
     uavs = [uav_colour(u) for u in range(6)]
@@ -255,7 +255,7 @@ def test_overlay_colours_read_apart_from_each_other_the_terrain_and_the_uavs():
 
 
 def test_coverage_by_uav_says_who_sees_what(tmp_path, demo_solution, capsys):
-    from tcover.formats.plot import uav_coverage_grid
+    from tcover.planner.plot import uav_coverage_grid
 
     instance = read_instance(DEMO)
     solution = read_solution(demo_solution)
@@ -281,7 +281,7 @@ def test_the_3d_view_draws_the_flights_above_the_terrain(fleet):
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Line3D, Poly3DCollection
 
-    from tcover.formats.plot import map_figure
+    from tcover.planner.plot import map_figure
 
     _, _, problem, _, solution = fleet
     fig = map_figure(problem, solution, view="3d")
@@ -304,8 +304,8 @@ def test_the_3d_view_draws_the_flights_above_the_terrain(fleet):
 def test_the_map_draws_the_no_fly_boundary_of_the_geofence(demo_solution):
     import matplotlib.pyplot as plt
 
-    from tcover.formats.nofly import nofly_mask
-    from tcover.formats.plot import map_figure
+    from tcover.planner.nofly import nofly_mask
+    from tcover.planner.plot import map_figure
 
     instance = read_instance(DEMO)
     solution = read_solution(demo_solution)

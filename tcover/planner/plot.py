@@ -8,7 +8,7 @@ reads as an overlay), and over it:
   hidden viewpoint can see darkened; without a plan, the coverable ground teal.  With
   ``coverage_by_uav`` the seen ground is tinted in the colour of the UAV that sees it (white
   where several do): who sees what.
-- **no-fly**: the exposed ground (:func:`tcover.formats.nofly.nofly_mask`) hatched in red inside a red
+- **no-fly**: the exposed ground (:func:`tcover.planner.nofly.nofly_mask`) hatched in red inside a red
   outline -- the boundary ``tcover export`` writes as the geofence for this plan, drawn
   unsimplified.
 - **outposts** (red triangles), **each UAV's flight and viewpoints** in its own colour
@@ -48,10 +48,10 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from tcover.errors import InputError
-from tcover.formats.nofly import LEVEL, _field, nofly_mask
 from tcover.formats.solution import Solution
 from tcover.model.problem import Problem
 from tcover.model.visibility import terrain_targets
+from tcover.planner.nofly import LEVEL, _field, nofly_mask
 from tcover.verify import reference_seen
 
 #: Overlay colours (RGBA): read apart from one another, from the grey terrain and the UAVs'.
@@ -209,7 +209,7 @@ def _geo_ticks(ax, problem: Problem) -> None:
 
 def _nofly_outline(ax, problem: Problem, solution: Solution | None, zorder: float = 3) -> bool:
     """Hatch and outline the no-fly area: the geofence's boundary for this plan's flights,
-    unsimplified (:mod:`tcover.formats.nofly`)."""
+    unsimplified (:mod:`tcover.planner.nofly`)."""
     mask = nofly_mask(problem)
     if not mask.any():
         return False

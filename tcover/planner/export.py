@@ -14,7 +14,7 @@ One file per mission, in WGS 84 longitude/latitude, with altitudes in one of thr
   vertex's altitude minus the DEM's height there (the model's AGL).  Between two waypoints the
   autopilot holds a height above the terrain interpolated along the leg, which is not the
   verified straight chord, so waypoints are added on the legs
-  (:mod:`tcover.formats.terrain_frame`) until the flown path is nowhere above the verified one
+  (:mod:`tcover.planner.terrain_frame`) until the flown path is nowhere above the verified one
   nor below the floor, and that path is checked exactly before anything is written; its length
   and flight time are the flown path's.  The guarantee assumes the autopilot's terrain is this
   DEM (ArduPilot follows its own terrain data: SRTM tiles from the ground station, or a
@@ -40,7 +40,7 @@ take-off (``MAV_CMD_DO_CHANGE_SPEED``, ground speed, the fleet's ``speed.cruise`
 flight time assumes); climb and descent rates are the autopilot's own parameters.
 
 - ``plan``: QGroundControl's JSON plan (``fileType: Plan``, version 1); NaN parameters are
-  written as ``null``, as QGroundControl does; the no-fly area (:mod:`tcover.formats.nofly`) as the
+  written as ``null``, as QGroundControl does; the no-fly area (:mod:`tcover.planner.nofly`) as the
   ``geoFence``'s exclusion polygons.
 - ``waypoints``: ``QGC WPL 110`` text (tab-separated; row 0 the home position), which
   QGroundControl, Mission Planner and pymavlink read; unused parameters are 0.
@@ -52,10 +52,10 @@ flight time assumes); climb and descent rates are the autopilot's own parameters
 
 Beside the missions, ``no-fly.geojson`` (and for KML ``no-fly.kml``) holds the same no-fly
 polygons as the ``.plan``'s fence: every exposed node inside, no point of these missions'
-flights (:mod:`tcover.formats.nofly`).
+flights (:mod:`tcover.planner.nofly`).
 
 Autopilots store few items (:data:`ITEM_LIMITS`, :func:`item_limit_warnings`) and few geofence
-vertices (:data:`tcover.formats.nofly.FENCE_LIMITS`); ``tcover export`` warns about the first
+vertices (:data:`tcover.planner.nofly.FENCE_LIMITS`); ``tcover export`` warns about the first
 and fits or refuses the second.
 """
 
@@ -73,8 +73,8 @@ from tcover.errors import InputError
 from tcover.formats.files import write_text_atomic
 from tcover.formats.geo import Georeference
 from tcover.formats.solution import Solution, viewpoint_vertices
-from tcover.formats.terrain_frame import Followed, check_followed, follow_flight, followed_cost
 from tcover.model.terrain import Terrain
+from tcover.planner.terrain_frame import Followed, check_followed, follow_flight, followed_cost
 
 #: The formats, each also its files' extension.
 FORMATS = ("plan", "waypoints", "geojson", "kml")
@@ -208,7 +208,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
     (a UAV with no viewpoints gets none).  ``fleet_cruise`` (m/s, the fleet's
     ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off.  ``altitude`` is the
     reference (module docstring; the caller checks that ``amsl`` has a ``datum``).  For
-    ``terrain`` the waypoints are :func:`tcover.formats.terrain_frame.follow_flight`'s, and
+    ``terrain`` the waypoints are :func:`tcover.planner.terrain_frame.follow_flight`'s, and
     length and flight time (with the fleet's ``speed``, a
     :class:`~tcover.formats.fleet.Speeds`) the flown path's; :func:`check_terrain_missions`
     checks them."""
@@ -280,7 +280,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
 def check_terrain_missions(problem, missions: list[Mission]) -> None:
     """Refuse terrain-frame missions whose flown path is not what was verified: above the
     verified chord, below the floor, not hidden by the exact segment test
-    (:func:`tcover.formats.terrain_frame.check_followed`), or, for a fleet, beyond the
+    (:func:`tcover.planner.terrain_frame.check_followed`), or, for a fleet, beyond the
     sortie's ``endurance`` or ``max_length`` (the flown path is longer than the chords).
 
     Raises
@@ -362,7 +362,7 @@ def _json_number(value: float):
 
 
 def fence_polygons(nofly, georef: Georeference) -> list[np.ndarray]:
-    """The no-fly polygons (:class:`tcover.formats.nofly.NoFly`, frame metres) as ``(n, 2)``
+    """The no-fly polygons (:class:`tcover.planner.nofly.NoFly`, frame metres) as ``(n, 2)``
     longitude/latitude rings, counter-clockwise, not closed."""
     out = []
     for ring in nofly.polygons:
@@ -512,7 +512,7 @@ def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike,
                    crs_name: str = "", overwrite: bool = False, nofly=None,
                    georef: Georeference | None = None, **plan_options) -> list[Path]:
     """Write ``<mission name>.<fmt>`` for every mission into ``folder``; returns the paths.
-    With ``nofly`` (:class:`tcover.formats.nofly.NoFly`, and the ``georef`` to place it), the
+    With ``nofly`` (:class:`tcover.planner.nofly.NoFly`, and the ``georef`` to place it), the
     ``.plan``'s geofence holds its polygons and :func:`nofly_paths` are written too (not
     among the returned paths).  Nothing is written when one of the files exists (unless
     ``overwrite``)."""
