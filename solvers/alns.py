@@ -200,8 +200,8 @@ class _Run:
         return capped
 
     def run(self) -> SolverResult:
-        fleet = self.problem.instance.fleet
-        if fleet is not None and (fleet.limited or fleet.objective == "makespan"):
+        rules = self.problem.rules
+        if rules.limited or rules.objective == "makespan":
             return _MissionRun(self).run()
         start = time.perf_counter()
         inits = self.initial_results()
@@ -351,7 +351,7 @@ class _MissionRun:
         init_seconds = time.perf_counter() - start
         stats = self.stats
         stats.update(init_seconds=init_seconds, init_status={k: r.status for k, r in inits.items()},
-                     objective=self.problem.instance.fleet.objective)
+                     objective=self.problem.rules.objective)
         if not inits:
             return SolverResult([[] for _ in range(self.uavs)], "time_limit", statistics=stats)
         coverable = int(self.problem.coverage_for(self.uavs).coverable.sum())

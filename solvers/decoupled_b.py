@@ -223,8 +223,7 @@ class DecoupledBSolver:
             guards[cluster_of[k]].append(k)
         seen_by = [coverable_by(vis, cands, np.array(g, dtype=int)) & coverable for g in guards]
         multiplicity = np.sum(seen_by, axis=0) if seen_by else np.zeros(vis.n_targets)
-        fleet = problem.instance.fleet
-        closed = fleet is not None and fleet.return_to_launch
+        closed = problem.rules.return_to_launch
         routes, timed_out = [], False
         clock.note(f"decoupled-b: tours of {len(guards)} clusters")
         for u, chosen in enumerate(guards):

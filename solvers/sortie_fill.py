@@ -92,7 +92,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
                   ) -> list[int]:
     """Stops of one sortie from ``takeoff`` by the most newly seen targets per added second,
     within the limits as the rows count them (``tracker`` is updated as stops are taken)."""
-    fleet, cand, oracle = problem.instance.fleet, problem.candidates, problem.distances
+    fleet, cand, oracle = problem.rules, problem.candidates, problem.distances
     speed = fleet.speed
     endurance = np.inf if fleet.endurance is None else fleet.endurance
     longest = np.inf if fleet.max_length is None else fleet.max_length
@@ -138,7 +138,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
 def _fits(problem, plan, u: int, stops: list[int]) -> bool:
     """Whether UAV ``u``'s plan with ``stops`` as one more sortie keeps the limits as the
     library flies it."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     launch = None if problem.start_nodes is None else int(problem.start_nodes[u])
     flown = mission_plan(problem, plan[u] + [stops], launch).sorties[-1]
     return all(limit is None or value <= limit * (1 + LIMIT_SLACK) + LIMIT_SLACK

@@ -112,10 +112,9 @@ def check_before_build(solver: Solver, instance: Instance,
 def _check_routes(problem: Problem, result: SolverResult, uavs: int, name: str) -> None:
     if len(result.routes) != uavs:
         raise SolverError(f"{name} returned {len(result.routes)} routes for {uavs} UAVs")
-    fleet = problem.instance.fleet
-    if result.sorties is not None and fleet is None:
+    if result.sorties is not None and not problem.missions:
         raise SolverError(f"{name} returned sorties for an instance without a fleet")
-    most = 1 if fleet is None else fleet.sorties
+    most = problem.rules.sorties
     for r, sorties in enumerate(result.sorties or []):
         if len(sorties) > most:
             raise SolverError(f"{name}: UAV {r + 1} flies {len(sorties)} sorties, at most {most} "
@@ -173,7 +172,7 @@ def _jsonable(value: Any) -> Any:
 def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[UAVPlan, ...]:
     """A fleet plan's sorties flown (:mod:`tcover.model.missions`), each checked against the limits
     (a sortie that breaks one is a bug in the solver)."""
-    fleet, starts = problem.instance.fleet, problem.start_nodes
+    fleet, starts = problem.rules, problem.start_nodes
     sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]
     plans = tuple(mission_plan(problem, uav, None if starts is None else int(starts[u]))
                   for u, uav in enumerate(sorties))
@@ -191,7 +190,7 @@ def _check_partial(problem: Problem, result: SolverResult, uavs: int, name: str)
     """A ``partial`` plan is one the fleet's limits cut short: no UAV with a sortie left could
     see more in one more sortie (:func:`tcover.model.missions.one_more_sortie_sees`); one that
     could is a bug in the solver."""
-    if problem.instance.fleet is None:
+    if not problem.missions:
         raise SolverError(f"{name} returned status partial for an instance without a fleet")
     sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]
     more = one_more_sortie_sees(problem, sorties, uavs)
@@ -206,8 +205,7 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
     a fleet: sorties, flight times, the makespan and what is left unreached)."""
     uavs = len(result.routes)
     starts = problem.start_nodes
-    fleet = problem.instance.fleet
-    if fleet is None:
+    if not problem.missions:
         plans = tuple(uav_plan(problem, route, None if starts is None else starts[r])
                       for r, route in enumerate(result.routes))
     else:
@@ -224,7 +222,7 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
     figures = coverage_figures(problem, result.routes, uavs)
     if result.status == "partial":
         _check_partial(problem, result, uavs, solver)
-    if fleet is not None:
+    if problem.missions:
         figures = dataclasses.replace(figures,
                                       unreached=unreached_figures(problem, result.routes, uavs))
     return Solution(
@@ -232,7 +230,7 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
         solver=solver, params=_jsonable(dict(params)), seed=int(seed), status=result.status,
         uavs=plans, total_length=total, coverage=figures, runtime_s=float(runtime_s),
         lower_bound=result.lower_bound, gap=gap, statistics=_jsonable(statistics),
-        makespan_s=None if fleet is None else makespan([p.flight_time_s for p in plans]))
+        makespan_s=makespan([p.flight_time_s for p in plans]) if problem.missions else None)
 
 
 def solve(problem: Problem, solver: str | Solver, *, uavs: int | None = None,

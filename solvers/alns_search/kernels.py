@@ -1412,7 +1412,7 @@ def kernel_signatures(problem):
     yield tour_cost, (I1, D)
     yield exchange_delta, (I1, I1, V, S, D, f8, I1, I1, B1, I1, B1)
     yield paths_of, (I1, i8, i8)
-    if problem.instance.fleet is not None:
+    if problem.missions:
         yield split_signature()
 
 

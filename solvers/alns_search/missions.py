@@ -55,7 +55,7 @@ class Missions:
     """The fleet's rules for one search model (module docstring)."""
 
     def __init__(self, problem, model):
-        fleet = problem.instance.fleet
+        fleet = problem.rules
         self.problem = problem
         self.model = model
         self.fleet = fleet

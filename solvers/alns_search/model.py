@@ -286,8 +286,7 @@ class SearchModel:
         if problem.start_nodes is not None:
             sep_out = np.array(oracle.site_rows(problem.start_nodes)[:, orig], dtype=np.float64)
         cones = problem.instance.sensor.cones
-        fleet = problem.instance.fleet
-        returns = fleet is not None and fleet.return_to_launch
+        returns = problem.rules.return_to_launch
         model = cls(k, uavs, views, DistanceRows(k, provider, sep_out, np.zeros((uavs, k))),
                     float(cones.partial_weight) if cones is not None else 1.0,
                     float(cones.opposite_deg) if cones is not None else 120.0, orig,

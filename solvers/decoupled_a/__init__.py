@@ -46,6 +46,6 @@ class DecoupledASolver:
     def solve(self, problem, uavs, params, seed, time_limit):
         clock = deadline.current().within(time_limit)
         with deadline.active(clock):
-            if problem.instance.fleet is not None:
+            if problem.missions:
                 return solve_fleet(problem, uavs, params, seed, clock)
             return solve_paths(problem, uavs, params, seed, clock)

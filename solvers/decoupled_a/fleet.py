@@ -76,7 +76,7 @@ def solve_fleet(problem, uavs: int, params: dict, seed: int, clock) -> SolverRes
         The run's :class:`~tcover.deadline.Deadline` (active).
     """
     start = time.perf_counter()
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     coverage = problem.coverage_for(uavs)
     cands = problem.candidates
     allowed = np.isin(cands.component, coverage.active_components)

@@ -127,7 +127,7 @@ def fleet_model(problem, guards: list[int], uavs: int, weight: np.ndarray | None
 
 def _guard_model(problem, guards: list[int], weight: np.ndarray | None) -> FleetModel:
     """The model of ``guards`` without bases or vehicles: their legs, climbs and descents."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     speed = fleet.speed
     cands, oracle = problem.candidates, problem.distances
     guards = [int(g) for g in guards]
@@ -152,7 +152,7 @@ def _with_launch_sites(problem, model: FleetModel, bases_known_only: bool) -> Fl
     """``model`` with a base per launch site and a vehicle per UAV flying from its own; a leg
     into a viewpoint that sits on a launch node may be drawn either way, so it counts the
     slower (and longer) of the two."""
-    speed = problem.instance.fleet.speed
+    speed = problem.rules.speed
     oracle = problem.distances
     starts = problem.start_nodes
     gidx = np.asarray(model.guards, dtype=np.int64)

@@ -84,7 +84,7 @@ def fleet_data(problem, data: CoverData, uavs: int, slack: bool = False) -> Flee
     """The sortie costs of the viewpoints of ``data`` (its distances already filled in): the
     legs' metres and seconds exactly as :mod:`tcover.model.missions` flies them; the limits the
     fleet's own, or with ``slack`` a little less (:data:`LIMIT_SLACK_REL`)."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     n = data.n
     launch = problem.start_nodes is not None
     case = ("tours" if launch else "cycles") if fleet.return_to_launch else "paths"
@@ -123,7 +123,7 @@ def _launch_sites(problem, data: CoverData, uavs: int):
 def _time_resource(problem, data: CoverData, bases: np.ndarray, base_comp: np.ndarray,
                    slack: bool) -> Resource:
     """The flight time in seconds: legs, take-off climbs and landing descents, captures."""
-    fleet, dist = problem.instance.fleet, problem.distances
+    fleet, dist = problem.rules, problem.distances
     speed = fleet.speed
     n = data.n
     nodes = problem.candidates.graph_node[data.cand]

@@ -87,7 +87,7 @@ class FleetRun(HighsRun):
         """The total length of a plan (candidate indices) as :mod:`tcover.model.missions` flies it,
         or ``None`` if a sortie breaks a limit or the count of sorties."""
         problem = self.problem
-        fleet, starts = problem.instance.fleet, problem.start_nodes
+        fleet, starts = problem.rules, problem.start_nodes
         total = 0.0
         for u, uav in enumerate(sorties):
             uav = [s for s in uav if len(s)]

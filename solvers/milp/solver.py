@@ -58,7 +58,7 @@ class _MILPRun(PathsRun, FleetRun):
         if not len(views[0]):
             self._count(reduce_views(problem, *views))
             return SolverResult([[] for _ in range(uavs)], "optimal", 0.0, self.stats)
-        fleet = problem.instance.fleet
-        if fleet is not None and (fleet.limited or fleet.return_to_launch):
+        rules = problem.rules
+        if rules.limited or rules.return_to_launch:
             return self._run_fleet(views)
         return self._run_paths(views)

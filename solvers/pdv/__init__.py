@@ -42,6 +42,6 @@ class PDVSolver:
         return True
 
     def solve(self, problem, uavs, params, seed, time_limit):
-        if problem.instance.fleet is not None:
+        if problem.missions:
             return FleetRun(problem, uavs, params, time_limit).run()
         return GreedyRun(problem, uavs, params, time_limit).run()

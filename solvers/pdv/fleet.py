@@ -72,7 +72,7 @@ class FleetRun(GreedyRun):
 
     def __init__(self, problem, uavs, params, time_limit):
         super().__init__(problem, uavs, params, time_limit)
-        fleet = problem.instance.fleet
+        fleet = problem.rules
         self.fleet = fleet
         self.objective = fleet.objective
         self.endurance = np.inf if fleet.endurance is None else float(fleet.endurance)

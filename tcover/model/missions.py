@@ -57,7 +57,7 @@ def _sortie_nodes(problem, stops: list[int], takeoff: int | None, closed: bool) 
 
 def mission_plan(problem, sorties: list[list[int]], launch_node: int | None) -> UAVPlan:
     """One UAV's plan: its sorties (candidate indices) flown by the fleet's rules."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     nodes_of = problem.candidates.graph_node
     flown: list[Sortie] = []
     takeoff = launch_node
@@ -99,7 +99,7 @@ def single_sortie_reach(problem, base: int | None) -> tuple[np.ndarray, np.ndarr
     """Per candidate, the length (m) and flight time (s) of the cheapest sortie that visits
     only it: from ``base`` and back (``return``) or from ``base`` on (open), or, without a
     base, a take-off and landing at the candidate itself."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     speed = fleet.speed
     cand = problem.candidates
     up = np.array([max(z - ground_height(problem, n), 0.0) for n, z in
@@ -117,7 +117,7 @@ def single_sortie_reach(problem, base: int | None) -> tuple[np.ndarray, np.ndarr
 def reachable_candidates(problem, base: int | None) -> np.ndarray:
     """``(n_candidates,)`` bool: the viewpoints one sortie from ``base`` can visit within the
     fleet's endurance and length (both inclusive)."""
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     length, seconds = single_sortie_reach(problem, base)
     ok = np.isfinite(length) & np.isfinite(seconds)
     if fleet.max_length is not None:
@@ -134,7 +134,7 @@ def _bases(problem, routes: list[list[int]] | None = None) -> list[int | None]:
     starts = problem.start_nodes
     if starts is not None:
         return sorted(set(int(n) for n in starts))
-    if routes is not None and problem.instance.fleet.return_to_launch:
+    if routes is not None and problem.rules.return_to_launch:
         firsts = {int(problem.candidates.graph_node[r[0]]) for r in routes if len(r)}
         return sorted(firsts) or [None]
     return [None]
@@ -148,7 +148,7 @@ def check_reach(problem) -> None:
     InputError
         Naming ``fleet.max_length`` or ``fleet.endurance`` and the cheapest sortie there is.
     """
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     if not fleet.limited or problem.candidates.count == 0:
         return
     lengths, times = [], []
@@ -193,7 +193,7 @@ def next_takeoffs(problem, sorties: list[list[list[int]]]) -> list[tuple[int, in
     graph node its next sortie would take off at — its launch site or base with ``return`` (or
     before its first sortie), where its last sortie landed otherwise — or ``None`` when it may
     take off at any viewpoint (no launch site, nothing flown yet)."""
-    fleet, starts = problem.instance.fleet, problem.start_nodes
+    fleet, starts = problem.rules, problem.start_nodes
     nodes = problem.candidates.graph_node
     out = []
     for u, uav in enumerate(sorties):

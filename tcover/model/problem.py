@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from tcover.errors import InputError
+from tcover.formats.fleet import Fleet
 from tcover.formats.instance import MAX_UAVS, Instance
 from tcover.formats.validate import show_number
 from tcover.model import memory
@@ -40,6 +41,11 @@ FIXED_BYTES = 64 * 2**20
 #: (peak resident size / counted bytes measured at most 1.1 from 128² to 2048²,
 #: ``reports/perf.md``).
 SLACK = 1.2
+
+#: The paper's problem as mission rules: one sortie (an open path) per UAV, no endurance or
+#: length limit, no return, the objective the sum of lengths.
+PAPER_RULES = Fleet()
+
 
 @dataclass
 class Problem:
@@ -77,6 +83,19 @@ class Problem:
     def uavs(self) -> int:
         return self.coverage.uavs
 
+    @property
+    def missions(self) -> bool:
+        """Whether the instance has a ``fleet`` section: its plans are sorties, flown and timed
+        (take-off, legs, captures, landing) within the section's limits (docs/design.md §14)."""
+        return self.instance.fleet is not None
+
+    @property
+    def rules(self) -> Fleet:
+        """The mission rules every plan keeps, in one place for the solvers: the instance's
+        ``fleet`` section, or without one the paper's problem as those rules' defaults
+        (:data:`PAPER_RULES`: one open path per UAV, no limit, no return, the sum of lengths)."""
+        return PAPER_RULES if self.instance.fleet is None else self.instance.fleet
+
     def coverage_for(self, uavs: int) -> Coverage:
         """Active components and ``S_c`` for another number of UAVs."""
         check_uavs(uavs)
@@ -108,7 +127,7 @@ class Problem:
             "uncoverable": cov.n_uncoverable,
             "uncoverable_inactive_components": cov.n_lost_to_inactive,
             "cones": self.instance.sensor.cones is not None,
-            "fleet": None if self.instance.fleet is None else self.instance.fleet.describe(),
+            "fleet": self.rules.describe() if self.missions else None,
             "crs": None if t.georef is None else t.georef.crs_name,
             "frame": "local" if t.georef is None else t.georef.kind,
             "visibility_bytes": self.visibility.nbytes,

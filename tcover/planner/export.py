@@ -288,7 +288,7 @@ def check_terrain_missions(problem, missions: list[Mission]) -> None:
     InputError
         Naming ``--altitude`` and the first mission that fails.
     """
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     for mission in missions:
         if mission.followed is None:
             continue
@@ -299,7 +299,7 @@ def check_terrain_missions(problem, missions: list[Mission]) -> None:
                              f"flight, {found.low} waypoints outside the corridor, "
                              f"{found.exposed} of {found.pieces} pieces not proven hidden); "
                              "fly --altitude relative")
-        if fleet is None or mission.sortie is None:
+        if not problem.missions or mission.sortie is None:
             continue
         if fleet.endurance is not None and mission.flight_time_s > fleet.endurance:
             raise InputError("altitude", f"terrain: {mission.name} flown terrain-following "

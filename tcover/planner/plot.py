@@ -98,8 +98,7 @@ def _flights(plan):
 
 def _launch_points(problem: Problem) -> np.ndarray:
     """``(k, 3)`` the distinct launch sites' graph nodes of a fleet instance (none without)."""
-    fleet = problem.instance.fleet
-    if fleet is None or fleet.launch is None or problem.start_nodes is None:
+    if problem.rules.launch is None or problem.start_nodes is None:
         return np.zeros((0, 3))
     return problem.graph.xyz[np.unique(problem.start_nodes)]
 

@@ -83,7 +83,7 @@ def _fitted(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, window
 
 def _simplify_sorties(problem: Problem, plan: UAVPlan, window: int | None,
                       fits: Fits | None) -> UAVPlan:
-    fleet = problem.instance.fleet
+    fleet = problem.rules
     ground = problem.terrain.height_at
     sorties = []
     for sortie in plan.sorties:
@@ -101,17 +101,16 @@ def simplify_solution(problem: Problem, solution: Solution, *, window: int | Non
     """The solution with every UAV's flight (a fleet plan's: every sortie's) simplified and its
     lengths (and flight times and makespan) recomputed; bounds and gaps dropped: a chord may be
     shorter than any path of the graph they were proven on.  ``fits``: module docstring."""
-    fleet = problem.instance.fleet
     plans = []
     for plan in solution.uavs:
-        if plan.sorties is not None and fleet is not None:
+        if plan.sorties is not None and problem.missions:
             plans.append(_simplify_sorties(problem, plan, window, fits))
             continue
         flight = _fitted(problem, plan.flight, plan.viewpoints, window, fits)
         plans.append(UAVPlan(viewpoints=plan.viewpoints, flight=flight,
                              length=polyline_length(flight)))
     changes = {}
-    if fleet is not None and solution.makespan_s is not None:
+    if problem.missions and solution.makespan_s is not None:
         changes["makespan_s"] = makespan([p.flight_time_s or 0.0 for p in plans])
     return dataclasses.replace(solution, uavs=tuple(plans),
                                total_length=sum(p.length for p in plans), lower_bound=None,

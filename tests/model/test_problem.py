@@ -9,7 +9,7 @@ import pytest
 from conftest import build, instance_dict
 from tcover.errors import InputError
 from tcover.formats.instance import parse_instance
-from tcover.model.problem import check_memory, estimate_build_bytes
+from tcover.model.problem import PAPER_RULES, check_memory, estimate_build_bytes
 
 
 def test_every_stage_is_built_and_timed(hills_problem):
@@ -73,3 +73,17 @@ def test_a_budget_below_the_component_count_ends_with_at_most_that_many_candidat
     problem = build(data)
     assert problem.graph.n_components > 3  # the case that looped
     assert 1 <= problem.candidates.count <= 3
+
+
+def test_the_papers_problem_is_the_mission_rules_with_their_defaults():
+    paper = build(instance_dict())
+    assert not paper.missions and paper.rules is PAPER_RULES
+    assert (paper.rules.sorties, paper.rules.endurance, paper.rules.max_length,
+            paper.rules.return_to_launch, paper.rules.objective, paper.rules.launch) == \
+        (1, None, None, False, "length", None)
+    fleet = {"speed": {"cruise": 10, "climb": 2, "descent": 2, "capture": 1}, "sorties": 3,
+             "endurance": 900, "return": True}
+    missions = build(instance_dict(fleet=fleet))
+    assert missions.missions and missions.rules is missions.instance.fleet
+    assert (missions.rules.sorties, missions.rules.endurance, missions.rules.return_to_launch) \
+        == (3, 900, True)

@@ -352,7 +352,6 @@ def test_fleet_waypoints_load_in_pymavlink_with_the_speed_item(fleet, tmp_path):
 def test_a_fleets_terrain_missions_state_the_flown_time_and_keep_the_limits(fleet, tmp_path,
                                                                           capsys):
     import dataclasses
-    from types import SimpleNamespace
 
     from tcover.errors import InputError
     from tcover.formats.geo import local_georeference
@@ -383,8 +382,7 @@ def test_a_fleets_terrain_missions_state_the_flown_time_and_keep_the_limits(flee
     check_terrain_missions(problem, missions)  # within the instance's 600 s
     longest = max(missions, key=lambda m: m.flight_time_s)
     tight = dataclasses.replace(problem.instance.fleet, endurance=longest.flight_time_s - 0.5)
-    fake = SimpleNamespace(instance=dataclasses.replace(problem.instance, fleet=tight),
-                           terrain=problem.terrain, exposure=problem.exposure)
+    fake = dataclasses.replace(problem, instance=dataclasses.replace(problem.instance, fleet=tight))
     with pytest.raises(InputError, match=f"terrain: {longest.name} flown terrain-following "
                        "takes .* s, more than fleet.endurance"):
         check_terrain_missions(fake, missions)
