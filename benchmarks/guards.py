@@ -7,8 +7,8 @@ Run from the repository root::
 On small generated instances (12×14 nodes, every flyable node a candidate, with and without
 viewing cones) it compares the greedy guard set shared by ``decoupled-a`` and ``decoupled-b``
 with the exact minimum — ``decoupled-a --param guards=exact``'s cvxpy model solved by HiGHS
-(:func:`solvers.guards.exact_guards`), cross-checked against the same cover written for highspy
-directly (:func:`solvers.guards.exact_guard_count`, no reductions) — and with the greedy's
+(:func:`solvers.shared.guards.exact_guards`), cross-checked against the same cover written for highspy
+directly (:func:`solvers.shared.guards.exact_guard_count`, no reductions) — and with the greedy's
 worst-case factor ``H(d)``.
 """
 
@@ -20,7 +20,7 @@ import statistics
 import sys
 import time
 
-from solvers.guards import exact_guard_count, exact_guards, greedy_bound, greedy_guards
+from solvers.shared.guards import exact_guard_count, exact_guards, greedy_bound, greedy_guards
 from tcover.formats.files import write_text_atomic
 from tcover.formats.instance import parse_instance
 from tcover.model.problem import build_problem
@@ -97,7 +97,7 @@ def main(argv=None) -> int:
              "12×14 generated terrains, 10 m cells, one outpost, sensor range 60 m, every "
              "flyable node a candidate; with cones: 35°/70°, partial pairs more than 120° apart. "
              "*Greedy* is the guard set of `decoupled-a` and `decoupled-b` "
-             "(`solvers/guards.py`); *exact* is the minimum of `decoupled-a --param "
+             "(`solvers/shared/guards.py`); *exact* is the minimum of `decoupled-a --param "
              "guards=exact` (`exact_guards`: a cvxpy model — boolean `y` per viewpoint, "
              "continuous `w <= y_a, y_b` per admissible partial pair — solved by HiGHS through "
              "cvxpy on `milp`'s reduced covering data, 60 s limit), its time including "

@@ -8,7 +8,7 @@
    distance:* k-medoids needs the flight distance between every pair of candidates — one
    Dijkstra row per candidate, seconds to minutes on our instances — while inside one component
    hidden flight distance follows horizontal distance closely; clusters never span components.
-2. For each cluster, a greedy guard set (:func:`~solvers.guards.greedy_guards`) for the targets
+2. For each cluster, a greedy guard set (:func:`~solvers.shared.guards.greedy_guards`) for the targets
    of ``S_c`` that the cluster's candidates see, guards taken from that cluster only.  Targets
    that only a pair of partial views from two clusters can see are then covered by a greedy
    repair over all candidates, each repair guard joining its own cluster.
@@ -48,7 +48,7 @@ import networkx as nx
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
-from solvers.guards import greedy_guards, nearest_chain
+from solvers.shared.guards import greedy_guards, nearest_chain
 from tcover import deadline
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import coverable_by

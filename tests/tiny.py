@@ -101,7 +101,7 @@ def flow_optimum(problem, uavs: int) -> float:
     """The same optimum from a compact single-commodity flow MILP (no start positions)."""
     import highspy
 
-    from solvers.highs import quiet_highs
+    from solvers.shared.highs import quiet_highs
 
     vis, cands = problem.visibility, problem.candidates
     coverage = problem.coverage_for(uavs)

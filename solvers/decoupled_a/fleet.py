@@ -22,7 +22,7 @@ digit.  With one:
   deadline struck in the rows: that greedy's plan (on the guards whose rows are known), status
   ``time_limit``.
 * **Coverage first.**  A plan that misses part of ``S_c`` then flies the sorties it has left
-  while one more sortie can see more (:func:`solvers.sortie_fill.fill_sorties`: the guards were
+  while one more sortie can see more (:func:`solvers.shared.sortie_fill.fill_sorties`: the guards were
   chosen within one sortie of the launch sites, but an open sortie takes off where the last one
   landed, and routing may drop a guard it could still fly), and is ``partial``: the fleet's
   limits, not the routing, left the rest unseen (``statistics.sorties_filled``).
@@ -38,7 +38,7 @@ from solvers.decoupled_a.fleet_model import FleetModel, fleet_model, take_guards
 from solvers.decoupled_a.fleet_network import Network, build_network, decode_routes
 from solvers.decoupled_a.fleet_routing import greedy_fleet, route_fleet, single_visits
 from solvers.decoupled_a.guard_set import choose_guards
-from solvers.sortie_fill import fill_sorties
+from solvers.shared.sortie_fill import fill_sorties
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import SeenTracker, coverable_by
 from tcover.model.missions import reachable_candidates

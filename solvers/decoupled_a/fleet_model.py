@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.guards import nearest_chain
+from solvers.shared.guards import nearest_chain
 from tcover.model.missions import ground_height
 
 #: Integer scale of flight times in the fleet model: milliseconds (lengths stay in millimetres).

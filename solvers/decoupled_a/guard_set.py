@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from solvers.guards import exact_guards, greedy_guards
+from solvers.shared.guards import exact_guards, greedy_guards
 
 #: Guard sets: ``greedy`` (the paper's) or ``exact`` (the smallest, :func:`exact_guards`).
 GUARD_SETS = ("greedy", "exact")

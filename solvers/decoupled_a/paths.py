@@ -1,7 +1,7 @@
 """Method A on the paper's problem: guards first, then open paths (paper §I, §IV.A, §IV.D).
 
-1. A greedy guard set for all of ``S_c`` (:func:`~solvers.guards.greedy_guards`); with
-   ``--param guards=exact`` the smallest one instead (:func:`~solvers.guards.exact_guards`: a
+1. A greedy guard set for all of ``S_c`` (:func:`~solvers.shared.guards.greedy_guards`); with
+   ``--param guards=exact`` the smallest one instead (:func:`~solvers.shared.guards.exact_guards`: a
    cvxpy model solved by HiGHS, at most 60 s and half of what the deadline leaves; unproven,
    HiGHS's incumbent if no larger than the greedy set, else the greedy set), recorded in the
    statistics as ``guard_set`` (``exact`` or ``greedy-fallback``), ``guards_optimal`` and

@@ -18,9 +18,9 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
-from solvers.cover import CoverData
-from solvers.highs import highspy_module
 from solvers.milp.model import Model, add_row
+from solvers.shared.cover import CoverData
+from solvers.shared.highs import highspy_module
 from tcover import deadline
 
 CAP_SCALE = 10**6

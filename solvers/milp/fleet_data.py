@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
 
-from solvers.cover import CoverData, admissible_pairs
+from solvers.shared.cover import CoverData, admissible_pairs
 from tcover import deadline
 from tcover.model.missions import ground_height
 

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.highs import highspy_module
 from solvers.milp.fleet_data import FleetData, Resource, beyond_limit, resource_bounds, visitable
 from solvers.milp.fleet_layout import FleetModel, Links, Rows, fix_zero
 from solvers.milp.model import add_cols
+from solvers.shared.highs import highspy_module
 
 
 def _infinite_to(values: np.ndarray, big: float) -> np.ndarray:

@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.cover import CoverData
-from solvers.highs import highspy_module, quiet_highs
 from solvers.milp.fleet_data import FleetData
 from solvers.milp.fleet_layout import LEG, SINK, SOURCE, FleetModel, Links, Rows, fix_zero
 from solvers.milp.fleet_limits import resource_rows
 from solvers.milp.model import Model, add_cols, lp_matrix
+from solvers.shared.cover import CoverData
+from solvers.shared.highs import highspy_module, quiet_highs
 
 
 def build_fleet_model(fd: FleetData, partial: bool = False,

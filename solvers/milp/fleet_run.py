@@ -15,10 +15,8 @@ import time
 
 import numpy as np
 
-from solvers.cover import CoverData, reduce_views
 from solvers.decoupled_a import DecoupledASolver
 from solvers.decoupled_b import DecoupledBSolver
-from solvers.highs import highspy_module
 from solvers.milp.fleet_data import (
     LIMIT_SLACK_ABS,
     LIMIT_SLACK_REL,
@@ -33,6 +31,8 @@ from solvers.milp.fleet_plans import feasible_values, fleet_sorties, fleet_value
 from solvers.milp.highs_run import HighsRun, highs_solution
 from solvers.milp.model import add_distances, add_row
 from solvers.pdv import PDVSolver
+from solvers.shared.cover import CoverData, reduce_views
+from solvers.shared.highs import highspy_module
 from tcover.deadline import DeadlineExpired
 from tcover.model.coverage import coverable_by
 from tcover.model.missions import mission_plan

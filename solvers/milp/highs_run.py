@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from solvers.cover import CoverData
-from solvers.highs import highspy_module
 from solvers.milp.cuts import TOL, separate
 from solvers.milp.model import Model, drop_slack_cuts
+from solvers.shared.cover import CoverData
+from solvers.shared.highs import highspy_module
 from tcover import deadline
 from tcover.deadline import wait_for
 from tcover.solver import BOUND_SCOPE

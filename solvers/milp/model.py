@@ -18,7 +18,7 @@ Without start positions (undirected, a virtual depot gives free starts and ends)
 With start positions (directed): arcs ``a_uv``; each start leaves once (to a viewpoint or the
 sink), ``in(i) = out(i) = y_i``; cuts ``a(δ⁻(S)) >= y_k`` and ``a(δ⁻(S)) >= 1``.
 
-Reductions that keep optimality (:func:`solvers.cover.reduce_views`): viewpoints that see no
+Reductions that keep optimality (:func:`solvers.shared.cover.reduce_views`): viewpoints that see no
 target of ``S_c`` are dropped; a target ``q`` is dropped when some target ``p`` without partial
 pairs has ``N(p) ⊆ N(q)``; a target with a single normal viewer and no pair fixes that viewer.
 Viewpoints whose view is contained in another's are kept — routing can make them the better
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import sparse
 
-from solvers.cover import CoverData, reduce_views
-from solvers.highs import highspy_module, quiet_highs
+from solvers.shared.cover import CoverData, reduce_views
+from solvers.shared.highs import highspy_module, quiet_highs
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,15 +16,15 @@ import time
 import numpy as np
 
 from solvers.alns import ALNSSolver
-from solvers.cover import CoverData, reduce_views
 from solvers.decoupled_a import DecoupledASolver
 from solvers.decoupled_b import DecoupledBSolver
-from solvers.highs import highspy_module
 from solvers.milp.cuts import add_cut, cycles_without_ends
 from solvers.milp.highs_run import HighsRun, highs_solution
 from solvers.milp.model import Model, add_distances, build_model
 from solvers.milp.routes import routes_length, routes_of, values_of
 from solvers.pdv import PDVSolver
+from solvers.shared.cover import CoverData, reduce_views
+from solvers.shared.highs import highspy_module
 from tcover.deadline import DeadlineExpired
 from tcover.solver import SolverResult, resolve_params
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.cover import CoverData
 from solvers.milp.model import Model
+from solvers.shared.cover import CoverData
 
 
 def routes_of(model: Model, data: CoverData, values: np.ndarray, uavs: int) -> list[list[int]]:

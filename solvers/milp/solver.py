@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from solvers.alns_search.kernels import KERNELS
-from solvers.cover import reduce_views
 from solvers.milp.fleet_run import FleetRun
 from solvers.milp.model import cover_views
 from solvers.milp.paths_run import PathsRun
+from solvers.shared.cover import reduce_views
 from tcover import deadline
 from tcover.errors import InputError
 from tcover.solver import Capabilities, Param, SolverResult, importable

@@ -12,7 +12,7 @@ import instances
 from conftest import build, instance_dict
 from solvers.decoupled_a import DecoupledASolver
 from solvers.decoupled_a.paths import chain_routes, route_guards
-from solvers.guards import greedy_guards
+from solvers.shared.guards import greedy_guards
 from tcover.errors import InputError
 from tcover.formats.instance import parse_instance
 from tcover.solve import solve

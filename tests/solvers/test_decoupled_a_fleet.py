@@ -20,7 +20,7 @@ from conftest import build, instance_dict
 from solvers.decoupled_a.fleet_model import fleet_model
 from solvers.decoupled_a.fleet_network import build_network, decode_routes
 from solvers.decoupled_a.fleet_routing import greedy_fleet, route_fleet
-from solvers.guards import greedy_guards
+from solvers.shared.guards import greedy_guards
 from tcover.formats.instance import parse_instance
 from tcover.formats.solution import format_solution
 from tcover.model import distances

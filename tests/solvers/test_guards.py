@@ -9,7 +9,7 @@ import pytest
 
 import instances
 from conftest import build, instance_dict
-from solvers.guards import exact_guard_count, exact_guards, greedy_bound, greedy_guards
+from solvers.shared.guards import exact_guard_count, exact_guards, greedy_bound, greedy_guards
 from tcover import deadline
 from tcover.model.coverage import SeenTracker, coverable_by
 from tcover.verify import reference_seen
@@ -81,7 +81,7 @@ def test_highs_prints_nothing_to_standard_output():
     import subprocess
     import sys
 
-    code = ("from solvers.highs import quiet_highs\n"
+    code = ("from solvers.shared.highs import quiet_highs\n"
             "h = quiet_highs(); h.addVar(0, 1); h.run(); print('ok')")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True)
@@ -205,7 +205,7 @@ def test_exact_guards_print_nothing_to_standard_output():
 
     code = ("import instances\n"
             "from conftest import build\n"
-            "from solvers.guards import exact_guards\n"
+            "from solvers.shared.guards import exact_guards\n"
             "p = build(instances.cones())\n"
             "g, u, info = exact_guards(p, p.coverage.coverable)\n"
             "print(info.method)")

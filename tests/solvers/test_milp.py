@@ -10,11 +10,11 @@ import pytest
 
 import instances
 from conftest import build
-from solvers.highs import quiet_highs
 from solvers.milp.cuts import cycles_without_ends
 from solvers.milp.highs_run import HighsRun
 from solvers.milp.model import build_model, cover_data
 from solvers.milp.routes import routes_of, values_of
+from solvers.shared.highs import quiet_highs
 from tcover.errors import InputError
 from tcover.solve import solve
 from tcover.verify import verify_solution

@@ -11,7 +11,7 @@ from test_pdv_fleet import FLEETS, _random_fleet_instance
 import instances
 from conftest import build
 from solvers.pdv import PDVSolver
-from solvers.sortie_fill import fill_sorties
+from solvers.shared.sortie_fill import fill_sorties
 from tcover.model.coverage import coverable_by
 from tcover.model.missions import mission_plan, one_more_sortie_sees
 from tcover.solver import resolve_params

@@ -1,6 +1,6 @@
 """HiGHS for the exact models: the one place that imports highspy, and a quiet ``Highs``.
 
-Not a plug-in: ``milp`` and the guard models of :mod:`solvers.guards` build their HiGHS models
+Not a plug-in: ``milp`` and the guard models of :mod:`solvers.shared.guards` build their HiGHS models
 through :func:`highspy_module` and :func:`quiet_highs`.
 """
 

@@ -12,7 +12,7 @@ harmonic number); :func:`greedy_bound` gives that factor.
 MILP (``decoupled-a --param guards=exact``): a boolean ``y_k`` per viewpoint, a continuous
 ``0 <= w_ab <= y_a, y_b`` per admissible pair of partial viewers (more than ``opposite_deg``
 apart), ``sum_{N(p)} y + sum_{Q(p)} w >= 1`` per target, minimise ``sum y``.  The data are the
-reduced covering data of ``milp`` (:func:`solvers.cover.reduce_views`: viewpoints that see no
+reduced covering data of ``milp`` (:func:`solvers.shared.cover.reduce_views`: viewpoints that see no
 target dropped, dominated targets dropped, single-viewer targets fixed), so both exact models
 decide coverage by the same rules as :class:`~tcover.model.coverage.SeenTracker`.
 
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import sparse
 
-from solvers.cover import reduce_views
-from solvers.highs import highspy_module, quiet_highs
+from solvers.shared.cover import reduce_views
+from solvers.shared.highs import highspy_module, quiet_highs
 from tcover import deadline
 from tcover.deadline import DeadlineExpired, wait_for
 from tcover.model.coverage import SeenTracker

@@ -1,6 +1,6 @@
 """The covering data the exact models share, and the reductions that keep their optimum.
 
-Not a plug-in: ``milp``'s covering-path model and the guard models of :mod:`solvers.guards`
+Not a plug-in: ``milp``'s covering-path model and the guard models of :mod:`solvers.shared.guards`
 both start from :class:`CoverData`, built by :func:`reduce_views` from the views of the
 candidates that may be visited.  A target is covered by one normal view, or (with cones) by two
 partial views more than ``opposite_deg`` apart (:func:`admissible_pairs`), the rule of
