@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 from tcover.cli.common import EXIT_INVALID, EXIT_OK, clock, floats, warn
@@ -16,20 +15,8 @@ from tcover.formats.solution import write_solution
 from tcover.model.fleet import makespan, uav_time
 from tcover.model.problem import build_problem
 from tcover.model.terrain import load_terrain
-from tcover.planner.export import (
-    build_missions,
-    check_items,
-    check_terrain_missions,
-    item_count,
-    item_limit_warnings,
-    mission_paths,
-    nofly_paths,
-    write_missions,
-)
-from tcover.planner.nofly import fitted_nofly
-from tcover.planner.simplify import simplify_solution
-from tcover.planner.terrain_frame import follow_flight
-from tcover.verify import verify_solution
+from tcover.planner.export import mission_paths, nofly_paths, write_missions
+from tcover.planner.workflow import ExportOptions, PreparedExport, prepare_export
 
 
 def _georef_for(terrain, origin: str | None):
@@ -111,42 +98,31 @@ def _check_outputs(args: argparse.Namespace, solution) -> None:
                 raise InputError(str(path), "already exists (pass --overwrite to replace it)")
 
 
-def _verified(args: argparse.Namespace, instance, problem, solution) -> bool:
-    """Whether the plan verifies (printing why not); ``--no-verify`` skips the check."""
-    if args.no_verify:
-        return True
-    report = verify_solution(instance, solution, problem)
-    if not report.valid:
-        print(format_verification(report, solution))
-        print("tcover: refusing to export a plan that does not verify (--no-verify exports "
-              "it anyway)", file=sys.stderr)
-        return False
-    if report.incomplete is not None:
-        warn([f"the plan is incomplete ({report.incomplete}); the missions see only what "
-              "it sees"])
-    return True
+def _export_options(args: argparse.Namespace, datum) -> ExportOptions:
+    fence = None if args.no_fence else ((args.firmware or "px4") if args.format == "plan" else "")
+    return ExportOptions(altitude=args.altitude, datum=datum.name if datum else None,
+                         verify=not args.no_verify, simplify=args.simplify,
+                         simplified_from=None if args.write_solution is None else str(args.solution),
+                         max_items=args.max_items, firmware=args.firmware, fence=fence,
+                         fence_tolerance=args.fence_tolerance)
 
 
-def _simplified(args: argparse.Namespace, instance, problem, solution, fleet_cruise):
-    """``--simplify``: the plan flown by hidden chords, verified again and compared sortie by
-    sortie on stdout; ``None`` when it does not verify."""
-
-    def waypoints(flight):  # the terrain frame adds waypoints on the legs
-        if args.altitude != "terrain":
-            return len(flight)
-        return len(follow_flight(problem.terrain, flight).points)
-
-    fits = None if args.max_items is None else (
-        lambda flight, views: item_count(waypoints(flight), len(views),
-                                         fleet_cruise is not None) <= args.max_items)
-    simpler = simplify_solution(problem, solution, fits=fits)
-    report = verify_solution(instance, simpler, problem)  # new geometry: checked again
-    if not report.valid:
-        print(format_verification(report, simpler))
+def _print_refusal(prepared: PreparedExport) -> None:
+    """Why a plan (or its simplified flight) is not exported."""
+    shown = prepared.solution if prepared.simplified else prepared.original
+    print(format_verification(prepared.refused, shown))
+    if prepared.simplified:
         print("tcover: the simplified flight does not verify; export without --simplify",
               file=sys.stderr)
-        return None
-    for u, (old, new) in enumerate(zip(solution.uavs, simpler.uavs, strict=True)):
+    else:
+        print("tcover: refusing to export a plan that does not verify (--no-verify exports "
+              "it anyway)", file=sys.stderr)
+
+
+def _print_simplified(prepared: PreparedExport) -> None:
+    """The simplified flight beside the verified one, sortie by sortie."""
+    pairs = zip(prepared.original.uavs, prepared.solution.uavs, strict=True)
+    for u, (old, new) in enumerate(pairs):
         if old.sorties is not None and new.sorties is not None:
             for k, (a, b) in enumerate(zip(old.sorties, new.sorties, strict=True)):
                 print(f"uav{u + 1}-s{k + 1}: {len(a.flight)} → {len(b.flight)} flight "
@@ -155,30 +131,6 @@ def _simplified(args: argparse.Namespace, instance, problem, solution, fleet_cru
         elif len(old.viewpoints):
             print(f"UAV {u + 1}: {len(old.flight)} → {len(new.flight)} flight vertices, "
                   f"{old.length:.1f} → {new.length:.1f} m")
-    if args.write_solution is None:
-        return simpler
-    return dataclasses.replace(simpler, statistics={**simpler.statistics,
-                                                    "simplified": {"from": str(args.solution)}})
-
-
-def _fence(args: argparse.Namespace, problem, solution):
-    """The no-fly polygons (``None`` with ``--no-fence``), clear of the flights as flown (a
-    terrain frame's added waypoints lie on these horizontal tracks), fitted to a ``.plan``'s
-    geofence (:func:`tcover.planner.nofly.fitted_nofly`)."""
-    if args.no_fence:
-        return None
-    flights = [plan.flight for plan in solution.uavs if len(plan.flight)]
-    firmware = (args.firmware or "px4") if args.format == "plan" else None
-    try:
-        nofly = fitted_nofly(problem, flights, firmware=firmware, tolerance=args.fence_tolerance)
-    except InputError as exc:  # the library's fence_tolerance: with or without the option
-        raise InputError("--fence-tolerance", exc.why) from None
-    if nofly.conflicts:
-        print(f"tcover: warning: {nofly.conflicts} flight segment"
-              f"{'s' if nofly.conflicts != 1 else ''} meet the no-fly polygons (they pass "
-              "between two exposed nodes); a geofence would trip there: check them, or "
-              "export with --no-fence", file=sys.stderr)
-    return nofly
 
 
 def _print_missions(args: argparse.Namespace, paths, missions, solution, fleet) -> None:
@@ -220,29 +172,25 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise InputError("--cruise-speed", f"the instance's fleet sets the cruise speed "
                          f"(fleet.speed.cruise, {fleet.speed.cruise:g} m/s), which its flight "
                          "times assume; drop --cruise-speed")
-    fleet_cruise = None if fleet is None else fleet.speed.cruise
     _check_outputs(args, solution)
     terrain = load_terrain(instance.terrain, instance.base_dir)  # the datum, before the build
     _georef_for(terrain, args.origin)
     datum, altitude_line = _export_altitude(args, terrain, instance.flight.margin)
     problem = build_problem(instance, uavs=args.uavs)
     georef = _georef_for(problem.terrain, args.origin)
-    if not _verified(args, instance, problem, solution):
+    try:
+        prepared = prepare_export(problem, solution, georef, _export_options(args, datum),
+                                  lambda line: warn([line]))
+    except InputError as exc:  # the library's fence_tolerance: with or without the option
+        if exc.where != "fence_tolerance":
+            raise
+        raise InputError("--fence-tolerance", exc.why) from None
+    if prepared.refused is not None:
+        _print_refusal(prepared)
         return EXIT_INVALID
-    if args.simplify:
-        solution = _simplified(args, instance, problem, solution, fleet_cruise)
-        if solution is None:
-            return EXIT_INVALID
-    missions = build_missions(solution, problem.terrain, georef, fleet_cruise=fleet_cruise,
-                              altitude=args.altitude, datum=datum.name if datum else None,
-                              speed=None if fleet is None else fleet.speed)
-    if args.altitude == "terrain" and not args.no_verify:
-        check_terrain_missions(problem, missions)  # what is flown, decided exactly
-    if args.max_items is not None:
-        check_items(missions, args.max_items, simplified=args.simplify)
-    else:
-        warn(item_limit_warnings(missions, args.firmware))
-    nofly = _fence(args, problem, solution)
+    if prepared.simplified:
+        _print_simplified(prepared)
+    missions, nofly, solution = prepared.missions, prepared.nofly, prepared.solution
     plan_options = {}
     if args.format == "plan":
         plan_options = {"firmware": args.firmware or "px4", "hover_speed": args.hover_speed,
