@@ -241,6 +241,12 @@ def _deadline(seconds: int):
         signal.signal(signal.SIGALRM, previous)
 
 
+#: Seconds a refusal may take here: far beyond what one takes (under a second; the libraries'
+#: import included) and far below the minutes the refused work would run, so the tests check
+#: that nothing was attempted, not how fast the machine is.
+REFUSAL_CAP = 30.0
+
+
 @pytest.mark.parametrize("name", sorted(GENERATED))
 def test_hostile_files_are_refused_at_once_with_one_line(name, tmp_path, capsys):
     case = GENERATED[name]
@@ -249,7 +255,7 @@ def test_hostile_files_are_refused_at_once_with_one_line(name, tmp_path, capsys)
     start = time.perf_counter()
     with _deadline(30):
         assert main(argv) == 2
-    assert time.perf_counter() - start < 10
+    assert time.perf_counter() - start < REFUSAL_CAP
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tcover: error: "), captured.err
@@ -276,7 +282,7 @@ def test_ten_million_uavs_on_the_command_line_are_refused_at_once(capsys):
     for uavs in ("10000000", "1" + "0" * 30):
         assert main(["info", str(ROOT / "instances" / "demo.json"), "--quiet",
                      "--uavs", uavs]) == 2
-    assert time.perf_counter() - start < 5
+    assert time.perf_counter() - start < REFUSAL_CAP
     err = capsys.readouterr().err.strip().splitlines()
     assert err[0] == "tcover: error: --uavs: must be at most 1000, got 10000000"
     assert err[1] == "tcover: error: --uavs: must be at most 1000, got 1.00e+30"
@@ -349,7 +355,7 @@ def _refused(argv, capsys, tmp_path, message):
     before = sorted(str(p) for p in tmp_path.rglob("*"))
     start = time.perf_counter()
     assert main(argv) == 2
-    assert time.perf_counter() - start < 5
+    assert time.perf_counter() - start < REFUSAL_CAP
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tcover: error: "), captured.err

@@ -69,8 +69,12 @@ SHIPPED = {"demo": "instances/demo.json", "small-03-ridges": "instances/small/sm
            "s45-01-hills-r80": "instances/suite45/s45-01-hills-r80.json",
            "topobathy-multirotor": "instances/real/topobathy-multirotor.json"}
 
-#: The search solvers' work, in iterations and solutions (never their clocks), kept small.
-QUICK = {"alns": ["iterations=150", "starts=1"], "decoupled-a": ["solutions=100"]}
+#: The search solvers' work, in iterations and solutions, kept small; their clocks set beyond
+#: reach, so that a loaded machine gives the same plans (a clock that stopped a run would show
+#: as a changed plan and statistics, and fail).
+NEVER = "max_seconds=1000000"
+QUICK = {"alns": ["iterations=150", "starts=1", NEVER], "decoupled-a": ["solutions=100", NEVER],
+         "cpsat": [NEVER]}
 EVERY = ("pdv", "decoupled-a", "decoupled-b", "alns", "milp", "cpsat")
 HEURISTICS = ("pdv", "decoupled-a", "decoupled-b", "alns")
 MISSIONS = ("pdv", "decoupled-a", "alns", "milp")

@@ -91,9 +91,10 @@ class PreparedExport:
     warnings: list[str] = field(default_factory=list)
 
 
-def _simplified(problem: Problem, solution: Solution, options: ExportOptions) -> Solution:
-    """The plan flown by hidden chords, each mission within ``max_items`` where it can be."""
-    cruise = problem.rules.speed.cruise if problem.missions else None
+def _simplified(problem: Problem, solution: Solution, options: ExportOptions,
+                cruise: float | None) -> Solution:
+    """The plan flown by hidden chords, each mission within ``max_items`` where it can be
+    (``cruise``: the fleet's cruise speed, whose speed item a mission then carries)."""
 
     def waypoints(flight):  # the terrain frame adds waypoints on the legs
         if options.altitude != "terrain":
@@ -140,18 +141,17 @@ def prepare_export(problem: Problem, solution: Solution, georef: Georeference,
         if out.report.incomplete is not None:
             say([f"the plan is incomplete ({out.report.incomplete}); the missions see only "
                  "what it sees"])
+    rules = problem.rules
+    cruise, speed = (rules.speed.cruise, rules.speed) if problem.missions else (None, None)
     if options.simplify:
         out.simplified = True
-        out.solution = _simplified(problem, solution, options)
+        out.solution = _simplified(problem, solution, options, cruise)
         again = verify_solution(problem.instance, out.solution, problem)  # new geometry
         if not again.valid:
             out.refused = again
             return out
-    rules = problem.rules
-    out.missions = build_missions(out.solution, problem.terrain, georef,
-                                  fleet_cruise=rules.speed.cruise if problem.missions else None,
-                                  altitude=options.altitude, datum=options.datum,
-                                  speed=rules.speed if problem.missions else None)
+    out.missions = build_missions(out.solution, problem.terrain, georef, fleet_cruise=cruise,
+                                  altitude=options.altitude, datum=options.datum, speed=speed)
     if options.altitude == "terrain" and options.verify:
         check_terrain_missions(problem, out.missions)  # what is flown, decided exactly
     if options.max_items is not None:
