@@ -53,6 +53,17 @@ def with_starts() -> dict:
     return instance_dict(name="with-starts", starts=[[150, 170], [180, 0]])
 
 
+def robust_hills() -> dict:
+    """small_hills with every error stated: its outpost within 12 m and its mast ±1 m, the DEM
+    ±1 m, the UAVs within 2 m horizontally and 1 m vertically (docs/design.md §18)."""
+    data = small_hills()
+    data["name"] = "robust-hills"
+    data["outposts"] = [dict(o, position_error=12, mast_error=1) for o in data["outposts"]]
+    data["terrain"] = dict(data["terrain"], vertical_error=1)
+    data["flight"] = dict(data["flight"], navigation_error={"horizontal": 2, "vertical": 1})
+    return data
+
+
 def capped(make, most: int = 40):
     """A variant of a named instance with at most ``most`` candidates (for exact solvers)."""
 
@@ -78,7 +89,8 @@ NAMED = {"demo": demo, "small-hills": small_hills, "cones": cones, "two-shadows"
          "exposed": exposed, "with-starts": with_starts,
          "small-hills-25": capped(small_hills, 25), "with-starts-25": capped(with_starts, 25),
          "cones-25": capped(cones, 25), "two-shadows-25": capped(two_shadows, 25),
-         "small-21-cones-starts": small_suite("small-21-undulations")}
+         "small-21-cones-starts": small_suite("small-21-undulations"),
+         "robust-hills": robust_hills, "robust-hills-25": capped(robust_hills, 25)}
 
 
 #: Speeds of the hand-made cases: 10 m/s, climb and descent 2 m/s, 10 s per photo.

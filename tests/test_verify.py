@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 
 import instances
-from conftest import ROOT, build
+from conftest import ROOT, build, instance_dict
 from tcover.cli import main
 from tcover.errors import InputError
 from tcover.formats.instance import parse_instance
 from tcover.formats.solution import UAVPlan, Unreached, write_solution
 from tcover.model.missions import plan_of_sorties
+from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.solver import BOUND_SCOPE
-from tcover.verify import Violation, verify_solution
+from tcover.verify import Violation, checked_worlds, verify_solution
 
 
 @pytest.fixture(scope="module")
@@ -398,3 +399,47 @@ def test_an_incomplete_plan_without_a_fleet_is_valid_only_when_stopped(demo):
     stopped = verify_solution(problem.instance, dataclasses.replace(short, status="time_limit"),
                               problem)
     assert stopped.valid and stopped.incomplete.endswith("stopped by the time limit")
+
+
+def _robust_instance(**errors):
+    """The small instance of the tests with these errors stated on its outpost, DEM and UAVs."""
+    data = instance_dict()
+    data["outposts"] = [dict(o, position_error=errors.get("outpost", 0.0),
+                             mast_error=errors.get("mast", 0.0)) for o in data["outposts"]]
+    data["terrain"] = dict(data["terrain"], vertical_error=errors.get("dem", 0.0))
+    data["flight"] = dict(data["flight"], navigation_error={
+        "horizontal": errors.get("horizontal", 0.0), "vertical": errors.get("vertical", 0.0)})
+    return parse_instance(json.dumps(data))
+
+
+@pytest.mark.parametrize("errors", [{}, {"outpost": 25.0, "mast": 2.0},
+                                    {"dem": 1.5, "vertical": 1.0}, {"horizontal": 3.0},
+                                    {"outpost": 12.0, "mast": 1.0, "dem": 1.0,
+                                     "horizontal": 2.0, "vertical": 1.0}])
+def test_the_verifier_computes_the_same_worlds_as_the_model_with_its_own_code(errors):
+    problem = build_problem(_robust_instance(**errors))
+    worlds, ex = checked_worlds(problem), problem.exposure
+    assert np.allclose(worlds.eyes, ex.eyes, rtol=0, atol=1e-9)
+    assert np.array_equal(worlds.ranges, ex.ranges) or np.allclose(worlds.ranges, ex.ranges,
+                                                                   rtol=1e-12, atol=0)
+    assert worlds.owner.tolist() == ex.eye_outpost.tolist()
+    assert worlds.central.tolist() == ex.eye_central.tolist()
+    assert np.allclose(worlds.offsets, ex.offsets, rtol=0, atol=1e-9)
+    assert np.allclose(worlds.footprints[:, :3], ex.footprints, rtol=0, atol=1e-9)
+    assert worlds.allowance == ex.allowance
+    assert np.allclose(worlds.below, ex.corridor_below) and np.allclose(worlds.above,
+                                                                        ex.corridor_above)
+    assert bool(worlds.description) == bool(errors)
+
+
+def test_a_flight_into_a_footprint_is_refused():
+    problem = build_problem(_robust_instance(outpost=25.0))
+    solution = solve(problem, "pdv")
+    assert verify_solution(problem.instance, solution, problem).valid
+    o = problem.instance.outposts[0]
+    u = next(k for k, p in enumerate(solution.uavs) if len(p.flight) > 1)
+    flight = solution.uavs[u].flight.copy()
+    flight[-1, :2] = (o.x + 5.0, o.y)
+    forged = _replace_plan(solution, u, flight=flight)
+    report = verify_solution(problem.instance, forged, problem)
+    assert any("which may stand there" in v.message for v in report.violations)

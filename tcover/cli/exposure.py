@@ -16,6 +16,7 @@ from tcover.formats.instance import read_instance
 from tcover.model.exposure import compute_exposure
 from tcover.model.problem import check_memory
 from tcover.model.terrain import load_terrain, terrain_shape
+from tcover.model.uncertainty import errors_of
 
 
 def cmd_exposure(args: argparse.Namespace) -> int:
@@ -27,7 +28,7 @@ def cmd_exposure(args: argparse.Namespace) -> int:
     instance = read_instance(args.instance)
     check_memory(terrain_shape(instance.terrain, instance.base_dir), instance)
     terrain = load_terrain(instance.terrain, instance.base_dir)
-    exposure = compute_exposure(terrain, instance.outposts, instance.flight)
+    exposure = compute_exposure(terrain, instance.outposts, instance.flight, errors_of(instance))
     layer = {"exposure": exposure.exposure_ceiling, "ceiling": exposure.ceiling,
              "hidden-agl": exposure.exposure_ceiling - terrain.heights}[args.layer]
     values = np.where(terrain.valid, layer, np.nan)

@@ -222,4 +222,8 @@ def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launc
                                 "return": True if args.return_ else None,
                                 "endurance": args.endurance, "max_length": args.max_length,
                                 "sorties": args.sorties, "turnaround": args.turnaround,
-                                "objective": args.objective})
+                                "objective": args.objective},
+                         errors={"position": args.outpost_error, "mast": args.mast_error,
+                                 "dem": args.dem_error,
+                                 "navigation": None if args.navigation_error is None else
+                                 floats(args.navigation_error, "--navigation-error", (2,))})

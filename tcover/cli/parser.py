@@ -24,6 +24,7 @@ COMMANDS = {
     "solvers": "tcover.cli.solvers:cmd_solvers",
     "solve": "tcover.cli.solve:cmd_solve",
     "verify": "tcover.cli.verify:cmd_verify",
+    "risk": "tcover.cli.risk:cmd_risk",
     "suite": "tcover.cli.suites:cmd_suite",
     "optima": "tcover.cli.suites:cmd_optima",
     "gaps": "tcover.cli.suites:cmd_gaps",
@@ -140,6 +141,49 @@ def _model_commands(sub) -> None:
                         "(default: the instance's)")
     verify.add_argument("--any-instance", action="store_true",
                         help="check even if the solution records another instance's digest")
+    _risk_command(sub)
+
+
+def _risk_command(sub) -> None:
+    """The command risk: a plan checked in worlds drawn within the errors."""
+    risk = sub.add_parser("risk", help="how often a plan is seen in worlds within the errors",
+                          description="Draw worlds that differ from the instance within the "
+                          "errors (outposts moved in their discs, masts, a correlated DEM error "
+                          "field, navigation offsets per flight vertex; by default the errors "
+                          "the instance states), check the plan exactly in each, and print the "
+                          "share of worlds in which it is seen, the expected seen length and "
+                          "the segments seen most often (docs/design.md §18.4).")
+    risk.add_argument("instance", help="instance file")
+    risk.add_argument("solution", help="solution file (any plan, robust or not)")
+    risk.add_argument("--worlds", type=positive_int, default=100, help="worlds to draw (100)")
+    risk.add_argument("--seed", type=number_at_least(int, 0, "an integer"), default=0,
+                      help="seed of the worlds (0): the same seed draws the same worlds")
+    risk.add_argument("--outpost-error", type=non_negative_float, default=None,
+                      help="m: each outpost uniformly within this of its position")
+    risk.add_argument("--mast-error", type=non_negative_float, default=None,
+                      help="m: each mast uniformly within ± this")
+    risk.add_argument("--dem-error", type=non_negative_float, default=None,
+                      help="m: the DEM error field is clipped to ± this (its σ is half of it "
+                      "unless --dem-sigma)")
+    risk.add_argument("--dem-sigma", type=non_negative_float, default=None,
+                      help="m: standard deviation of the DEM error field")
+    risk.add_argument("--correlation-length", type=non_negative_float, default=None,
+                      help="m: the DEM error's correlation length (default 10 cells)")
+    risk.add_argument("--navigation", default=None, metavar="H,V",
+                      help="m: each flight vertex uniformly within H horizontally and ±V "
+                      "vertically of its plan")
+    risk.add_argument("--coverage", action="store_true",
+                      help="also measure what the plan still sees in each world (slower)")
+    risk.add_argument("--reference-sample", type=number_at_least(int, 0, "an integer"),
+                      default=0, metavar="K",
+                      help="re-check K random segments of each world with the plain reference "
+                      "(0)")
+    risk.add_argument("-o", "--output", default=None,
+                      help="write the figures as JSON (tcover-risk/1: per world the seen "
+                      "length, per segment the share of worlds it is seen in)")
+    risk.add_argument("--map", default=None, help="a map of the segments coloured by how often "
+                      "they are seen (.png, .jpg, .pdf, .svg)")
+    risk.add_argument("--overwrite", action="store_true")
 
 
 def _suite_commands(sub) -> None:
@@ -313,6 +357,17 @@ def _make_instance_command(sub) -> None:
     make.add_argument("--cones", action="store_true", help="use the default viewing cones")
     make.add_argument("--stride", type=positive_int, default=1)
     make.add_argument("--max-candidates", type=positive_int, default=None)
+    errors = make.add_argument_group(
+        "errors", "what the instance is unsure of: plans for it are hidden in every world these "
+        "allow (docs/design.md §18); default 0, known exactly")
+    errors.add_argument("--outpost-error", type=non_negative_float, default=None, metavar="M",
+                        help="every outpost anywhere within this horizontal distance")
+    errors.add_argument("--mast-error", type=non_negative_float, default=None, metavar="M",
+                        help="every mast within ± this")
+    errors.add_argument("--dem-error", type=non_negative_float, default=None, metavar="M",
+                        help="every true height within ± this of the DEM's")
+    errors.add_argument("--navigation-error", default=None, metavar="H,V",
+                        help="the UAV within H m horizontally and V m vertically of its plan")
     fleet = make.add_argument_group(
         "fleet", "any of these writes a fleet section (missions: launch sites, speeds, limits, "
         "sorties); the instance's checks name its keys (fleet.speed.cruise, ...)")
@@ -372,7 +427,9 @@ def check_negative_values(argv: Sequence[str]) -> None:
 INPUT_FILES = ("instance", "solution", "spec", "dem")
 #: The commands whose ``-o`` names a file they write, and those whose ``-o`` is a folder
 #: (``exposure``, ``optima`` and ``gaps`` check theirs themselves: a suffix, a default path).
-OUTPUT_FILES = ("solve", "plot", "make-instance")
+OUTPUT_FILES = ("solve", "plot", "make-instance", "risk")
+#: Image formats ``tcover risk --map`` writes.
+RISK_MAP_SUFFIXES = (".png", ".jpg", ".pdf", ".svg")
 OUTPUT_FOLDERS = ("export", "suite", "bench")
 
 
@@ -392,6 +449,11 @@ def check_arguments(args: argparse.Namespace) -> None:
         check_output_file(output, args.overwrite)
     if output is not None and args.command in OUTPUT_FOLDERS:
         check_output_folder(output)
+    risk_map = getattr(args, "map", None)
+    if risk_map is not None:
+        if os.path.splitext(risk_map)[1].lower() not in RISK_MAP_SUFFIXES:
+            raise InputError("--map", f"{risk_map}: must end in {', '.join(RISK_MAP_SUFFIXES)}")
+        check_output_file(risk_map, args.overwrite)
     names = [getattr(args, "solver", None)] + (getattr(args, "solvers", "") or "").split(",")
     for name in names:
         if name and name.strip():

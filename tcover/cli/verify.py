@@ -19,6 +19,8 @@ def format_verification(report: Verification, solution: Solution) -> str:
                 f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
                 f"hidden along every segment ({report.segments} segments, every point checked, "
                 "the margin held) and in the corridor"
+                + (f", in every world within {report.worlds} (sampled where docs/design.md §18 "
+                   "says)" if report.worlds else "")
                 + ("" if report.makespan_s is None else
                    f"; sorties within the fleet's limits, makespan {clock(report.makespan_s)}"))
     lines = [f"invalid: {len(report.violations)} violation"

@@ -56,6 +56,8 @@ MAX_LEVELS = 16
 MAX_STRIDE = 100_000
 
 _POSITION = {"minimum": -MAX_ABS_POSITION_M, "maximum": MAX_ABS_POSITION_M, "unit": "m"}
+#: Errors of positions, masts, the DEM and navigation: at most 10 km.
+_ERROR = {"maximum": MAX_ABOVE_TERRAIN_M, "unit": "m"}
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,8 @@ class TerrainSpec:
     ``crs`` is the coordinate reference system the grid is given in (a GeoTIFF's own, if it
     has one, comes from the file); with a geographic CRS, ``cell_size`` and ``origin`` are
     degrees and the loader turns them into metres (:mod:`tcover.formats.geo`).
+    ``vertical_error`` (m, default 0): every true height lies within ± this of the DEM's
+    (docs/design.md §18).
     """
 
     heights: np.ndarray | None = None
@@ -104,18 +108,36 @@ class TerrainSpec:
     nodata: float | None = None
     first_row: str = "south"
     crs: str | None = None
+    vertical_error: float = 0.0
 
 
 @dataclass(frozen=True)
 class Outpost:
     """A hostile observer: position (metres, within ±:data:`MAX_ABS_POSITION_M`), mast height
     above the terrain (0 to :data:`MAX_ABOVE_TERRAIN_M` metres) and an optional horizontal
-    detection range (metres, at most :data:`MAX_RANGE_M`; ``None`` = unlimited)."""
+    detection range (metres, at most :data:`MAX_RANGE_M`; ``None`` = unlimited).
+
+    ``position_error`` (m): the outpost may stand anywhere within this horizontal distance of
+    ``(x, y)``; ``mast_error`` (m): its mast anywhere within ± this of ``mast`` (both 0 to
+    :data:`MAX_ABOVE_TERRAIN_M`, default 0: known exactly; docs/design.md §18).
+    """
 
     x: float
     y: float
     mast: float
     range: float | None = None
+    position_error: float = 0.0
+    mast_error: float = 0.0
+
+
+@dataclass(frozen=True)
+class NavigationError:
+    """How far the UAV may be from its planned position (metres, 0 to
+    :data:`MAX_ABOVE_TERRAIN_M`): anywhere within ``horizontal`` of it horizontally and
+    ``vertical`` of it vertically (docs/design.md §18)."""
+
+    horizontal: float = 0.0
+    vertical: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -123,12 +145,14 @@ class FlightSpec:
     """Flight corridor: ``clearance`` above the terrain (floor), at most ``max_agl`` above it,
     and ``margin`` below the lowest altitude any outpost sees (all metres, at most
     :data:`MAX_ABOVE_TERRAIN_M`); ``levels`` altitude levels of the flight graph in that
-    corridor, 1 to :data:`MAX_LEVELS` (:mod:`tcover.model.flight`)."""
+    corridor, 1 to :data:`MAX_LEVELS` (:mod:`tcover.model.flight`); ``navigation_error`` how
+    far the UAV may stray from its plan."""
 
     clearance: float = 10.0
     max_agl: float = 120.0
     margin: float = 1.0
     levels: int = 2
+    navigation_error: NavigationError = NavigationError()
 
 
 @dataclass(frozen=True)
@@ -254,7 +278,7 @@ def _parse_nodata(value: Any) -> float:
 def _parse_terrain(obj: Any) -> TerrainSpec:
     where = "terrain"
     check_keys(obj, where, ("heights", "file", "array", "generator", "cell_size", "origin",
-                             "nodata", "first_row", "crs"))
+                             "nodata", "first_row", "crs", "vertical_error"))
     sources = [key for key in ("heights", "file", "generator") if key in obj]
     if len(sources) != 1:
         raise InputError(where, "needs exactly one of heights, file or generator"
@@ -305,7 +329,8 @@ def _parse_terrain(obj: Any) -> TerrainSpec:
         raise InputError("terrain.first_row", "an ESRI .asc file always lists its northern row first")
     return TerrainSpec(heights=heights, file=file, array=array, generator=generator,
                        cell_size=cell_size, origin=origin, nodata=nodata, first_row=first_row,
-                       crs=crs)
+                       crs=crs, vertical_error=number(obj, "vertical_error", where, 0.0,
+                                                      nonnegative=True, **_ERROR))
 
 
 def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
@@ -314,7 +339,8 @@ def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
     out = []
     for k, item in enumerate(value):
         where = f"outposts[{k}]"
-        check_keys(item, where, ("x", "y", "mast", "range"), ("x", "y", "mast"))
+        check_keys(item, where, ("x", "y", "mast", "range", "position_error", "mast_error"),
+                   ("x", "y", "mast"))
         out.append(Outpost(
             x=number(item, "x", where, **_POSITION),
             y=number(item, "y", where, **_POSITION),
@@ -322,12 +348,23 @@ def _parse_outposts(value: Any) -> tuple[Outpost, ...]:
                         unit="m"),
             range=number(item, "range", where, None, positive=True, nullable=True,
                          maximum=MAX_RANGE_M, unit="m"),
+            position_error=number(item, "position_error", where, 0.0, nonnegative=True,
+                                  **_ERROR),
+            mast_error=number(item, "mast_error", where, 0.0, nonnegative=True, **_ERROR),
         ))
     return tuple(out)
 
 
+def _parse_navigation(obj: Any) -> NavigationError:
+    where = "flight.navigation_error"
+    check_keys(obj, where, ("horizontal", "vertical"))
+    return NavigationError(
+        horizontal=number(obj, "horizontal", where, 0.0, nonnegative=True, **_ERROR),
+        vertical=number(obj, "vertical", where, 0.0, nonnegative=True, **_ERROR))
+
+
 def _parse_flight(obj: Any) -> FlightSpec:
-    check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels"))
+    check_keys(obj, "flight", ("clearance", "max_agl", "margin", "levels", "navigation_error"))
     default = FlightSpec()
     above = {"maximum": MAX_ABOVE_TERRAIN_M, "unit": "m"}
     spec = FlightSpec(
@@ -338,6 +375,7 @@ def _parse_flight(obj: Any) -> FlightSpec:
         # outpost sees (a sight line is blocked only by terrain strictly above it).
         margin=number(obj, "margin", "flight", default.margin, positive=True, **above),
         levels=integer(obj, "levels", "flight", default.levels, minimum=1, maximum=MAX_LEVELS),
+        navigation_error=_parse_navigation(obj.get("navigation_error", {})),
     )
     if spec.max_agl - spec.margin < spec.clearance:
         raise InputError("flight.max_agl", f"{spec.max_agl:g} m minus the margin {spec.margin:g} m "
@@ -397,6 +435,18 @@ def _parse_starts(value: Any, uavs: int) -> tuple[tuple[float, float], ...]:
 # parse / read / write
 
 
+def _check_room_for_errors(terrain: TerrainSpec, flight: FlightSpec) -> None:
+    """Refuse vertical errors that leave no corridor: the floor rises and the ceiling falls by
+    the DEM's and the navigation's vertical errors each (docs/design.md §18)."""
+    allowance = terrain.vertical_error + flight.navigation_error.vertical
+    if allowance and flight.max_agl - flight.margin - 2 * allowance < flight.clearance:
+        raise InputError("flight.navigation_error", f"the vertical errors (DEM {terrain.vertical_error:g} m, "
+                         f"navigation {flight.navigation_error.vertical:g} m) raise the floor and "
+                         f"lower the ceiling by {allowance:g} m each: max_agl {flight.max_agl:g} m "
+                         f"minus the margin {flight.margin:g} m leaves no room above the clearance "
+                         f"{flight.clearance:g} m")
+
+
 def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
                    name: str | None = None, source: str | None = None) -> Instance:
     """Parse the text of an instance file.
@@ -433,12 +483,14 @@ def parse_instance(text: str, *, base_dir: str | os.PathLike | None = None,
     if fleet is not None and fleet.launch is not None and starts is not None:
         raise InputError("fleet.launch", "and starts both place the UAVs; give one of them "
                          "(launch sites are the take-off positions of a fleet)")
+    terrain, flight = _parse_terrain(data["terrain"]), _parse_flight(data.get("flight", {}))
+    _check_room_for_errors(terrain, flight)
     return Instance(
         name=inst_name,
-        terrain=_parse_terrain(data["terrain"]),
+        terrain=terrain,
         uavs=uavs,
         outposts=_parse_outposts(data.get("outposts", [])),
-        flight=_parse_flight(data.get("flight", {})),
+        flight=flight,
         sensor=_parse_sensor(data.get("sensor", {})),
         candidates=_parse_candidates(data.get("candidates", {})),
         starts=None if starts is None else _parse_starts(starts, uavs),
@@ -472,6 +524,15 @@ def read_instance(path: str | os.PathLike) -> Instance:
     return parse_instance(read_text(path), base_dir=path.parent, name=path.stem, source=str(path))
 
 
+def _outpost_to_dict(o: Outpost) -> dict:
+    """An outpost's object; its errors only when stated, so files without them are unchanged."""
+    out = {"x": o.x, "y": o.y, "mast": o.mast, "range": o.range}
+    for key in ("position_error", "mast_error"):
+        if getattr(o, key):
+            out[key] = getattr(o, key)
+    return out
+
+
 def instance_to_dict(instance: Instance) -> dict:
     """The JSON object of an instance, with every key written out (defaults included)."""
     spec = instance.terrain
@@ -501,8 +562,7 @@ def instance_to_dict(instance: Instance) -> dict:
         "format": FORMAT,
         "name": instance.name,
         "terrain": terrain,
-        "outposts": [{"x": o.x, "y": o.y, "mast": o.mast, "range": o.range}
-                     for o in instance.outposts],
+        "outposts": [_outpost_to_dict(o) for o in instance.outposts],
         "uavs": instance.uavs,
         "flight": {"clearance": instance.flight.clearance, "max_agl": instance.flight.max_agl,
                    "margin": instance.flight.margin, "levels": instance.flight.levels},
@@ -515,6 +575,12 @@ def instance_to_dict(instance: Instance) -> dict:
                                   "theta_max_deg": cones.theta_max_deg,
                                   "partial_weight": cones.partial_weight,
                                   "opposite_deg": cones.opposite_deg}
+    if spec.vertical_error:
+        terrain["vertical_error"] = spec.vertical_error
+    navigation = instance.flight.navigation_error
+    if navigation != NavigationError():
+        out["flight"]["navigation_error"] = {"horizontal": navigation.horizontal,
+                                             "vertical": navigation.vertical}
     if instance.starts is not None:
         out["starts"] = [list(s) for s in instance.starts]
     if instance.fleet is not None:

@@ -9,6 +9,10 @@ sight line is unblocked (blocking needs terrain strictly above the line).  Hence
     ceiling c = min(H + max_agl, min_o z_vis_o) - margin,   floor f = H + clearance,
 
 and a valid node is flyable iff ``c >= f``.  ``margin > 0`` keeps the ceiling strictly hidden.
+With stated errors (docs/design.md §18, :mod:`tcover.model.uncertainty`) each outpost is its
+eyes, ``z_vis_o`` the lowest over them and over the UAV's horizontal offsets, less the vertical
+allowance ``a``; the floor is ``a`` higher, ``max_agl`` ``a`` lower, and the footprints and the
+border strip the UAV may stray across are not flyable.
 """
 
 from __future__ import annotations
@@ -22,33 +26,67 @@ from numba import njit
 from tcover.formats.instance import FlightSpec, Outpost
 from tcover.model.los import LOS_EPS, required_height, required_height_reference
 from tcover.model.terrain import Terrain
+from tcover.model.uncertainty import (
+    EXACT,
+    Errors,
+    corridor_heights,
+    in_footprints,
+    near_border,
+    node_heights,
+    outpost_eyes,
+    uav_offsets,
+)
 from tcover.model.viewshed import in_threads
 
 
 @dataclass(frozen=True)
 class Exposure:
-    """Exposure ceiling and flight corridor on the grid.
+    """Exposure ceiling and flight corridor on the grid, for every world the instance's errors
+    allow (:mod:`tcover.model.uncertainty`; with none, the nominal world).
 
     Attributes
     ----------
     eyes
-        ``(n_outposts, 3)`` eye positions in metres.
+        ``(n_eyes, 3)`` eye positions in metres: one per outpost, or its polygon's vertices.
     ranges
-        ``(n_outposts,)`` horizontal detection ranges in metres (``inf`` = unlimited).
+        ``(n_eyes,)`` horizontal detection ranges in metres (``inf`` = unlimited).
+    eye_outpost
+        ``(n_eyes,)`` the outpost each eye stands for.
+    eye_central
+        ``(n_eyes,)`` bool: tested against the UAV at each offset (else at its plan).
+    footprints
+        ``(n, 3)`` ``(x, y, radius)`` discs, metres, no flight may enter.
+    offsets
+        ``(k, 2)`` horizontal offsets, metres, at which every segment is tested (``(0, 0)``
+        first).
+    allowance
+        Metres by which every point is tested higher (the DEM's and the navigation's vertical
+        errors); the floor is that much higher and ``max_agl`` that much lower.
+    corridor_below, corridor_above
+        ``(ny, nx)`` grids whose bilinear surfaces the corridor's floor and ``max_agl`` are
+        measured from (the DEM's line-of-sight heights without a horizontal error).
     z_vis
-        ``(n_outposts, ny, nx)`` lowest altitude each outpost sees above each node, metres.
+        ``(n_outposts, ny, nx)`` lowest planned altitude above each node at which some allowed
+        world of each outpost sees the UAV, metres.
     exposure_ceiling
         ``(ny, nx)`` ``min_o z_vis_o`` (``inf`` without outposts), metres: the exposure surface.
     ceiling
-        ``(ny, nx)`` highest hidden flight altitude ``min(H + max_agl, exposure) - margin``.
+        ``(ny, nx)`` highest hidden flight altitude ``min(H + max_agl - a, exposure) - margin``.
     floor
-        ``(ny, nx)`` lowest flight altitude ``H + clearance``.
+        ``(ny, nx)`` lowest flight altitude ``H + clearance + a``.
     flyable
-        ``(ny, nx)`` bool, valid nodes with ``ceiling >= floor``.
+        ``(ny, nx)`` bool, valid nodes with ``ceiling >= floor`` outside every footprint.
     """
 
     eyes: np.ndarray
     ranges: np.ndarray
+    eye_outpost: np.ndarray
+    eye_central: np.ndarray
+    footprints: np.ndarray
+    offsets: np.ndarray
+    allowance: float
+    corridor_below: np.ndarray
+    corridor_above: np.ndarray
     z_vis: np.ndarray
     exposure_ceiling: np.ndarray
     ceiling: np.ndarray
@@ -56,44 +94,51 @@ class Exposure:
     flyable: np.ndarray
 
 
-def outpost_eyes(terrain: Terrain, outposts: tuple[Outpost, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Eye positions ``(x, y, H(x, y) + mast)`` and ranges (``inf`` when unset) of the outposts."""
-    eyes = np.zeros((len(outposts), 3))
-    ranges = np.full(len(outposts), np.inf)
-    for k, o in enumerate(outposts):
-        eyes[k] = (o.x, o.y, float(terrain.height_at(o.x, o.y)) + o.mast)
-        if o.range is not None:
-            ranges[k] = o.range
-    return eyes, ranges
+@njit(cache=True)
+def _ground(hl, x0, y0, dx, dy, x, y):
+    """The bilinear line-of-sight terrain at ``(x, y)``, clamped into the grid."""
+    ny, nx = hl.shape
+    u = min(max((x - x0) / dx, 0.0), nx - 1.0)
+    v = min(max((y - y0) / dy, 0.0), ny - 1.0)
+    j, i = min(int(u), nx - 2), min(int(v), ny - 2)
+    p, q = u - j, v - i
+    return ((1 - q) * ((1 - p) * hl[i, j] + p * hl[i, j + 1])
+            + q * ((1 - p) * hl[i + 1, j] + p * hl[i + 1, j + 1]))
 
 
 @njit(cache=True, nogil=True)
-def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, lo, hi, out):
-    """``out[i, j]`` = ``z_vis`` of node ``(i, j)`` for the rows ``lo .. hi-1`` (releases the
-    GIL: :func:`tcover.model.viewshed.in_threads` runs ranges of rows side by side)."""
+def _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, reach, eps, ox, oy, lo, hi, out):
+    """``out[i, j]`` = ``z_vis`` at node ``(i, j)`` shifted by ``(ox, oy)`` metres, for the rows
+    ``lo .. hi-1`` (releases the GIL: :func:`tcover.model.viewshed.in_threads` runs ranges of
+    rows side by side)."""
     nx = hl.shape[1]
+    shifted = ox != 0.0 or oy != 0.0
     for i in range(lo, hi):
-        y = y0 + i * dy
+        y = y0 + i * dy + oy
         for j in range(nx):
-            x = x0 + j * dx
+            x = x0 + j * dx + ox
             if math.hypot(x - ex, y - ey) > reach:
                 out[i, j] = np.inf
             else:
-                out[i, j] = max(hl[i, j], required_height(hl, x0, y0, dx, dy, ex, ey, ez, x, y, eps))
+                ground = _ground(hl, x0, y0, dx, dy, x, y) if shifted else hl[i, j]
+                out[i, j] = max(ground, required_height(hl, x0, y0, dx, dy, ex, ey, ez, x, y,
+                                                        eps))
 
 
 def z_vis_grid(terrain: Terrain, eye: np.ndarray, reach: float,
-               out: np.ndarray | None = None) -> np.ndarray:
-    """``z_vis`` of one outpost over the whole grid (fast kernel), metres (into ``out``, a
-    ``(ny, nx)`` float64 array, when given)."""
+               out: np.ndarray | None = None, offset: tuple[float, float] = (0.0, 0.0)
+               ) -> np.ndarray:
+    """``z_vis`` of one eye over the whole grid (fast kernel), metres, at every node shifted
+    by ``offset`` (into ``out``, a ``(ny, nx)`` float64 array, when given)."""
     t = terrain
     if out is None:
         out = np.empty(t.shape)
     hl = t.los_heights
     ex, ey, ez = float(eye[0]), float(eye[1]), float(eye[2])
     x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
+    ox, oy = float(offset[0]), float(offset[1])
     in_threads(t.ny, lambda lo, hi: _z_vis_rows(hl, x0, y0, dx, dy, ex, ey, ez, float(reach),
-                                                LOS_EPS, lo, hi, out))
+                                                LOS_EPS, ox, oy, lo, hi, out))
     return out
 
 
@@ -107,22 +152,52 @@ def z_vis_reference(terrain: Terrain, eye, reach: float, i: int, j: int) -> floa
     return max(float(t.los_heights[i, j]), need)
 
 
-def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...],
-                     flight: FlightSpec) -> Exposure:
-    """The exposure ceiling, floor and flyable mask for these outposts and flight limits."""
-    eyes, ranges = outpost_eyes(terrain, outposts)
+def _outpost_z_vis(terrain: Terrain, eyes: np.ndarray, ranges: np.ndarray,
+                   central: np.ndarray, offsets: np.ndarray, out: np.ndarray) -> None:
+    """Into ``out``: the lowest ``z_vis`` over one outpost's eyes, the central one at each of
+    the UAV's offsets, the others at its plan."""
+    scratch = None
+    for e in range(len(eyes)):
+        for offset in offsets if central[e] else np.zeros((1, 2)):
+            if scratch is None:
+                z_vis_grid(terrain, eyes[e], ranges[e], out=out, offset=offset)
+                scratch = np.empty(terrain.shape)
+            else:
+                np.minimum(out, z_vis_grid(terrain, eyes[e], ranges[e], out=scratch,
+                                           offset=offset), out=out)
+
+
+def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...], flight: FlightSpec,
+                     errors: Errors = EXACT) -> Exposure:
+    """The exposure ceiling, floor and flyable mask for these outposts and flight limits, in
+    every world ``errors`` allow (the nominal world by default)."""
+    eyes, ranges, owner, central, footprints = outpost_eyes(terrain, outposts, errors)
+    offsets = uav_offsets(terrain, errors)
     # One (ny, nx) grid per outpost, filled in place (no list of grids stacked into a copy).
     z_vis = np.empty((len(outposts),) + terrain.shape)
     for k in range(len(outposts)):
-        z_vis_grid(terrain, eyes[k], ranges[k], out=z_vis[k])
+        mine = owner == k
+        _outpost_z_vis(terrain, eyes[mine], ranges[mine], central[mine], offsets, z_vis[k])
+    z_vis -= errors.allowance
     exposure_ceiling = z_vis.min(axis=0) if outposts else np.full(terrain.shape, np.inf)
-    h = terrain.heights
-    # ceiling = min(H + max_agl, exposure) - margin, computed in place (same operations).
-    ceiling = h + flight.max_agl
+    below, above = node_heights(terrain, errors)
+    # ceiling = min(H + max_agl - a, exposure) - margin, computed in place (same operations).
+    ceiling = above + flight.max_agl
+    ceiling -= errors.allowance
     np.minimum(ceiling, exposure_ceiling, out=ceiling)
     ceiling -= flight.margin
-    floor = h + flight.clearance
+    floor = below + flight.clearance
+    floor += errors.allowance
     with np.errstate(invalid="ignore"):
         flyable = terrain.valid & (ceiling >= floor)
-    return Exposure(eyes=eyes, ranges=ranges, z_vis=z_vis, exposure_ceiling=exposure_ceiling,
+    if len(footprints):
+        flyable &= ~in_footprints(terrain, footprints)
+    border = near_border(terrain, errors)
+    if border is not None:
+        flyable &= ~border
+    corridor_below, corridor_above = corridor_heights(terrain, errors)
+    return Exposure(eyes=eyes, ranges=ranges, eye_outpost=owner, eye_central=central,
+                    footprints=footprints,
+                    offsets=offsets, allowance=errors.allowance, corridor_below=corridor_below,
+                    corridor_above=corridor_above, z_vis=z_vis, exposure_ceiling=exposure_ceiling,
                     ceiling=ceiling, floor=floor, flyable=flyable)

@@ -296,34 +296,62 @@ def segment_in_corridor(hl, x0, y0, dx, dy, ax, ay, az, bx, by, bz, clearance, m
     return True
 
 
+@njit(cache=True)
+def _enters_footprint(footprints, ax, ay, bx, by):
+    """Whether ``A → B`` comes within some footprint's radius (its horizontal projection)."""
+    for f in range(footprints.shape[0]):
+        lo, hi = range_interval(ax, ay, bx, by, footprints[f, 0], footprints[f, 1],
+                                footprints[f, 2])
+        if lo <= hi:
+            return True
+    return False
+
+
 @njit(cache=True, nogil=True)
-def _segments_hidden(hl, hlT, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by,
-                     eps, slack, out, lo, hi):
+def _segments_hidden(hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes, reach,
+                     central, footprints, offsets, clearance, max_agl, raise_by, eps, slack, out, lo, hi):
     """``out[k]`` for the segments ``lo .. hi-1`` (releases the GIL:
-    :func:`tcover.model.viewshed.in_threads` runs ranges of segments side by side)."""
+    :func:`tcover.model.viewshed.in_threads` runs ranges of segments side by side);
+    ``one_grid``: the floor and ``max_agl`` are measured from the same grid, ``below``."""
     for k in range(lo, hi):
-        ok = segment_in_corridor(hl, x0, y0, dx, dy, a[k, 0], a[k, 1], a[k, 2], b[k, 0],
-                                 b[k, 1], b[k, 2], clearance, max_agl, slack)
+        ax, ay, az, bx, by, bz = a[k, 0], a[k, 1], a[k, 2], b[k, 0], b[k, 1], b[k, 2]
+        if one_grid:
+            ok = segment_in_corridor(below, x0, y0, dx, dy, ax, ay, az, bx, by, bz, clearance,
+                                     max_agl, slack)
+        else:
+            ok = (segment_in_corridor(below, x0, y0, dx, dy, ax, ay, az, bx, by, bz, clearance,
+                                      np.inf, slack)
+                  and segment_in_corridor(above, x0, y0, dx, dy, ax, ay, az, bx, by, bz,
+                                          -np.inf, max_agl, slack))
+        if ok and footprints.shape[0]:
+            ok = not _enters_footprint(footprints, ax, ay, bx, by)
         o = 0
         while ok and o < eyes.shape[0]:
-            ok = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
-                                reach[o], a[k, 0], a[k, 1], a[k, 2] + raise_by, b[k, 0],
-                                b[k, 1], b[k, 2] + raise_by, eps)
+            shifts = offsets.shape[0] if central[o] else 1
+            s = 0
+            while ok and s < shifts:
+                ox, oy = (offsets[s, 0], offsets[s, 1]) if central[o] else (0.0, 0.0)
+                ok = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
+                                    reach[o], ax + ox, ay + oy, az + raise_by, bx + ox, by + oy,
+                                    bz + raise_by, eps)
+                s += 1
             o += 1
         out[k] = ok
 
 
 def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(k,)`` bool: whether each straight segment ``a[k] → b[k]`` (``(k, 3)`` metres, end
-    points inside the grid) is in the corridor and hidden from every outpost even
-    ``margin - RAISE_SLACK`` higher, at every point.
+    points inside the grid) is in the corridor and hidden from every eye even
+    ``margin + allowance - RAISE_SLACK`` higher, at every point, at every offset of the
+    exposure's (docs/design.md §18), and stays out of its footprints.
 
     Parameters
     ----------
     terrain
         The :class:`~tcover.model.terrain.Terrain`.
     exposure
-        Its :class:`~tcover.model.exposure.Exposure` (outpost eyes and ranges).
+        Its :class:`~tcover.model.exposure.Exposure` (eyes, ranges, offsets, footprints, the
+        vertical allowance and the corridor's grids).
     flight
         The instance's :class:`~tcover.formats.instance.FlightSpec` (clearance, max_agl, margin).
     a, b
@@ -336,16 +364,63 @@ def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> 
     t = terrain
     hl = np.ascontiguousarray(t.los_heights, dtype=np.float64)
     hlT = np.ascontiguousarray(hl.T)
+    one_grid = exposure.corridor_above is exposure.corridor_below
+    below = np.ascontiguousarray(exposure.corridor_below, dtype=np.float64)
+    above = below if one_grid else np.ascontiguousarray(exposure.corridor_above, dtype=np.float64)
     x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
     eyes = np.ascontiguousarray(exposure.eyes, dtype=np.float64)
     reach = np.ascontiguousarray(exposure.ranges + RANGE_SLACK, dtype=np.float64)
-    clearance, max_agl = float(flight.clearance), float(flight.max_agl)
-    raise_by = float(raise_for(flight.margin))
+    central = np.ascontiguousarray(exposure.eye_central, dtype=np.bool_)
+    footprints = np.ascontiguousarray(exposure.footprints, dtype=np.float64).reshape(-1, 3)
+    offsets = np.ascontiguousarray(exposure.offsets, dtype=np.float64).reshape(-1, 2)
+    allowance = float(exposure.allowance)
+    clearance = float(flight.clearance) + allowance
+    max_agl = float(flight.max_agl) - allowance
+    raise_by = float(raise_for(flight.margin + allowance))
     out = np.empty(a.shape[0], dtype=np.bool_)
     in_threads(a.shape[0], lambda lo, hi: _segments_hidden(
-        hl, hlT, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, raise_by, LOS_EPS,
-        CORRIDOR_SLACK, out, lo, hi))
+        hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes, reach, central, footprints,
+        offsets, clearance, max_agl, raise_by, LOS_EPS, CORRIDOR_SLACK, out, lo, hi))
     return out
+
+
+@njit(cache=True, nogil=True)
+def _world_checks(hl, hlT, x0, y0, dx, dy, a, b, eyes, reach, clearance, max_agl, eps, slack,
+                  seen, outside, lo, hi):
+    """For the segments ``lo .. hi-1``: ``seen[k]`` whether some eye sees a point of it (no
+    raise), ``outside[k]`` whether it leaves the corridor."""
+    for k in range(lo, hi):
+        outside[k] = not segment_in_corridor(hl, x0, y0, dx, dy, a[k, 0], a[k, 1], a[k, 2],
+                                             b[k, 0], b[k, 1], b[k, 2], clearance, max_agl, slack)
+        hidden = True
+        o = 0
+        while hidden and o < eyes.shape[0]:
+            hidden = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
+                                    reach[o], a[k, 0], a[k, 1], a[k, 2], b[k, 0], b[k, 1],
+                                    b[k, 2], eps)
+            o += 1
+        seen[k] = not hidden
+
+
+def segments_in_world(hl: np.ndarray, x0: float, y0: float, dx: float, dy: float,
+                      a: np.ndarray, b: np.ndarray, eyes: np.ndarray, ranges: np.ndarray,
+                      clearance: float, max_agl: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(seen, outside)``, ``(k,)`` bool each: whether each segment ``a[k] → b[k]`` is seen
+    at some point by some eye (exactly, no margin; the kernel never claims a segment hidden
+    that the reference sees) and whether it leaves ``[clearance, max_agl]`` above the bilinear
+    terrain ``hl`` — one world of ``tcover risk``."""
+    a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
+    b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
+    hl = np.ascontiguousarray(hl, dtype=np.float64)
+    hlT = np.ascontiguousarray(hl.T)
+    eyes = np.ascontiguousarray(eyes, dtype=np.float64).reshape(-1, 3)
+    reach = np.ascontiguousarray(ranges, dtype=np.float64) + RANGE_SLACK
+    seen = np.zeros(len(a), dtype=np.bool_)
+    outside = np.zeros(len(a), dtype=np.bool_)
+    in_threads(len(a), lambda lo, hi: _world_checks(
+        hl, hlT, float(x0), float(y0), float(dx), float(dy), a, b, eyes, reach,
+        float(clearance), float(max_agl), LOS_EPS, CORRIDOR_SLACK, seen, outside, lo, hi))
+    return seen, outside
 
 
 # --------------------------------------------------------------------------------------------
@@ -465,6 +540,31 @@ def exposed_parameter_reference(hl, x0, y0, dx, dy, a, b, eye, reach, eps=LOS_EP
     ys = _blocked_intervals_reference(hl.T, y0, x0, dy, dx, [eye[k] for k in swap],
                                       [a[k] for k in swap], [b[k] for k in swap], lo, hi, eps)
     return _first_uncovered(lo, hi, *(np.concatenate([x, y]) for x, y in zip(xs, ys, strict=True)))
+
+
+def exposed_fraction_reference(hl, x0, y0, dx, dy, a, b, eye, reach, eps=LOS_EPS) -> float:
+    """The share of the segment ``a → b`` (by its parameter, so its length) that the outpost
+    at ``eye`` sees: the measure of the in-range interval no blocking interval covers (the
+    intervals of :func:`exposed_parameter_reference`; single points do not count)."""
+    a = [float(v) for v in a]
+    b = [float(v) for v in b]
+    eye = [float(v) for v in eye]
+    lo, hi = range_interval.py_func(a[0], a[1], b[0], b[1], eye[0], eye[1], float(reach))
+    if lo >= hi:
+        return 0.0
+    xs = _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps)
+    swap = [1, 0, 2]
+    ys = _blocked_intervals_reference(hl.T, y0, x0, dy, dx, [eye[k] for k in swap],
+                                      [a[k] for k in swap], [b[k] for k in swap], lo, hi, eps)
+    starts = np.concatenate([xs[0], ys[0]])
+    ends = np.concatenate([xs[1], ys[1]])
+    covered, reached = 0.0, lo
+    for k in np.argsort(starts, kind="stable"):
+        start, end = max(starts[k], reached), min(ends[k], hi)
+        if end > start:
+            covered += end - start
+            reached = end
+    return max(hi - lo - covered, 0.0)
 
 
 def corridor_violation_reference(hl, x0, y0, dx, dy, a, b, clearance, max_agl, slack):

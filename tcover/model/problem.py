@@ -29,6 +29,7 @@ from tcover.model.exposure import Exposure, compute_exposure
 from tcover.model.flight import EDGE_CHUNK, FlightGraph, build_flight_graph
 from tcover.model.missions import check_reach
 from tcover.model.terrain import Terrain, load_terrain, terrain_shape
+from tcover.model.uncertainty import errors_of
 from tcover.model.visibility import Visibility, compute_visibility, view_bits
 
 #: Segments the flight graph tests at a time, each holding about this many bytes while it is
@@ -354,7 +355,7 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         terrain = stage("terrain", load_terrain, instance.terrain, instance.base_dir)
         _check_positions(instance, terrain, uavs)
         exposure = stage("exposure", compute_exposure, terrain, instance.outposts,
-                         instance.flight)
+                         instance.flight, errors_of(instance))
         graph = stage("flight_graph", build_flight_graph, terrain, exposure, instance.flight)
         start_nodes = _start_nodes(instance, terrain, graph, uavs)
         candidates = stage("candidates", select_candidates, graph, terrain.nx,

@@ -26,6 +26,7 @@ from tcover.model.exposure import compute_exposure
 from tcover.model.flight import build_flight_graph
 from tcover.model.problem import check_memory
 from tcover.model.terrain import load_terrain, terrain_shape
+from tcover.model.uncertainty import errors_of
 
 #: The fleet keys ``make_instance`` takes (``fleet=``), beside ``launch``.
 FLEET_KEYS = ("cruise", "climb", "descent", "capture", "return", "endurance", "max_length",
@@ -49,14 +50,17 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
                   nodata: float | None = None, flight: dict | None = None,
                   sensor_range: float | None = None, cones: bool = False,
                   candidates: dict | None = None, launch: list[list[float]] | None = None,
-                  fleet: dict | None = None) -> str:
+                  fleet: dict | None = None, errors: dict | None = None) -> str:
     """The text of the instance (validated, terrain loaded, outposts inside it).
 
     ``outposts`` are ``[u, v, mast]`` or ``[u, v, mast, range]``: ``u, v`` longitude and
     latitude (``frame="lonlat"``) or the DEM's coordinates (``frame="crs"``); metres for mast
     and range.  ``launch`` holds ``[u, v]`` launch sites in the same frame: one shared by all
     UAVs, or one per UAV.  ``fleet`` maps :data:`FLEET_KEYS` to values (``None``: not given);
-    with ``launch`` or any of them the instance gets a ``fleet`` section.
+    with ``launch`` or any of them the instance gets a ``fleet`` section.  ``errors`` may give
+    ``position`` and ``mast`` (every outpost's ``position_error`` and ``mast_error``), ``dem``
+    (``terrain.vertical_error``) and ``navigation`` (``[horizontal, vertical]``), in metres
+    (docs/design.md §18); unset or 0 writes no key.
 
     Raises
     ------
@@ -74,8 +78,15 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
         terrain["crs"] = crs
     if nodata is not None:
         terrain["nodata"] = nodata
+    errors = {k: v for k, v in (errors or {}).items() if v}
+    if "dem" in errors:
+        terrain["vertical_error"] = errors["dem"]
+    flight = dict(flight or {})
+    if "navigation" in errors:
+        flight["navigation_error"] = dict(zip(("horizontal", "vertical"), errors["navigation"],
+                                              strict=True))
     data = {"format": "tcover-instance/1", "name": name or dem.stem, "uavs": uavs,
-            "terrain": terrain, "flight": flight or {},
+            "terrain": terrain, "flight": flight,
             "sensor": {"range": sensor_range, **({"cones": {}} if cones else {})},
             "candidates": {k: v for k, v in (candidates or {}).items() if v is not None}}
     instance = parse_instance(json.dumps(data), base_dir=output.resolve().parent)
@@ -85,7 +96,9 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
     for k, (u, v, mast, *reach) in enumerate(outposts):
         x, y = _place(grid, frame, u, v, f"outpost {k + 1}", "outpost")
         placed.append({"x": round(x, 3), "y": round(y, 3), "mast": mast,
-                       **({"range": reach[0]} if reach else {})})
+                       **({"range": reach[0]} if reach else {}),
+                       **({"position_error": errors["position"]} if "position" in errors else {}),
+                       **({"mast_error": errors["mast"]} if "mast" in errors else {})})
     data["outposts"] = placed
     section = _fleet_section(grid, frame, launch or [], fleet or {})
     if section is not None:
@@ -149,8 +162,8 @@ def _fleet_section(grid, frame: str, launch: list[list[float]], given: dict) -> 
 
 def _check_flyable(instance, grid) -> None:
     """Refuse a launch site whose nearest node is not in the flight graph."""
-    graph = build_flight_graph(grid, compute_exposure(grid, instance.outposts, instance.flight),
-                               instance.flight)
+    exposure = compute_exposure(grid, instance.outposts, instance.flight, errors_of(instance))
+    graph = build_flight_graph(grid, exposure, instance.flight)
     sites = instance.fleet.launch
     for k, (x, y) in enumerate(sites):
         i, j = grid.nearest_node(x, y)

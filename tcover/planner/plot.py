@@ -40,6 +40,7 @@ import math
 
 import matplotlib as mpl
 import numpy as np
+from matplotlib.collections import LineCollection
 from matplotlib.colors import LightSource
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -534,3 +535,42 @@ def plot_html(problem: Problem, solution: Solution | None = None) -> str:
     fig.update_layout(title=problem.instance.name, scene=scene)
     # plotly.js inline: the file opens offline, as tcover runs without network
     return fig.to_html(include_plotlyjs=True, full_html=True)
+
+
+def plot_risk(terrain, outposts, flights: list[np.ndarray], segment_seen: list[np.ndarray],
+              title: str, *, dpi: int = 130, fmt: str = "png") -> bytes:
+    """A map of how often each flight segment was seen (``tcover risk``): the hillshade, the
+    outposts (red triangles), every segment coloured by the share of worlds in which it was
+    seen (grey: never), as image bytes in ``fmt``."""
+    plt = _pyplot()
+    t = terrain
+    fig, ax = plt.subplots(figsize=(11, 9))
+    ax.imshow(_hillshade(t, t.los_heights), origin="upper",
+              extent=(t.x0 - t.dx / 2, t.x1 + t.dx / 2, t.y0 - t.dy / 2, t.y1 + t.dy / 2))
+    cmap = plt.get_cmap("inferno_r")
+    lines = None
+    for flight, share in zip(flights, segment_seen, strict=True):
+        if len(flight) < 2:
+            continue
+        segments = np.stack([flight[:-1, :2], flight[1:, :2]], axis=1)
+        ax.add_collection(LineCollection(segments[share == 0], colors="0.35", linewidths=1.2))
+        hot = share > 0
+        if hot.any():
+            lines = LineCollection(segments[hot], cmap=cmap, linewidths=2.4, zorder=4)
+            lines.set_array(share[hot])
+            lines.set_clim(0.0, 1.0)
+            ax.add_collection(lines)
+    if outposts:
+        ax.scatter([o.x for o in outposts], [o.y for o in outposts], marker="^", s=90,
+                   c=[NOFLY], edgecolors="black", zorder=5, label="outpost")
+        ax.legend(loc="upper right", fontsize=8)
+    if lines is None:
+        lines = plt.cm.ScalarMappable(cmap=cmap, norm=mpl.colors.Normalize(0.0, 1.0))
+    fig.colorbar(lines, ax=ax, shrink=0.7, label="share of worlds in which the segment is seen")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return buffer.getvalue()

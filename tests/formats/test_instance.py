@@ -13,6 +13,7 @@ from tcover.errors import InputError
 from tcover.formats.instance import (
     ConeSpec,
     FlightSpec,
+    NavigationError,
     format_instance,
     parse_instance,
     read_instance,
@@ -63,6 +64,10 @@ def test_cell_size_may_differ_along_x_and_y():
      "starts": [[10, 20], [30, 40]], "candidates": {"stride": 2, "max": 50}},
     {"terrain": {"heights": [[1, None], [3, 4]], "cell_size": [2, 3], "origin": [100, 200],
                  "nodata": "nan", "first_row": "north"}},
+    {"terrain": {"heights": [[1, 2], [3, 4]], "cell_size": 5, "vertical_error": 1.5},
+     "outposts": [{"x": 1, "y": 2, "mast": 3, "position_error": 25, "mast_error": 2}],
+     "flight": {"clearance": 5, "max_agl": 80, "margin": 1,
+                "navigation_error": {"horizontal": 5, "vertical": 3}}},
 ])
 def test_write_then_parse_gives_the_same_instance(tmp_path, extra):
     inst = parse_instance(json.dumps(instance_dict(**extra)))
@@ -70,6 +75,28 @@ def test_write_then_parse_gives_the_same_instance(tmp_path, extra):
     write_instance(inst, path)
     _same(inst, read_instance(path))
     assert format_instance(read_instance(path)) == format_instance(inst)
+
+
+def test_errors_default_to_zero_and_are_written_only_when_stated():
+    inst = parse_instance(json.dumps(instance_dict()))
+    assert inst.terrain.vertical_error == 0 and inst.outposts[0].position_error == 0
+    assert inst.outposts[0].mast_error == 0 and inst.flight.navigation_error == NavigationError()
+    text = format_instance(inst)
+    for key in ("vertical_error", "position_error", "mast_error", "navigation_error"):
+        assert key not in text
+
+
+@pytest.mark.parametrize("flight, message", [
+    ({"navigation_error": {"vertical": 40}}, "flight.navigation_error: the vertical errors"),
+    ({"navigation_error": {"sideways": 1}}, "flight.navigation_error.sideways: unknown key"),
+    ({"navigation_error": 5}, "flight.navigation_error: must be an object"),
+])
+def test_errors_that_leave_no_corridor_or_are_malformed_are_refused(flight, message):
+    data = instance_dict()
+    data["flight"] = dict(data["flight"], **flight)
+    with pytest.raises(InputError) as info:
+        parse_instance(json.dumps(data))
+    assert str(info.value).startswith(message)
 
 
 def test_write_refuses_to_overwrite_unless_asked(tmp_path):
@@ -158,6 +185,12 @@ def _with(path: str, value, **others) -> dict:
     ("flight.max_agl", 7, 1e4, 1e308, "flight.max_agl: must be at most 10000 m", {}),
     ("flight.margin", 1e-9, 75, 1e308, "flight.margin: must be at most 10000 m", {}),
     ("sensor.range", 1e-9, 1e6, 1e308, "sensor.range: must be at most 1e+06 m", {}),
+    ("outposts.0.position_error", 0, 1e4, 1e308,
+     "outposts[0].position_error: must be at most 10000 m", {}),
+    ("outposts.0.mast_error", 0, 1e4, -1, "outposts[0].mast_error: must not be negative", {}),
+    ("terrain.vertical_error", 0, 30, -0.5, "terrain.vertical_error: must not be negative", {}),
+    ("flight.navigation_error", {"horizontal": 0}, {"horizontal": 1e4}, {"horizontal": -1},
+     "flight.navigation_error.horizontal: must not be negative", {}),
 ])
 def test_every_quantity_has_a_stated_sane_range(path, lowest, highest, beyond, message, others):
     for value in (lowest, highest):

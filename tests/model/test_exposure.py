@@ -10,8 +10,9 @@ from hypothesis import strategies as st
 
 from conftest import height_grids, make_terrain
 from tcover.formats.instance import FlightSpec, Outpost
-from tcover.model.exposure import compute_exposure, outpost_eyes, z_vis_grid, z_vis_reference
+from tcover.model.exposure import compute_exposure, z_vis_grid, z_vis_reference
 from tcover.model.los import segment_blocked_reference
+from tcover.model.uncertainty import EXACT, outpost_eyes
 
 
 @st.composite
@@ -28,7 +29,7 @@ def terrains_with_outpost(draw):
 @given(terrains_with_outpost())
 def test_z_vis_kernel_matches_reference_on_every_node(case):
     terrain, outpost = case
-    eyes, ranges = outpost_eyes(terrain, (outpost,))
+    eyes, ranges, *_ = outpost_eyes(terrain, (outpost,), EXACT)
     fast = z_vis_grid(terrain, eyes[0], ranges[0])
     for i in range(terrain.ny):
         for j in range(terrain.nx):
@@ -39,7 +40,7 @@ def test_z_vis_kernel_matches_reference_on_every_node(case):
 def test_z_vis_is_the_lowest_altitude_the_outpost_sees(case):
     """0.01 m above z_vis the outpost sees the point; 0.01 m below it does not."""
     terrain, outpost = case
-    eyes, ranges = outpost_eyes(terrain, (outpost,))
+    eyes, ranges, *_ = outpost_eyes(terrain, (outpost,), EXACT)
     z_vis = z_vis_grid(terrain, eyes[0], ranges[0])
     t = terrain
     for i in range(t.ny):

@@ -14,13 +14,15 @@ from tcover.harness.audit import audit_segments
 from tcover.model.exposure import compute_exposure
 from tcover.model.hidden import (
     corridor_violation_reference,
+    exposed_fraction_reference,
     exposed_parameter_reference,
     hidden_segments,
     outpost_hides_segment,
     raise_for,
     range_interval,
+    segments_in_world,
 )
-from tcover.model.los import LOS_EPS, required_height_reference
+from tcover.model.los import LOS_EPS, required_height_reference, segments_blocked_reference_batch
 
 
 def _random_segments(rng, terrain, eye, count):
@@ -228,3 +230,39 @@ def test_a_point_exactly_at_the_lowest_visible_altitude_is_exposed():
     reference, kernel = _both_decide(t, eye, math.inf, (3.2, 2.0, 1.0 - 1e-6),
                                      (3.8, 2.0, 1.0 - 1e-6))
     assert reference is None and not kernel
+
+
+@settings(max_examples=25, deadline=None)
+@given(grid=height_grids(), seed=st.integers(0, 2**31), mast=st.floats(0, 15))
+def test_the_exposed_fraction_is_the_share_of_dense_samples_in_view(grid, seed, mast):
+    t, rng, ox, oy = _terrain_and_outpost_position(grid, seed)
+    eye = np.array([ox, oy, float(t.height_at(ox, oy)) + mast])
+    a, b = _random_segments(rng, t, eye, 8)
+    s = (np.arange(4000) + 0.5) / 4000
+    for k in range(len(a)):
+        fraction = exposed_fraction_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, a[k], b[k],
+                                              eye, math.inf)
+        points = a[k] + s[:, None] * (b[k] - a[k])
+        blocked = segments_blocked_reference_batch(t.los_heights, t.x0, t.y0, t.dx, t.dy,
+                                                   np.repeat(eye[None], len(s), axis=0),
+                                                   points)
+        assert abs(fraction - (~blocked).mean()) <= 0.01
+        assert (fraction == 0) == (exposed_parameter_reference(
+            t.los_heights, t.x0, t.y0, t.dx, t.dy, a[k], b[k], eye, math.inf) is None) or \
+            fraction < 1e-3
+
+
+@settings(max_examples=25, deadline=None)
+@given(grid=height_grids(), seed=st.integers(0, 2**31), mast=st.floats(0, 15))
+def test_one_worlds_segment_checks_agree_with_the_reference(grid, seed, mast):
+    t, rng, ox, oy = _terrain_and_outpost_position(grid, seed)
+    eye = np.array([ox, oy, float(t.height_at(ox, oy)) + mast])
+    a, b = _random_segments(rng, t, eye, 20)
+    seen, outside = segments_in_world(t.los_heights, t.x0, t.y0, t.dx, t.dy, a, b, eye[None],
+                                      np.array([math.inf]), 0.5, 30.0)
+    for k in range(len(a)):
+        grid_args = (t.los_heights, t.x0, t.y0, t.dx, t.dy)
+        assert seen[k] == (exposed_parameter_reference(*grid_args, a[k], b[k], eye, math.inf)
+                           is not None)
+        assert outside[k] == (corridor_violation_reference(*grid_args, a[k], b[k], 0.5, 30.0,
+                                                           1e-9) is not None)

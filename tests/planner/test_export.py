@@ -725,3 +725,31 @@ def test_the_vertical_datum_is_refused_unless_altitudes_are_above_sea_level(tmp_
             f"datum; --altitude {altitude} heights are differences of the DEM's own heights, "
             "whatever its datum: drop --vertical-datum or add --altitude amsl\n")
         assert not (tmp_path / altitude).exists()
+
+
+def test_a_robust_instance_is_made_solved_verified_and_exported(tmp_path, capsys):
+    crs, transform = CRS["utm"]
+    heights = generate_heights("hills", ROWS, COLS, relief=40, seed=3).astype(np.float32) + 900
+    dem = tmp_path / "utm.tif"
+    with rasterio.open(dem, "w", driver="GTiff", width=COLS, height=ROWS, count=1,
+                       dtype="float32", crs=rasterio.crs.CRS.from_user_input(crs),
+                       transform=transform) as dst:
+        dst.write(heights, 1)
+    path, solution = tmp_path / "robust.json", tmp_path / "robust.solution.json"
+    assert main(["make-instance", str(dem), "-o", str(path), "--uavs", "2", "--clearance", "3",
+                 "--max-agl", "60", "--margin", "1", "--sensor-range", "200", "--frame", "crs",
+                 "--outpost=500100,5149800,3", "--outpost-error", "20", "--mast-error", "1",
+                 "--dem-error", "1", "--navigation-error", "2,1", "--quiet"]) == 0
+    instance = read_instance(path)
+    assert instance.outposts[0].position_error == 20 and instance.outposts[0].mast_error == 1
+    assert instance.terrain.vertical_error == 1
+    assert (instance.flight.navigation_error.horizontal,
+            instance.flight.navigation_error.vertical) == (2, 1)
+    assert main(["solve", str(path), "--solver", "pdv", "-o", str(solution), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["verify", str(path), str(solution)]) == 0
+    assert "in every world within outposts within 20 m" in capsys.readouterr().out
+    for altitude, extra in (("relative", []), ("terrain", ["--firmware", "ardupilot"])):
+        out = tmp_path / f"missions-{altitude}"
+        assert _export(path, solution, "plan", out, "--altitude", altitude, *extra) == 0
+        assert list(out.glob("uav*.plan"))

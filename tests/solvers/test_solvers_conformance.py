@@ -29,7 +29,7 @@ SOLVERS = solver_names()
 #: Instances small enough for every solver, exact ones included, to finish in seconds (CP-SAT
 #: proves about 30 viewpoints): the behaviours, not the scale, are under test here.
 CASES = ["small-hills-25", "cones-25", "two-shadows-25", "exposed", "with-starts-25",
-         "small-21-cones-starts"]
+         "small-21-cones-starts", "robust-hills-25"]
 #: Seconds past its limit (or its interrupt) a stopped solve may take here: a cap no machine
 #: reaches (a stop takes well under a second; ``reports/limits.md`` measures the overrun on the
 #: real DEMs), so the tests check that the solver stopped, not how fast the machine is.
