@@ -45,6 +45,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DEMS = ("jacksboro", "rmnp", "topobathy")
 #: (outpost position, mast, DEM, navigation horizontal, navigation vertical) in metres.
 LEVELS = {"issue": (50.0, 2.0, 3.0, 5.0, 3.0)}
+#: The held-out terrains' level: their 20 m cells and 1.26 km extent make 50 m a large error.
+HELD_OUT_LEVEL = (25.0, 2.0, 2.0, 3.0, 2.0)
 #: Segments per world re-checked with the plain reference, and the worlds coverage is
 #: measured in (seed 1).
 REFERENCE_SAMPLE, COVERAGE_WORLDS = 5, 100
@@ -113,12 +115,13 @@ def cost_row(instance, level: tuple[float, ...]) -> dict:
             "valid": report.valid and report.seen == report.coverable}
 
 
-def sweep(names: list[str]) -> dict:
+def sweep(names: list[str], factors: list[str]) -> dict:
     """``{factor: {terrain: [row per level]}}`` over the real DEMs and the held-out terrains."""
     terrains = [(n, read_instance(ROOT / "instances" / "real" / f"{n}.json")) for n in names]
     terrains += [(held_out(k).name, held_out(k)) for k in range(len(FAMILIES))]
     out: dict = {}
-    for factor, (levels, make) in SWEEP.items():
+    for factor in factors:
+        levels, make = SWEEP[factor]
         out[factor] = {}
         for name, instance in terrains:
             out[factor][name] = [cost_row(instance, make(float(e))) for e in levels]
@@ -128,7 +131,8 @@ def sweep(names: list[str]) -> dict:
 
 def sweep_table(results: dict) -> str:
     parts = []
-    for factor, (levels, _) in SWEEP.items():
+    for factor in results:
+        levels = SWEEP[factor][0]
         head = "| terrain | " + " | ".join(f"{e:g} m" for e in levels) + " |"
         parts.append(f"### {factor}\n\n`|S_c|` / pdv's length (km) / flyable nodes / build s "
                      "at each level; every plan verifies robustly unless marked ✗.\n\n" + head
@@ -144,8 +148,10 @@ def sweep_plot(results: dict, path: str) -> None:
     mpl.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8), sharey="row")
-    for c, (factor, (levels, _)) in enumerate(SWEEP.items()):
+    fig, axes = plt.subplots(2, len(results), figsize=(5 * len(results), 8), sharey="row",
+                             squeeze=False)
+    for c, factor in enumerate(results):
+        levels = SWEEP[factor][0]
         for name, rows in results[factor].items():
             held = name.startswith("held-out")
             style = {"color": "0.6", "lw": 1} if held else {"lw": 2.2}
@@ -166,8 +172,8 @@ def sweep_plot(results: dict, path: str) -> None:
     plt.close(fig)
 
 
-def run(name: str, level: tuple[float, ...], worlds: int) -> dict:
-    nominal = read_instance(ROOT / "instances" / "real" / f"{name}.json")
+def run(nominal, level: tuple[float, ...], worlds: int) -> dict:
+    name = nominal.name
     robust = with_errors(nominal, *level)
     row = {"dem": name}
     plans = {}
@@ -194,6 +200,10 @@ def run(name: str, level: tuple[float, ...], worlds: int) -> dict:
         row[f"{kind}_outside"] = risk.outside_worlds
         row[f"{kind}_seen_m"] = float(risk.seen_length.mean())
         row[f"{kind}_reference"] = risk.reference_checked
+        if kind == "robust":  # every error at its bound, the DEM field mostly at its bounds
+            hardest = dataclasses.replace(errors, dem_sigma=2 * errors.dem_bound, extremes=True)
+            edge = assess_risk(nominal, terrain, solution, hardest, worlds, seed=2)
+            row["extreme_seen"], row["extreme_outside"] = edge.seen_worlds, edge.outside_worlds
         seen = assess_risk(nominal, terrain, solution, errors, COVERAGE_WORLDS, seed=1,
                            coverage=True)
         row[f"{kind}_coverage"] = float(seen.coverage.mean())
@@ -219,6 +229,13 @@ def table(rows: list[dict], worlds: int, level: tuple[float, ...]) -> str:
                 f"{r[f'{kind}_seen']} of {worlds} | {r[f'{kind}_outside']} of {worlds} | "
                 f"{r[f'{kind}_seen_m']:.1f} | {r[f'{kind}_reference']:,} | "
                 f"{r[f'{kind}_coverage']:.2%}, {r[f'{kind}_coverage_min']:.2%} |")
+    lines.append("")
+    lines += [f"At the bounds ({worlds} worlds, seed 2: outposts on their circles, masts at their "
+              "highest, every flight vertex on its horizontal circle and at ±the vertical error, "
+              "the DEM field with σ twice its bound, so mostly at ±the bound), the robust plans "
+              "are seen in " + ", ".join(f"{r['dem']} {r['extreme_seen']}" for r in rows)
+              + " and leave the corridor in " + ", ".join(f"{r['dem']} {r['extreme_outside']}"
+                                                           for r in rows) + "."]
     return head + "\n".join(lines) + "\n"
 
 
@@ -237,23 +254,31 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--worlds", type=int, default=1000)
     parser.add_argument("--dems", default=",".join(DEMS))
+    parser.add_argument("--held-out-worlds", type=int, default=0,
+                        help="also the six held-out terrains, in this many worlds each")
     parser.add_argument("--sweep", action="store_true", help="the cost per error level instead")
     parser.add_argument("--plot", default=None, help="with --sweep: the figure's file")
+    parser.add_argument("--factors", default=",".join(SWEEP), help="with --sweep: which errors")
     parser.add_argument("-o", "--output", required=True)
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args()
     level = LEVELS["issue"]
-    names = args.dems.split(",")
+    names = [n for n in args.dems.split(",") if n]
     if args.sweep:
-        results = sweep(names)
+        results = sweep(names, args.factors.split(","))
         if args.plot:
             sweep_plot(results, args.plot)
         text = f"# The cost of robustness\n\n{describe()}\n\n" + sweep_table(results)
     else:
-        rows = [run(name, level, args.worlds) for name in names]
+        rows = [run(read_instance(ROOT / "instances" / "real" / f"{name}.json"), level,
+                    args.worlds) for name in names]
         missions = [mission_row(name, level) for name in names]
+        held = [run(held_out(k), HELD_OUT_LEVEL, args.held_out_worlds)
+                for k in range(len(FAMILIES))] if args.held_out_worlds else []
         text = (f"# Robust plans on the real DEMs\n\n{describe()}\n\n"
-                + table(rows, args.worlds, level) + "\n" + mission_table(missions))
+                + table(rows, args.worlds, level) + "\n" + mission_table(missions)
+                + ("" if not held else "\n## Held-out terrains\n\n"
+                   + table(held, args.held_out_worlds, HELD_OUT_LEVEL)))
     write_text_atomic(args.output, text, overwrite=args.overwrite)
     print(text)
     return 0

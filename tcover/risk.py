@@ -64,6 +64,11 @@ class ErrorModel:
     nav_horizontal, nav_vertical
         Each flight vertex is displaced uniformly within this horizontal disc and vertical
         range.
+    extremes
+        Draw every error at its bound instead: outposts and flight vertices on their circles
+        (uniform bearing), masts at their highest, vertices at ``±nav_vertical`` (the DEM
+        field as above: give a ``dem_sigma`` above ``dem_bound`` to push it to its bounds).
+        The worlds the sampled steps of docs/design.md §18.2 would miss are there if anywhere.
     """
 
     outpost_position: float = 0.0
@@ -73,9 +78,11 @@ class ErrorModel:
     correlation_length: float = 0.0
     nav_horizontal: float = 0.0
     nav_vertical: float = 0.0
+    extremes: bool = False
 
     def describe(self) -> str:
-        return (f"outposts within {self.outpost_position:g} m, masts ±{self.mast:g} m, DEM error "
+        return (("at their bounds: " if self.extremes else "")
+                + f"outposts within {self.outpost_position:g} m, masts ±{self.mast:g} m, DEM error "
                 f"σ {self.dem_sigma:g} m clipped to ±{self.dem_bound:g} m (correlation length "
                 f"{self.correlation_length:g} m), navigation {self.nav_horizontal:g} m horizontal "
                 f"/ {self.nav_vertical:g} m vertical")
@@ -157,20 +164,11 @@ def _dem_error(rng: np.random.Generator, terrain: Terrain, errors: ErrorModel) -
     return np.clip(errors.dem_sigma * noise, -errors.dem_bound, errors.dem_bound)
 
 
-def _in_disc(rng: np.random.Generator, radius: float, n: int) -> np.ndarray:
+def _in_disc(rng: np.random.Generator, radius: float, n: int, edge: bool) -> np.ndarray:
+    """``(n, 2)`` offsets uniformly in the disc (on its circle with ``edge``)."""
     angle = rng.uniform(0.0, 2 * math.pi, n)
-    distance = radius * np.sqrt(rng.uniform(0.0, 1.0, n))
+    distance = radius * (np.ones(n) if edge else np.sqrt(rng.uniform(0.0, 1.0, n)))
     return np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])
-
-
-def _bilinear(hl: np.ndarray, terrain: Terrain, x: float, y: float) -> float:
-    t = terrain
-    u = min(max((x - t.x0) / t.dx, 0.0), t.nx - 1.0)
-    v = min(max((y - t.y0) / t.dy, 0.0), t.ny - 1.0)
-    j, i = min(int(u), t.nx - 2), min(int(v), t.ny - 2)
-    p, q = u - j, v - i
-    return float((1 - q) * ((1 - p) * hl[i, j] + p * hl[i, j + 1])
-                 + q * ((1 - p) * hl[i + 1, j] + p * hl[i + 1, j + 1]))
 
 
 def _world_sees(terrain: Terrain, error: np.ndarray | None, viewpoints: np.ndarray,
@@ -229,12 +227,15 @@ def assess_risk(instance: Instance, terrain: Terrain, solution: Solution, errors
     seen_worlds = outside_worlds = checked = 0
     ranges = np.array([np.inf if o.range is None else o.range for o in outposts])
     for w in range(worlds):
-        shift = _in_disc(rng, errors.outpost_position, len(outposts))
-        masts = np.array([max(o.mast + rng.uniform(-errors.mast, errors.mast), 0.0)
+        edge = errors.extremes
+        shift = _in_disc(rng, errors.outpost_position, len(outposts), edge)
+        masts = np.array([max(o.mast + (errors.mast if edge else
+                                        rng.uniform(-errors.mast, errors.mast)), 0.0)
                           for o in outposts])
         error = _dem_error(rng, t, errors) if errors.dem_bound else None
         hl = t.los_heights if error is None else t.los_heights + error
-        eyes = np.array([(o.x + dx, o.y + dy, _bilinear(hl, t, o.x + dx, o.y + dy) + m)
+        ground = dataclasses.replace(t, los_heights=hl).height_at
+        eyes = np.array([(o.x + dx, o.y + dy, float(ground(o.x + dx, o.y + dy)) + m)
                          for o, (dx, dy), m in zip(outposts, shift, masts, strict=True)]
                         ).reshape(-1, 3)
         any_seen = any_outside = False
@@ -243,8 +244,10 @@ def assess_risk(instance: Instance, terrain: Terrain, solution: Solution, errors
             if len(flight) == 0:
                 continue
             moved = flight.copy()
-            moved[:, :2] += _in_disc(rng, errors.nav_horizontal, len(flight))
-            moved[:, 2] += rng.uniform(-errors.nav_vertical, errors.nav_vertical, len(flight))
+            moved[:, :2] += _in_disc(rng, errors.nav_horizontal, len(flight), edge)
+            moved[:, 2] += (errors.nav_vertical * rng.choice([-1.0, 1.0], len(flight)) if edge
+                            else rng.uniform(-errors.nav_vertical, errors.nav_vertical,
+                                             len(flight)))
             moved[:, 0] = np.clip(moved[:, 0], t.x0, t.x1)
             moved[:, 1] = np.clip(moved[:, 1], t.y0, t.y1)
             displaced_views.append(moved[views[u]])

@@ -48,6 +48,7 @@ from tcover.model.visibility import (
     view_kinds_reference_batch,
     views_opposite,
 )
+from tcover.verify_worlds import CheckedWorlds, checked_worlds
 
 #: Metres of slack for comparing positions and corridor bounds.
 TOLERANCE = 1e-6
@@ -129,116 +130,6 @@ def _outside_vertices(report: Verification, terrain, solution: Solution) -> None
                            u)
 
 
-@dataclass(frozen=True)
-class CheckedWorlds:
-    """The worlds the verifier checks a flight in, computed here from the instance's error
-    bounds with this module's own code (docs/design.md §18); with no errors, the instance's
-    own world.
-
-    Attributes
-    ----------
-    eyes
-        ``(n, 3)`` metres: per outpost its eye, and with a position error the vertices of the
-        polygon circumscribed about its disc, at the highest ground under it plus the mast's
-        upper bound plus twice the DEM's error.
-    ranges, owner, central
-        ``(n,)``: each eye's horizontal range (widened by the disc), its outpost, and whether
-        the UAV is tested against it at each of its offsets.
-    offsets
-        ``(k, 2)`` metres: the vertices of the polygon about the UAV's horizontal error, or
-        ``(0, 0)``.
-    footprints
-        ``(f, 4)`` ``(x, y, radius, outpost)``: discs the flight may not enter.
-    allowance
-        Metres every point is tested higher, the floor raised and ``max_agl`` lowered.
-    below, above
-        Grids the corridor's floor and ``max_agl`` are measured from.
-    description
-        The errors checked against, in words (empty without errors).
-    """
-
-    eyes: np.ndarray
-    ranges: np.ndarray
-    owner: np.ndarray
-    central: np.ndarray
-    offsets: np.ndarray
-    footprints: np.ndarray
-    allowance: float
-    below: np.ndarray
-    above: np.ndarray
-    description: str
-
-
-def _polygon(radius: float, spacing: float) -> tuple[float, list[tuple[float, float]]]:
-    """The circumradius and the vertices (offsets from the centre) of the regular polygon
-    circumscribed about a disc, at most ``spacing`` apart on its circle (4 to 64 of them)."""
-    n = min(max(math.ceil(2 * math.pi * radius / spacing), 4), 64)
-    outer = radius / math.cos(math.pi / n)
-    return outer, [(outer * math.cos(2 * math.pi * k / n), outer * math.sin(2 * math.pi * k / n))
-                   for k in range(n)]
-
-
-def _steepest_near(t, reach: float) -> np.ndarray:
-    """Per node the steepest cell (gradient bound, m/m) whose lower-left node lies within the
-    window of cells reaching ``reach`` plus a cell diagonal from it."""
-    hl = t.los_heights
-    sx = np.maximum(abs(hl[:-1, 1:] - hl[:-1, :-1]), abs(hl[1:, 1:] - hl[1:, :-1])) / t.dx
-    sy = np.maximum(abs(hl[1:, :-1] - hl[:-1, :-1]), abs(hl[1:, 1:] - hl[:-1, 1:])) / t.dy
-    cells = np.sqrt(sx * sx + sy * sy)
-    far = reach + math.hypot(t.dx, t.dy)
-    my, mx = math.ceil(far / t.dy) + 1, math.ceil(far / t.dx) + 1
-    out = np.zeros(hl.shape)
-    for i in range(-my, my):
-        for j in range(-mx, mx):
-            rows = np.clip(np.arange(t.ny) + i, 0, t.ny - 2)
-            cols = np.clip(np.arange(t.nx) + j, 0, t.nx - 2)
-            np.maximum(out, cells[np.ix_(rows, cols)], out=out)
-    return out
-
-
-def checked_worlds(problem: Problem) -> CheckedWorlds:
-    """The worlds a flight of this instance must be hidden in (see :class:`CheckedWorlds`)."""
-    instance, t = problem.instance, problem.terrain
-    dem = instance.terrain.vertical_error
-    nav = instance.flight.navigation_error
-    spacing = min(t.dx, t.dy)
-    stray, offsets = _polygon(nav.horizontal, spacing) if nav.horizontal else (0.0, [(0.0, 0.0)])
-    eyes, ranges, owner, central, footprints = [], [], [], [], []
-    for k, o in enumerate(instance.outposts):
-        places, outer = [(0.0, 0.0)], 0.0
-        ground = float(t.height_at(o.x, o.y))
-        if o.position_error:
-            outer, ring = _polygon(o.position_error, spacing)
-            places += ring
-            # the nodes of every cell that meets the square of half-side `outer`
-            cols = np.abs(t.x0 + np.arange(t.nx) * t.dx - o.x) <= outer + t.dx
-            rows = np.abs(t.y0 + np.arange(t.ny) * t.dy - o.y) <= outer + t.dy
-            ground = float(t.los_heights[np.ix_(rows, cols)].max())
-            footprints.append((o.x, o.y, outer + stray, k))
-        reach = math.inf if o.range is None else o.range + o.position_error + outer
-        for n, (px, py) in enumerate(places):
-            eyes.append((o.x + px, o.y + py, ground + o.mast + o.mast_error + 2 * dem))
-            ranges.append(reach)
-            owner.append(k)
-            central.append(n == 0)
-    allowance = dem + nav.vertical
-    below = above = t.los_heights
-    if nav.horizontal:
-        steep = stray * _steepest_near(t, stray)
-        below, above = t.los_heights + steep, t.los_heights - steep
-    errors = [f"outposts within {o.position_error:g} m and masts ±{o.mast_error:g} m"
-              for o in instance.outposts if o.position_error or o.mast_error]
-    description = ", ".join(sorted(set(errors)) + [f"DEM ±{dem:g} m"] * bool(dem)
-                            + [f"navigation {nav.horizontal:g} m horizontal, {nav.vertical:g} m "
-                               "vertical"] * bool(nav.horizontal or nav.vertical))
-    return CheckedWorlds(
-        eyes=np.array(eyes, dtype=float).reshape(-1, 3), ranges=np.array(ranges, dtype=float),
-        owner=np.array(owner, dtype=int), central=np.array(central, dtype=bool),
-        offsets=np.array(offsets, dtype=float), footprints=np.array(footprints).reshape(-1, 4),
-        allowance=allowance, below=below, above=above,
-        description=description)
-
-
 def _footprint_entered(a: np.ndarray, b: np.ndarray, centre, radius: float) -> bool:
     """Whether the horizontal projection of ``a → b`` comes within ``radius`` of ``centre``."""
     d = np.asarray(b[:2], dtype=float) - a[:2]
@@ -289,26 +180,27 @@ def _check_flight(report: Verification, problem: Problem, worlds: CheckedWorlds,
 
 def _check_outpost(report: Verification, worlds: CheckedWorlds, margin: float, grid, u: int,
                    s: int, where: str, o: int, a: np.ndarray, b: np.ndarray) -> None:
-    """One segment against one outpost's eyes (the central one at every offset): one violation
-    at the first eye and offset that sees it or comes within the margin."""
+    """One segment against one outpost's tests (an eye, the segment shifted by an offset): one
+    violation at the first that sees it or comes within the margin."""
     seen_lift = np.array([0.0, 0.0, worlds.allowance])
     lift = np.array([0.0, 0.0, raise_for(margin + worlds.allowance, MARGIN_SLACK)])
-    for e in np.flatnonzero(worlds.owner == o):
+    for e, j in worlds.tests:
+        if worlds.owner[e] != o:
+            continue
         eye, reach = worlds.eyes[e], worlds.ranges[e]
-        for shift in worlds.offsets if worlds.central[e] else [(0.0, 0.0)]:
-            d = np.array([shift[0], shift[1], 0.0])
-            at = exposed_parameter_reference(*grid, a + d + lift, b + d + lift, eye, reach)
-            if at is None:
-                continue
-            seen = exposed_parameter_reference(*grid, a + d + seen_lift, b + d + seen_lift,
-                                               eye, reach)
-            if seen is not None:
-                report.add("seen", f"{where} is seen by outpost {o + 1} at "
-                           f"{_fmt(a + seen * (b - a))}", u, s)
-            else:
-                report.add("margin", f"{where} comes within the margin {margin:g} m of "
-                           f"outpost {o + 1}'s view at {_fmt(a + at * (b - a))}", u, s)
-            return
+        d = np.array([worlds.offsets[j][0], worlds.offsets[j][1], 0.0])
+        at = exposed_parameter_reference(*grid, a + d + lift, b + d + lift, eye, reach)
+        if at is None:
+            continue
+        seen = exposed_parameter_reference(*grid, a + d + seen_lift, b + d + seen_lift,
+                                           eye, reach)
+        if seen is not None:
+            report.add("seen", f"{where} is seen by outpost {o + 1} at "
+                       f"{_fmt(a + seen * (b - a))}", u, s)
+        else:
+            report.add("margin", f"{where} comes within the margin {margin:g} m of "
+                       f"outpost {o + 1}'s view at {_fmt(a + at * (b - a))}", u, s)
+        return
 
 
 def _check_order(report: Verification, u: int, viewpoints: np.ndarray, flight: np.ndarray):

@@ -125,3 +125,12 @@ def test_coverage_in_worlds_and_the_reference_cross_check(plans):
     exact = assess_risk(today.instance, today.terrain, robust_plan, ErrorModel(), 2, seed=5,
                         coverage=True)
     assert exact.coverage.tolist() == [1.0, 1.0] and not exact.target_missed.any()
+
+
+def test_robust_plans_stay_hidden_with_every_error_at_its_bound(plans):
+    today, _, problem, robust_plan = plans
+    stated = stated_errors(problem.instance, problem.terrain)
+    hardest = ErrorModel(**{**stated.__dict__, "dem_sigma": 2 * stated.dem_bound,
+                            "extremes": True})
+    risk = assess_risk(today.instance, today.terrain, robust_plan, hardest, 100, seed=11)
+    assert risk.seen_worlds == risk.outside_worlds == 0

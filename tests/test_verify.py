@@ -18,7 +18,8 @@ from tcover.model.missions import plan_of_sorties
 from tcover.model.problem import build_problem
 from tcover.solve import solve
 from tcover.solver import BOUND_SCOPE
-from tcover.verify import Violation, checked_worlds, verify_solution
+from tcover.verify import Violation, verify_solution
+from tcover.verify_worlds import checked_worlds
 
 
 @pytest.fixture(scope="module")
@@ -423,7 +424,7 @@ def test_the_verifier_computes_the_same_worlds_as_the_model_with_its_own_code(er
     assert np.array_equal(worlds.ranges, ex.ranges) or np.allclose(worlds.ranges, ex.ranges,
                                                                    rtol=1e-12, atol=0)
     assert worlds.owner.tolist() == ex.eye_outpost.tolist()
-    assert worlds.central.tolist() == ex.eye_central.tolist()
+    assert worlds.tests.tolist() == ex.tests.tolist()
     assert np.allclose(worlds.offsets, ex.offsets, rtol=0, atol=1e-9)
     assert np.allclose(worlds.footprints[:, :3], ex.footprints, rtol=0, atol=1e-9)
     assert worlds.allowance == ex.allowance

@@ -21,6 +21,7 @@ def _format_info(summary: dict, path: str) -> str:
         f"frame        {s['frame']} metres" + (f" ({s['crs']})" if s["crs"] else ""),
         f"targets      {s['targets']} valid nodes ({s['nodata']} nodata)",
         f"outposts     {s['outposts']}",
+        *([f"errors       {s['errors']}"] if s.get("errors") else []),
         *([f"fleet        {s['fleet']}"] if s.get("fleet") else []),
         f"flyable      {s['flyable']} nodes, {s['flight_edges']} hidden flight edges "
         f"({s['flight_levels']} altitude levels)",

@@ -172,6 +172,9 @@ def _risk_command(sub) -> None:
     risk.add_argument("--navigation", default=None, metavar="H,V",
                       help="m: each flight vertex uniformly within H horizontally and ±V "
                       "vertically of its plan")
+    risk.add_argument("--extremes", action="store_true",
+                      help="draw every error at its bound (outposts and vertices on their "
+                      "circles, masts at their highest, vertices at ±V): the hardest worlds")
     risk.add_argument("--coverage", action="store_true",
                       help="also measure what the plan still sees in each world (slower)")
     risk.add_argument("--reference-sample", type=number_at_least(int, 0, "an integer"),
@@ -305,8 +308,9 @@ def _map_commands(sub) -> None:
     """The commands exposure and plot: rasters and maps."""
     ras = sub.add_parser("exposure", help="the exposure surface as a georeferenced raster",
                          description="Write the exposure surface of all outposts (the lowest "
-                         "altitude any outpost sees above each cell; +inf where none does) as a "
-                         "GeoTIFF in the DEM's CRS, or .npy.")
+                         "altitude any outpost sees above each cell; +inf where none does; with "
+                         "stated errors, the lowest planned altitude some world they allow sees) "
+                         "as a GeoTIFF in the DEM's CRS, or .npy.")
     ras.add_argument("instance", help="instance file")
     ras.add_argument("-o", "--output", required=True, help="a .tif/.tiff or .npy file")
     ras.add_argument("--layer", default="exposure", choices=EXPOSURE_LAYERS,

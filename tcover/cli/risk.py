@@ -34,7 +34,7 @@ def error_model(args: argparse.Namespace, stated: ErrorModel) -> ErrorModel:
         mast=pick(args.mast_error, stated.mast),
         dem_sigma=sigma, dem_bound=bound,
         correlation_length=pick(args.correlation_length, stated.correlation_length),
-        nav_horizontal=nav[0], nav_vertical=nav[1])
+        nav_horizontal=nav[0], nav_vertical=nav[1], extremes=args.extremes)
 
 
 def pick(given, stated):

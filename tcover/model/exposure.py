@@ -10,8 +10,8 @@ sight line is unblocked (blocking needs terrain strictly above the line).  Hence
 
 and a valid node is flyable iff ``c >= f``.  ``margin > 0`` keeps the ceiling strictly hidden.
 With stated errors (docs/design.md §18, :mod:`tcover.model.uncertainty`) each outpost is its
-eyes, ``z_vis_o`` the lowest over them and over the UAV's horizontal offsets, less the vertical
-allowance ``a``; the floor is ``a`` higher, ``max_agl`` ``a`` lower, and the footprints and the
+eyes, ``z_vis_o`` the lowest over its tests (an eye, the UAV shifted by an offset), less the
+vertical allowance ``a``; the floor is ``a`` higher, ``max_agl`` ``a`` lower, and the footprints and the
 border strip the UAV may stray across are not flyable.
 """
 
@@ -52,8 +52,8 @@ class Exposure:
         ``(n_eyes,)`` horizontal detection ranges in metres (``inf`` = unlimited).
     eye_outpost
         ``(n_eyes,)`` the outpost each eye stands for.
-    eye_central
-        ``(n_eyes,)`` bool: tested against the UAV at each offset (else at its plan).
+    tests
+        ``(n_tests, 2)`` ``(eye, offset)`` pairs every point is tested for.
     footprints
         ``(n, 3)`` ``(x, y, radius)`` discs, metres, no flight may enter.
     offsets
@@ -81,7 +81,7 @@ class Exposure:
     eyes: np.ndarray
     ranges: np.ndarray
     eye_outpost: np.ndarray
-    eye_central: np.ndarray
+    tests: np.ndarray
     footprints: np.ndarray
     offsets: np.ndarray
     allowance: float
@@ -152,32 +152,29 @@ def z_vis_reference(terrain: Terrain, eye, reach: float, i: int, j: int) -> floa
     return max(float(t.los_heights[i, j]), need)
 
 
-def _outpost_z_vis(terrain: Terrain, eyes: np.ndarray, ranges: np.ndarray,
-                   central: np.ndarray, offsets: np.ndarray, out: np.ndarray) -> None:
-    """Into ``out``: the lowest ``z_vis`` over one outpost's eyes, the central one at each of
-    the UAV's offsets, the others at its plan."""
+def _outpost_z_vis(terrain: Terrain, eyes: np.ndarray, ranges: np.ndarray, tests: np.ndarray,
+                   offsets: np.ndarray, out: np.ndarray) -> None:
+    """Into ``out``: the lowest ``z_vis`` over one outpost's tests ``(eye, offset)``."""
     scratch = None
-    for e in range(len(eyes)):
-        for offset in offsets if central[e] else np.zeros((1, 2)):
-            if scratch is None:
-                z_vis_grid(terrain, eyes[e], ranges[e], out=out, offset=offset)
-                scratch = np.empty(terrain.shape)
-            else:
-                np.minimum(out, z_vis_grid(terrain, eyes[e], ranges[e], out=scratch,
-                                           offset=offset), out=out)
+    for e, j in tests:
+        if scratch is None:
+            z_vis_grid(terrain, eyes[e], ranges[e], out=out, offset=offsets[j])
+            scratch = np.empty(terrain.shape)
+        else:
+            np.minimum(out, z_vis_grid(terrain, eyes[e], ranges[e], out=scratch,
+                                       offset=offsets[j]), out=out)
 
 
 def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...], flight: FlightSpec,
                      errors: Errors = EXACT) -> Exposure:
     """The exposure ceiling, floor and flyable mask for these outposts and flight limits, in
     every world ``errors`` allow (the nominal world by default)."""
-    eyes, ranges, owner, central, footprints = outpost_eyes(terrain, outposts, errors)
+    eyes, ranges, owner, tests, footprints = outpost_eyes(terrain, outposts, errors)
     offsets = uav_offsets(terrain, errors)
     # One (ny, nx) grid per outpost, filled in place (no list of grids stacked into a copy).
     z_vis = np.empty((len(outposts),) + terrain.shape)
     for k in range(len(outposts)):
-        mine = owner == k
-        _outpost_z_vis(terrain, eyes[mine], ranges[mine], central[mine], offsets, z_vis[k])
+        _outpost_z_vis(terrain, eyes, ranges, tests[owner[tests[:, 0]] == k], offsets, z_vis[k])
     z_vis -= errors.allowance
     exposure_ceiling = z_vis.min(axis=0) if outposts else np.full(terrain.shape, np.inf)
     below, above = node_heights(terrain, errors)
@@ -196,7 +193,7 @@ def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...], flight: Fl
     if border is not None:
         flyable &= ~border
     corridor_below, corridor_above = corridor_heights(terrain, errors)
-    return Exposure(eyes=eyes, ranges=ranges, eye_outpost=owner, eye_central=central,
+    return Exposure(eyes=eyes, ranges=ranges, eye_outpost=owner, tests=tests,
                     footprints=footprints,
                     offsets=offsets, allowance=errors.allowance, corridor_below=corridor_below,
                     corridor_above=corridor_above, z_vis=z_vis, exposure_ceiling=exposure_ceiling,

@@ -309,7 +309,7 @@ def _enters_footprint(footprints, ax, ay, bx, by):
 
 @njit(cache=True, nogil=True)
 def _segments_hidden(hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes, reach,
-                     central, footprints, offsets, clearance, max_agl, raise_by, eps, slack, out, lo, hi):
+                     tests, footprints, offsets, clearance, max_agl, raise_by, eps, slack, out, lo, hi):
     """``out[k]`` for the segments ``lo .. hi-1`` (releases the GIL:
     :func:`tcover.model.viewshed.in_threads` runs ranges of segments side by side);
     ``one_grid``: the floor and ``max_agl`` are measured from the same grid, ``below``."""
@@ -325,33 +325,30 @@ def _segments_hidden(hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes
                                           -np.inf, max_agl, slack))
         if ok and footprints.shape[0]:
             ok = not _enters_footprint(footprints, ax, ay, bx, by)
-        o = 0
-        while ok and o < eyes.shape[0]:
-            shifts = offsets.shape[0] if central[o] else 1
-            s = 0
-            while ok and s < shifts:
-                ox, oy = (offsets[s, 0], offsets[s, 1]) if central[o] else (0.0, 0.0)
-                ok = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
-                                    reach[o], ax + ox, ay + oy, az + raise_by, bx + ox, by + oy,
-                                    bz + raise_by, eps)
-                s += 1
-            o += 1
+        t = 0
+        while ok and t < tests.shape[0]:
+            o, s = tests[t, 0], tests[t, 1]
+            ox, oy = offsets[s, 0], offsets[s, 1]
+            ok = _outpost_hides(hl, hlT, x0, y0, dx, dy, eyes[o, 0], eyes[o, 1], eyes[o, 2],
+                                reach[o], ax + ox, ay + oy, az + raise_by, bx + ox, by + oy,
+                                bz + raise_by, eps)
+            t += 1
         out[k] = ok
 
 
 def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(k,)`` bool: whether each straight segment ``a[k] → b[k]`` (``(k, 3)`` metres, end
-    points inside the grid) is in the corridor and hidden from every eye even
-    ``margin + allowance - RAISE_SLACK`` higher, at every point, at every offset of the
-    exposure's (docs/design.md §18), and stays out of its footprints.
+    points inside the grid) is in the corridor and hidden even ``margin + allowance -
+    RAISE_SLACK`` higher, at every point, in every test of the exposure's (an eye, the segment
+    shifted by an offset: docs/design.md §18), and stays out of its footprints.
 
     Parameters
     ----------
     terrain
         The :class:`~tcover.model.terrain.Terrain`.
     exposure
-        Its :class:`~tcover.model.exposure.Exposure` (eyes, ranges, offsets, footprints, the
-        vertical allowance and the corridor's grids).
+        Its :class:`~tcover.model.exposure.Exposure` (eyes, ranges, tests, offsets,
+        footprints, the vertical allowance and the corridor's grids).
     flight
         The instance's :class:`~tcover.formats.instance.FlightSpec` (clearance, max_agl, margin).
     a, b
@@ -370,7 +367,7 @@ def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> 
     x0, y0, dx, dy = float(t.x0), float(t.y0), float(t.dx), float(t.dy)
     eyes = np.ascontiguousarray(exposure.eyes, dtype=np.float64)
     reach = np.ascontiguousarray(exposure.ranges + RANGE_SLACK, dtype=np.float64)
-    central = np.ascontiguousarray(exposure.eye_central, dtype=np.bool_)
+    tests = np.ascontiguousarray(exposure.tests, dtype=np.int64).reshape(-1, 2)
     footprints = np.ascontiguousarray(exposure.footprints, dtype=np.float64).reshape(-1, 3)
     offsets = np.ascontiguousarray(exposure.offsets, dtype=np.float64).reshape(-1, 2)
     allowance = float(exposure.allowance)
@@ -379,7 +376,7 @@ def hidden_segments(terrain, exposure, flight, a: np.ndarray, b: np.ndarray) -> 
     raise_by = float(raise_for(flight.margin + allowance))
     out = np.empty(a.shape[0], dtype=np.bool_)
     in_threads(a.shape[0], lambda lo, hi: _segments_hidden(
-        hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes, reach, central, footprints,
+        hl, hlT, below, above, one_grid, x0, y0, dx, dy, a, b, eyes, reach, tests, footprints,
         offsets, clearance, max_agl, raise_by, LOS_EPS, CORRIDOR_SLACK, out, lo, hi))
     return out
 

@@ -29,7 +29,7 @@ from tcover.model.exposure import Exposure, compute_exposure
 from tcover.model.flight import EDGE_CHUNK, FlightGraph, build_flight_graph
 from tcover.model.missions import check_reach
 from tcover.model.terrain import Terrain, load_terrain, terrain_shape
-from tcover.model.uncertainty import errors_of
+from tcover.model.uncertainty import describe_errors, errors_of
 from tcover.model.visibility import Visibility, compute_visibility, view_bits
 
 #: Segments the flight graph tests at a time, each holding about this many bytes while it is
@@ -106,14 +106,17 @@ class Problem:
         return self._coverage_cache[uavs]
 
     def summary(self) -> dict:
-        """The figures ``tcover info`` prints (JSON-ready)."""
+        """The figures ``tcover info`` prints (JSON-ready; ``errors`` only when stated)."""
         t, cov = self.terrain, self.coverage
+        errors = describe_errors(self.instance, len(self.exposure.eyes),
+                                 len(self.exposure.offsets))
         return {
             "name": self.instance.name,
             "grid": [t.ny, t.nx],
             "cell_size": [t.dx, t.dy],
             "origin": [t.x0, t.y0],
             "outposts": len(self.instance.outposts),
+            **({} if errors is None else {"errors": errors}),
             "uavs": cov.uavs,
             "targets": int(t.valid.sum()),
             "nodata": int((~t.valid).sum()),
@@ -191,6 +194,10 @@ def build_memory(shape: tuple[int, int], instance: Instance, *, targets: int | N
                           unpacked masks; + 320 V with cones: 256 partial rows unpacked)
     ====================  ===================================================================
 
+    With stated errors the exposure stage also holds a scratch grid (8 N) while it folds an
+    outpost's eyes and the UAV's offsets in, and with a horizontal navigation error keeps the
+    two corridor grids (16 N) after 40 N of slope grids.
+
     where *kept* is what the earlier stages keep: 17 N, (8 O + 25) N, the graph ``8 N + 16 F
     + 28 L F + 24 E`` (grid index, nodes, components, positions, CSR rows, two entries an
     edge), 40 K, the targets ``104 V + B``.  With cones the partial views :mod:`tcover.model.coverage`
@@ -213,13 +220,19 @@ def build_memory(shape: tuple[int, int], instance: Instance, *, targets: int | N
     lf = levels * f
     edges = 8 * lf + (levels - 1) * f
     terrain = 17 * n
-    exposure = (8 * outposts + 25) * n
+    # stated errors (docs/design.md §18): a scratch z_vis grid while an outpost's eyes or the
+    # UAV's offsets are folded in; with a horizontal error also the two corridor grids (kept)
+    # and the slope grids behind them (differences, padded copies and sums: 40 N at most)
+    horizontal = instance.flight.navigation_error.horizontal > 0
+    several = horizontal or any(o.position_error for o in instance.outposts)
+    exposure = (8 * outposts + 25 + (16 if horizontal else 0)) * n
+    folding = (8 * n if several else 0) + (40 * n if horizontal else 0)
     graph = 8 * n + 16 * f + 28 * lf + 24 * edges
     candidates = 40 * k
     vis = 104 * v + bits
     peaks = {
         "terrain": 64 * n,
-        "exposure": terrain + exposure + 2 * n,
+        "exposure": terrain + exposure + 2 * n + folding,
         "flight_graph": terrain + exposure + 8 * n + 8 * f + 24 * lf + max(
             272 * f, 64 * f + 16 * edges + CHUNK_SEGMENT_BYTES * min(EDGE_CHUNK, 8 * f),
             40 * edges + 36 * lf),

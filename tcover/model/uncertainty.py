@@ -21,16 +21,16 @@ segment test, every solver and the exports need no second rule:
   vertices of a regular polygon circumscribed about the disc (:func:`ring`, at most a cell
   apart), each at the highest DEM height under the polygon plus the mast's upper bound, and the
   UAV never enters the disc of the polygon's circumradius (a *footprint*: from inside, an eye
-  could stand right above it).  The polygon's vertices are a sample of its boundary: that is
-  one of the two steps here that are not a proof, and ``tcover risk`` measures what they leave.
+  could stand right above it).
 * **The UAV in a horizontal disc.**  The corridor is exact and conservative: floor and
   ``max_agl`` are measured from the DEM raised and lowered by the reach times the steepest
-  slope near by (:func:`corridor_heights`).  Hiddenness is sampled: the UAV's disc is
-  the polygon circumscribed about it (its boundary stands for it by the argument above, with
-  the roles of eye and UAV swapped), and the segment's copies shifted to the polygon's vertices
-  are tested against the eye at the outpost's own position; the vertices of the outpost's
-  polygon against the planned segment (one error at a time: testing every pair would multiply
-  the build's cost by both polygons' sizes).
+  slope near by (:func:`corridor_heights`).  By the same boundary argument, eye and UAV
+  swapped (the UAV's disc has the terrain below it), the UAV's disc is the boundary of the
+  polygon circumscribed about it (:func:`uav_offsets`), so with both errors the worlds to test
+  are the pairs of a point on each boundary.  The model tests pairs of vertices: every vertex
+  of each polygon at least once, each with the other polygon's vertex nearest its bearing
+  (:func:`aligned_tests`), which shifts the whole sight line the farthest one way.  Testing
+  vertices, and these pairs, is the sampled step: ``tcover risk`` measures what it leaves.
 
 With every error 0 each rule is the nominal one with its defaults: one eye per outpost at its
 mast, one offset ``(0, 0)``, an allowance of 0, the DEM as the corridor's terrain.
@@ -86,6 +86,22 @@ def errors_of(instance: Instance) -> Errors:
     return Errors(allowance=dem + nav.vertical, dem=dem, horizontal=nav.horizontal)
 
 
+def describe_errors(instance: Instance, eyes: int, offsets: int) -> str | None:
+    """The instance's errors in words, with the eyes and UAV offsets they make, or ``None``."""
+    parts = (sorted({f"outposts within {o.position_error:g} m" for o in instance.outposts
+                     if o.position_error})
+             + sorted({f"masts ±{o.mast_error:g} m" for o in instance.outposts if o.mast_error}))
+    dem, nav = instance.terrain.vertical_error, instance.flight.navigation_error
+    if dem:
+        parts.append(f"DEM ±{dem:g} m")
+    if nav.horizontal or nav.vertical:
+        parts.append(f"navigation {nav.horizontal:g} m horizontal, {nav.vertical:g} m vertical")
+    if not parts:
+        return None
+    return (", ".join(parts) + f" ({eyes} eyes for {len(instance.outposts)} outposts, "
+            f"{offsets} UAV offset{'s' if offsets != 1 else ''})")
+
+
 def ring_size(radius: float, spacing: float) -> int:
     """Vertices of the polygon standing for a disc of ``radius`` metres: enough that they are
     at most ``spacing`` apart on its circumscribed circle, within :data:`RING_MIN` ..
@@ -137,48 +153,74 @@ def _highest_under(terrain: Terrain, x: float, y: float, half: float) -> float:
     return float(t.los_heights[np.ix_(rows, cols)].max())
 
 
+def aligned_tests(vertices: int, offsets: int) -> list[tuple[int, int]]:
+    """``(vertex, offset)`` pairs tested for one outpost: each vertex of its polygon (``n``,
+    the first due east) with the UAV offset nearest its bearing, and each offset no vertex
+    took with the vertex nearest its bearing; sorted.  Bearings are compared exactly, as
+    integers (vertex ``k`` at ``k·m``, offset ``j`` at ``j·n`` on a circle of ``n·m``), ties
+    to the lower index.  With one offset (no horizontal error) every vertex with it."""
+    n, m = vertices, offsets
+    if m == 1:
+        return [(k, 0) for k in range(n)]
+
+    def gap(k: int, j: int) -> int:
+        d = abs(k * m - j * n) % (n * m)
+        return min(d, n * m - d)
+
+    pairs = {(k, min(range(m), key=lambda j: (gap(k, j), j))) for k in range(n)}
+    taken = {j for _, j in pairs}
+    pairs |= {(min(range(n), key=lambda k: (gap(k, j), k)), j) for j in range(m)
+              if j not in taken}
+    return sorted(pairs)
+
+
 def outpost_eyes(terrain: Terrain, outposts: tuple[Outpost, ...], errors: Errors
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The eyes standing for every world the outposts' errors allow.
+    """The eyes standing for every world the outposts' errors allow, and the tests to make.
 
     Returns
     -------
     eyes
-        ``(n_eyes, 3)`` positions, metres: per outpost its position and, with a position
-        error, the vertices of its polygon, all at ``H + mast + mast_error + 2 δ`` (``H``: its
-        ground, or the highest ground under the polygon).
+        ``(n_eyes, 3)`` positions, metres: per outpost its position, or with a position error
+        the vertices of its polygon (moved onto the DEM's edge where they lie beyond it: the
+        outpost stands on the DEM), at ``H + mast + mast_error + 2 δ`` (``H``: its ground, or
+        the highest ground under the polygon).
     ranges
         ``(n_eyes,)`` horizontal ranges (``inf`` = unlimited), widened by the disc's radius and
         the polygon's circumradius, so every point some position in the disc reaches is tested.
     owner
         ``(n_eyes,)`` the outpost each eye stands for.
-    central
-        ``(n_eyes,)`` bool: the eye at the outpost's own position, against which the UAV is
-        tested at each of its offsets (:func:`uav_offsets`); the polygon's vertices are tested
-        against the planned flight.
+    tests
+        ``(n_tests, 2)`` ``(eye, offset)``: the UAV, shifted by offset ``j`` of
+        :func:`uav_offsets`, is tested against eye ``e``: an outpost known exactly at every
+        offset, a polygon's vertices by :func:`aligned_tests`.
     footprints
         ``(n_footprints, 3)`` ``(x, y, radius)`` discs the UAV's planned position must stay out
         of: an outpost's polygon widened by the UAV's own reach.
     """
     spacing = _spacing(terrain)
-    eyes, ranges, owner, central, footprints = [], [], [], [], []
+    shifts = len(uav_offsets(terrain, errors))
+    eyes, ranges, owner, tests, footprints = [], [], [], [], []
     for k, o in enumerate(outposts):
         outer = circumradius(o.position_error, spacing)
         ground = (float(terrain.height_at(o.x, o.y)) if not o.position_error
                   else _highest_under(terrain, o.x, o.y, outer))
         z = ground + o.mast + o.mast_error + 2 * errors.dem
         reach = np.inf if o.range is None else o.range + o.position_error + outer
-        places = [(0.0, 0.0)] + ([] if not o.position_error
-                                 else ring(o.position_error, spacing).tolist())
-        for n, (dx, dy) in enumerate(places):
-            eyes.append((o.x + dx, o.y + dy, z))
+        first = len(eyes)
+        for dx, dy in ring(o.position_error, spacing):
+            # the outpost stands on the DEM: a vertex beyond its edge is moved onto it
+            eyes.append((min(max(o.x + dx, terrain.x0), terrain.x1),
+                         min(max(o.y + dy, terrain.y0), terrain.y1), z))
             ranges.append(reach)
             owner.append(k)
-            central.append(n == 0)
         if o.position_error:
+            tests += [(first + v, j) for v, j in aligned_tests(len(eyes) - first, shifts)]
             footprints.append((o.x, o.y, outer + uav_reach(terrain, errors)))
+        else:
+            tests += [(first, j) for j in range(shifts)]
     return (np.array(eyes, dtype=float).reshape(-1, 3), np.array(ranges, dtype=float),
-            np.array(owner, dtype=np.int64), np.array(central, dtype=bool),
+            np.array(owner, dtype=np.int64), np.array(tests, dtype=np.int64).reshape(-1, 2),
             np.array(footprints, dtype=float).reshape(-1, 3))
 
 

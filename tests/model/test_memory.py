@@ -112,12 +112,19 @@ HILLS = {"generator": {"family": "hills", "seed": 1, "rows": 96, "cols": 96, "re
     {"levels": 2, "outposts": [{"x": 100, "y": 100, "mast": 5}, {"x": 800, "y": 500,
                                                                   "mast": 5, "range": 600}],
      "candidates": {"max": 300}, "terrain": HILLS, "sensor": {"range": 300, "cones": {}}},
+    # every error stated (docs/design.md §18): eyes on a polygon, UAV offsets, corridor grids
+    {"levels": 2, "outposts": [{"x": 100, "y": 100, "mast": 5, "position_error": 12,
+                                "mast_error": 1}], "candidates": {"max": 300},
+     "terrain": dict(HILLS, vertical_error=1),
+     "navigation_error": {"horizontal": 2, "vertical": 1}},
 ])
 def test_the_estimate_bounds_every_stage_a_build_allocates(case):
     case = dict(case)
     levels = case.pop("levels")
+    navigation = case.pop("navigation_error", {})
     instance = parse_instance(json.dumps(instance_dict(
-        flight={"clearance": 5, "max_agl": 80, "margin": 1, "levels": levels}, **case)))
+        flight={"clearance": 5, "max_agl": 80, "margin": 1, "levels": levels,
+                "navigation_error": navigation}, **case)))
     peaks, problem = _traced_stage_peaks(instance)
     shape = problem.terrain.shape
     model = build_memory(shape, instance, targets=problem.visibility.n_targets,
@@ -125,8 +132,10 @@ def test_the_estimate_bounds_every_stage_a_build_allocates(case):
     assert set(peaks) == set(model)
     for stage, peak in peaks.items():  # each stage's formula holds its arrays (numpy's, traced)
         assert peak <= 1.05 * model[stage], stage
-    # not absurdly high: the largest stage within 1.3× of what it holds
-    assert max(model.values()) <= 1.3 * max(peaks.values())
+    # not absurdly high: the largest stage within 1.3× of what it holds (with errors, whose
+    # graphs reject more edges than the worst case counts, the stage they change)
+    stage = "exposure" if navigation else max(model, key=model.get)
+    assert model[stage] <= 1.3 * (peaks[stage] if navigation else max(peaks.values()))
     # and the estimate (the worst case: every node flyable) bounds the whole build
     assert max(peaks.values()) < estimate_build_bytes(shape, instance) - ROW_CACHE_BYTES
 

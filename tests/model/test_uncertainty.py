@@ -8,6 +8,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import sparse
@@ -24,6 +25,7 @@ from tcover.model.problem import build_problem
 from tcover.model.uncertainty import (
     EXACT,
     Errors,
+    aligned_tests,
     circumradius,
     corridor_heights,
     outpost_eyes,
@@ -31,6 +33,8 @@ from tcover.model.uncertainty import (
     ring_size,
     uav_reach,
 )
+from tcover.solve import solve
+from tcover.verify import verify_solution
 
 
 def _bilinear(hl, t, x, y):
@@ -137,16 +141,36 @@ def test_an_outpost_in_a_disc_has_eyes_on_its_polygon_at_the_highest_ground_and_
     t = make_terrain(heights, 10.0, 10.0)
     outpost = Outpost(60.0, 50.0, 4.0, range=200.0, position_error=15.0, mast_error=1.0)
     errors = Errors(allowance=0.5, dem=0.5, horizontal=2.0)
-    eyes, ranges, owner, central, footprints = outpost_eyes(t, (outpost,), errors)
+    eyes, ranges, owner, tests, footprints = outpost_eyes(t, (outpost,), errors)
     outer = circumradius(15.0, 10.0)
-    assert central.tolist() == [True] + [False] * (len(eyes) - 1)
-    assert np.allclose(np.hypot(eyes[1:, 0] - 60, eyes[1:, 1] - 50), outer)
-    # the highest node of the cells meeting the square of half-side `outer`: 8 + 7 columns/rows
+    assert len(eyes) == ring_size(15.0, 10.0) and (owner == 0).all()
+    assert np.allclose(np.hypot(eyes[:, 0] - 60, eyes[:, 1] - 50), outer)
+    # the highest node of the cells meeting the square of half-side `outer`
     top = heights[np.abs(np.arange(12) * 10.0 - 50) <= outer + 10][:, np.abs(
         np.arange(14) * 10.0 - 60) <= outer + 10].max()
     assert np.allclose(eyes[:, 2], top + 4.0 + 1.0 + 2 * 0.5)
     assert np.allclose(ranges, 200.0 + 15.0 + outer)
     assert footprints.tolist() == [[60.0, 50.0, outer + uav_reach(t, errors)]]
+    assert tests.tolist() == [list(p) for p in aligned_tests(len(eyes), 4)]
+    # known exactly, one eye at its own ground, tested at every offset
+    eyes, _, _, tests, footprints = outpost_eyes(t, (Outpost(60.0, 50.0, 4.0),), errors)
+    assert eyes.tolist() == [[60.0, 50.0, 11.0 + 4.0 + 1.0]] and len(footprints) == 0
+    assert tests.tolist() == [[0, 0], [0, 1], [0, 2], [0, 3]]
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (5, 1), (4, 4), (5, 4), (8, 4), (4, 8), (7, 5),
+                                  (64, 4)])
+def test_aligned_tests_pair_every_vertex_and_offset_with_the_nearest_bearing(n, m):
+    pairs = aligned_tests(n, m)
+    assert {k for k, _ in pairs} == set(range(n)) and {j for _, j in pairs} == set(range(m))
+    assert len(pairs) <= n + m and pairs == sorted(set(pairs))
+
+    def bearing(k, j):
+        return min(abs(k / n - j / m) % 1, 1 - abs(k / n - j / m) % 1)
+
+    for k in range(n):  # each vertex's chosen offset is (one of) the nearest
+        chosen = min(bearing(k, j) for kk, j in pairs if kk == k)
+        assert chosen <= min(bearing(k, j) for j in range(m)) + 1e-12
 
 
 def test_no_flight_enters_an_outposts_footprint():
@@ -203,3 +227,34 @@ def test_each_error_costs_flyable_ground_and_none_adds_any():
 def test_exact_is_the_default_of_the_exposure():
     t = make_terrain(np.zeros((4, 4)))
     assert compute_exposure(t, (), FlightSpec()).allowance == EXACT.allowance == 0.0
+
+
+def test_info_names_the_errors_and_what_they_make_only_when_stated():
+    plain = build_problem(parse_instance(json.dumps(instance_dict())))
+    assert "errors" not in plain.summary()
+    data = instance_dict(outposts=[{"x": 20, "y": 30, "mast": 5, "position_error": 20,
+                                    "mast_error": 1}])
+    data["flight"] = dict(data["flight"], navigation_error={"horizontal": 2})
+    summary = build_problem(parse_instance(json.dumps(data))).summary()
+    assert summary["errors"].startswith("outposts within 20 m, masts ±1 m, navigation 2 m "
+                                        "horizontal, 0 m vertical (")
+    assert "1 outposts, 4 UAV offsets" in summary["errors"]
+
+
+def test_an_outpost_near_the_edge_stands_on_the_dem_and_its_plans_verify():
+    """held-out-2 of benchmarks/robust.py: an outpost 179 m from the edge, 200 m unsure of."""
+    data = instance_dict(
+        terrain={"generator": {"family": "valleys", "seed": 9002, "rows": 64, "cols": 64,
+                               "relief": 150}, "cell_size": 20},
+        outposts=[{"x": 1081.125, "y": 422.548, "mast": 10, "range": 600, "position_error": 200},
+                  {"x": 568.750, "y": 840.791, "mast": 10, "range": 600, "position_error": 200}],
+        flight={"clearance": 10, "max_agl": 120, "margin": 2}, sensor={"range": 500},
+        candidates={"stride": 3, "max": 300}, uavs=3)
+    instance = parse_instance(json.dumps(data))
+    problem = build_problem(instance)
+    t, eyes = problem.terrain, problem.exposure.eyes
+    assert (eyes[:, 0] >= t.x0).all() and (eyes[:, 0] <= t.x1).all()
+    assert (eyes[:, 0] == t.x1).sum() > 1  # vertices beyond the edge moved onto it
+    solution = solve(problem, "pdv")
+    report = verify_solution(instance, solution, problem)
+    assert report.valid and report.seen == report.coverable > 0, report.violations[:3]

@@ -227,13 +227,18 @@ FLEET_CASES = {
     "endurance-too-short": {"launch": "site", "return": True, "endurance": 0.8, "sorties": 2},
     "open-sorties": {"endurance": 1.6, "sorties": 3},
     "makespan": {"launch": "site", "return": True, "objective": "makespan"},
+    # the same on small-hills with every error stated (docs/design.md §18)
+    "robust-endurance-sorties": {"launch": "site", "return": True, "endurance": 1.6,
+                                 "sorties": 4, "turnaround": 30},
 }
 
 
 def _fleet_instance(case: str, terrain_seed: int) -> dict:
-    """small-hills (25 viewpoints at most) with a fleet: the launch site is the flyable node
+    """small-hills (robust-hills for the ``robust-`` cases; 25 viewpoints at most) with a
+    fleet: the launch site is the flyable node
     nearest the centre of the largest flight-graph component."""
-    data = instances.capped(instances.small_hills, 25)()
+    make = instances.robust_hills if case.startswith("robust-") else instances.small_hills
+    data = instances.capped(make, 25)()
     data["terrain"]["generator"]["seed"] = terrain_seed
     data["name"] = f"fleet-{case}-{terrain_seed}"
     base = build(data)
@@ -278,7 +283,7 @@ def test_every_declared_mission_capability_gives_verified_missions(solver, case,
     assert solution.status in ("feasible", "optimal", "partial")
     assert (solution.status == "partial") == (solution.coverage.seen < solution.coverage.coverable)
     assert all(len(p.sorties) <= instance.fleet.sorties for p in solution.uavs)
-    if case == "endurance-sorties":  # every viewpoint can be reached, just not at once
+    if case.endswith("endurance-sorties"):  # every viewpoint can be reached, just not at once
         assert solution.status != "partial"
     if case == "endurance-too-short":
         assert solution.coverage.unreached.beyond_one_sortie > 0
