@@ -129,6 +129,47 @@ def sweep(names: list[str], factors: list[str]) -> dict:
     return out
 
 
+def mission_sweep(names: list[str], factors: list[str]) -> dict:
+    """``{factor: {dem: [row per level]}}``: each DEM's multirotor variant, one error at a time:
+    pdv's verified makespan and what it sees of ``S_c``."""
+    out: dict = {}
+    for factor in factors:
+        levels, make = SWEEP[factor]
+        out[factor] = {}
+        for name in names:
+            nominal = read_instance(ROOT / "instances" / "real" / f"{name}-multirotor.json")
+            rows = []
+            for e in levels:
+                level = make(float(e))
+                instance = with_errors(nominal, *level) if any(level) else nominal
+                problem = build_problem(instance)
+                solution = solve(problem, "pdv")
+                report = verify_solution(instance, solution, problem, check_digest=False)
+                rows.append({"makespan_min": (report.makespan_s or 0.0) / 60,
+                             "seen": report.seen, "coverable": report.coverable,
+                             "valid": report.valid})
+            out[factor][f"{name}-multirotor"] = rows
+            print(factor, name, rows, file=sys.stderr, flush=True)
+    return out
+
+
+def mission_sweep_table(results: dict) -> str:
+    parts = []
+    for factor in results:
+        levels = SWEEP[factor][0]
+        parts.append(f"### {factor}: the multirotor missions\n\npdv's makespan (min) / targets "
+                     "seen of `|S_c|` at each level (the 25-minute multirotor reaches a part of "
+                     "`S_c` from its one launch site: `reports/missions.md`); every plan verifies "
+                     "robustly unless marked ✗.\n\n| mission | "
+                     + " | ".join(f"{e:g} m" for e in levels) + " |\n|---|"
+                     + "---:|" * len(levels))
+        for name, rows in results[factor].items():
+            parts[-1] += f"\n| {name} | " + " | ".join(
+                f"{r['makespan_min']:.1f} / {r['seen']:,} of {r['coverable']:,}"
+                f"{'' if r['valid'] else ' ✗'}" for r in rows) + " |"
+    return "\n\n".join(parts) + "\n"
+
+
 def sweep_table(results: dict) -> str:
     parts = []
     for factor in results:
@@ -257,6 +298,8 @@ def main() -> int:
     parser.add_argument("--held-out-worlds", type=int, default=0,
                         help="also the six held-out terrains, in this many worlds each")
     parser.add_argument("--sweep", action="store_true", help="the cost per error level instead")
+    parser.add_argument("--missions", action="store_true",
+                        help="with --sweep: the multirotor missions' makespan per level instead")
     parser.add_argument("--plot", default=None, help="with --sweep: the figure's file")
     parser.add_argument("--factors", default=",".join(SWEEP), help="with --sweep: which errors")
     parser.add_argument("-o", "--output", required=True)
@@ -264,7 +307,10 @@ def main() -> int:
     args = parser.parse_args()
     level = LEVELS["issue"]
     names = [n for n in args.dems.split(",") if n]
-    if args.sweep:
+    if args.sweep and args.missions:
+        text = (f"# The cost of robustness: missions\n\n{describe()}\n\n"
+                + mission_sweep_table(mission_sweep(names, args.factors.split(","))))
+    elif args.sweep:
         results = sweep(names, args.factors.split(","))
         if args.plot:
             sweep_plot(results, args.plot)

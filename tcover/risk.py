@@ -123,8 +123,8 @@ class Risk:
         ``(worlds,)`` the share of the targets the plan sees over the DEM that it still sees in
         each world (``None`` unless asked for).
     target_missed
-        ``(targets,)`` per valid node, the share of worlds in which a target the plan sees over
-        the DEM was not seen (``None`` unless asked for).
+        ``(targets,)`` per valid node (ascending flat grid index), the share of worlds in which
+        a target the plan sees over the DEM was not seen (``None`` unless asked for).
     reference_checked
         Segments checked again with the plain reference (all agreed with the kernel).
     """
@@ -150,9 +150,16 @@ class Risk:
                 "seen_length_m": self.seen_length.tolist(),
                 "segment_seen": [p.tolist() for p in self.segment_seen],
                 "reference_checked": self.reference_checked,
-                **({} if self.coverage is None else {
-                    "coverage": self.coverage.tolist(),
-                    "targets_missed_in_a_tenth_of_worlds": int((self.target_missed >= 0.1).sum())})}
+                **({} if self.coverage is None else self._coverage_dict())}
+
+    def _coverage_dict(self) -> dict:
+        """What the errors may cost of the coverage: per world the share kept, and which
+        targets (by their index among the valid nodes) were missed in how many worlds."""
+        missed = np.flatnonzero(self.target_missed > 0)
+        return {"coverage": self.coverage.tolist(),
+                "targets_missed_in_a_tenth_of_worlds": int((self.target_missed >= 0.1).sum()),
+                "targets_missed": {"target": missed.tolist(),
+                                   "share": self.target_missed[missed].tolist()}}
 
 
 def _dem_error(rng: np.random.Generator, terrain: Terrain, errors: ErrorModel) -> np.ndarray:

@@ -91,7 +91,7 @@ def test_the_command_prints_writes_the_figures_and_a_map(plans, tmp_path, capsys
     out, image = tmp_path / "risk.json", tmp_path / "risk.png"
     argv = ["risk", str(DEMO), str(solution), "--worlds", "12", "--seed", "4",
             "--outpost-error", "10", "--mast-error", "1", "--dem-error", "1",
-            "--navigation", "2,1", "-o", str(out), "--map", str(image)]
+            "--navigation", "2,1", "--coverage", "-o", str(out), "--map", str(image)]
     assert main(argv) == 0
     printed = capsys.readouterr()
     assert "of 12 worlds" in printed.out and "12 of 12 worlds checked" in printed.err
@@ -99,6 +99,10 @@ def test_the_command_prints_writes_the_figures_and_a_map(plans, tmp_path, capsys
     assert data["format"] == "tcover-risk/1" and data["worlds"] == 12 and data["seed"] == 4
     assert data["errors"]["outpost_position"] == 10 and data["errors"]["dem_sigma"] == 0.5
     assert len(data["segment_seen"]) == len(read_solution(solution).uavs)
+    missed = data["targets_missed"]
+    assert len(data["coverage"]) == 12 and len(missed["target"]) == len(missed["share"])
+    assert all(0 < share <= 1 for share in missed["share"])
+    assert "it still sees" in printed.out
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # nothing is overwritten without --overwrite, and bad options are one line, exit 2
     assert main(argv) == 2

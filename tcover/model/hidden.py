@@ -486,9 +486,15 @@ def _blocked_intervals_reference(hl, x0, y0, dx, dy, eye, a, b, lo, hi, eps):
         g0 = (h0 - ez) * d0 + (f0[m] - ii * d0) * dh - w[m] * (az - ez)
         g1 = (h0 - ez) * d1 + (f1[m] - ii * d1) * dh - w[m] * (bz - az)
         piece = valid_lo[m], valid_hi[m], valid_lo_open[m], valid_hi_open[m]
-        for c0, c1, strict in ((s_w * (f0[m] - ii * d0), s_w * (f1[m] - ii * d1), False),  # f >= i
-                               (s_w * ((ii + 1) * d0 - f0[m]), s_w * ((ii + 1) * d1 - f1[m]),
-                                False),                                              # f <= i+1
+        # f >= i and f <= i + 1, except at the grid's first and last node, where a crossing
+        # of an in-grid sight line is on the node and only rounding can put it a hair beyond
+        # (a sight line along the border line): that piece is extended, as the kernel does
+        first_piece, last_piece = ii == 0, ii == ny - 2
+        for c0, c1, strict in ((np.where(first_piece, np.inf, s_w * (f0[m] - ii * d0)),
+                                np.where(first_piece, 0.0, s_w * (f1[m] - ii * d1)), False),
+                               (np.where(last_piece, np.inf, s_w * ((ii + 1) * d0 - f0[m])),
+                                np.where(last_piece, 0.0, s_w * ((ii + 1) * d1 - f1[m])),
+                                False),
                                (s_w * g0, s_w * g1, True)):                           # blocked
             piece = _where_positive(c0, c1, *piece, strict)
         p_lo, p_hi, p_lo_open, p_hi_open = piece

@@ -12,6 +12,7 @@ from conftest import height_grids, make_terrain
 from tcover.formats.instance import FlightSpec, Outpost
 from tcover.harness.audit import audit_segments
 from tcover.model.exposure import compute_exposure
+from tcover.model.generate import generate_heights
 from tcover.model.hidden import (
     corridor_violation_reference,
     exposed_fraction_reference,
@@ -266,3 +267,19 @@ def test_one_worlds_segment_checks_agree_with_the_reference(grid, seed, mast):
                            is not None)
         assert outside[k] == (corridor_violation_reference(*grid_args, a[k], b[k], 0.5, 30.0,
                                                            1e-9) is not None)
+
+
+def test_a_sight_line_along_the_border_line_is_decided_alike_by_kernel_and_reference():
+    """held-out-2 of benchmarks/robust.py at 200 m: an eye moved onto the east edge and a point
+    on the north-east corner node; rounding put the crossings a hair beyond the last node, and
+    the reference dropped them (it said exposed where the kernel, rightly, said hidden)."""
+    heights = generate_heights("valleys", 64, 64, relief=150, seed=9002)
+    t = make_terrain(heights, 20.0, 20.0)
+    eye = np.array([1260.0, 422.547986, 286.57190932])
+    for z in (250.0, 259.7335, 266.0):
+        p = np.array([1260.0, 1260.0, z])
+        need = required_height_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, eye, *p[:2])
+        hidden = exposed_parameter_reference(t.los_heights, t.x0, t.y0, t.dx, t.dy, p, p, eye,
+                                             math.inf) is None
+        assert hidden == (z < need) == outpost_hides_segment(
+            t.los_heights, t.x0, t.y0, t.dx, t.dy, *eye, math.inf, *p, *p, LOS_EPS)
