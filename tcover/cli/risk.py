@@ -30,14 +30,15 @@ def error_model(args: argparse.Namespace, stated: ErrorModel) -> ErrorModel:
     sigma = args.dem_sigma if args.dem_sigma is not None else (
         stated.dem_sigma if args.dem_error is None else bound / 2)
     return ErrorModel(
-        outpost_position=pick(args.outpost_error, stated.outpost_position),
-        mast=pick(args.mast_error, stated.mast),
+        outpost_position=_pick(args.outpost_error, stated.outpost_position),
+        mast=_pick(args.mast_error, stated.mast),
         dem_sigma=sigma, dem_bound=bound,
-        correlation_length=pick(args.correlation_length, stated.correlation_length),
+        correlation_length=_pick(args.correlation_length, stated.correlation_length),
         nav_horizontal=nav[0], nav_vertical=nav[1], extremes=args.extremes)
 
 
-def pick(given, stated):
+def _pick(given, stated):
+    """The option's value if given, else the instance's."""
     return stated if given is None else given
 
 

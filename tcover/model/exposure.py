@@ -32,7 +32,6 @@ from tcover.model.uncertainty import (
     corridor_heights,
     in_footprints,
     near_border,
-    node_heights,
     outpost_eyes,
     uav_offsets,
 )
@@ -57,8 +56,8 @@ class Exposure:
     footprints
         ``(n, 3)`` ``(x, y, radius)`` discs, metres, no flight may enter.
     offsets
-        ``(k, 2)`` horizontal offsets, metres, at which every segment is tested (``(0, 0)``
-        first).
+        ``(k, 2)`` horizontal offsets, metres, at which segments are tested (``(0, 0)`` alone
+        without a horizontal error).
     allowance
         Metres by which every point is tested higher (the DEM's and the navigation's vertical
         errors); the floor is that much higher and ``max_agl`` that much lower.
@@ -177,7 +176,11 @@ def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...], flight: Fl
         _outpost_z_vis(terrain, eyes, ranges, tests[owner[tests[:, 0]] == k], offsets, z_vis[k])
     z_vis -= errors.allowance
     exposure_ceiling = z_vis.min(axis=0) if outposts else np.full(terrain.shape, np.inf)
-    below, above = node_heights(terrain, errors)
+    corridor_below, corridor_above = corridor_heights(terrain, errors)
+    # the nodes' floor and max_agl: the DEM's heights (NaN at nodata), or with a horizontal
+    # error the corridor's bounds (one computation for both)
+    below, above = ((corridor_below, corridor_above) if errors.horizontal
+                    else (terrain.heights, terrain.heights))
     # ceiling = min(H + max_agl - a, exposure) - margin, computed in place (same operations).
     ceiling = above + flight.max_agl
     ceiling -= errors.allowance
@@ -192,7 +195,6 @@ def compute_exposure(terrain: Terrain, outposts: tuple[Outpost, ...], flight: Fl
     border = near_border(terrain, errors)
     if border is not None:
         flyable &= ~border
-    corridor_below, corridor_above = corridor_heights(terrain, errors)
     return Exposure(eyes=eyes, ranges=ranges, eye_outpost=owner, tests=tests,
                     footprints=footprints,
                     offsets=offsets, allowance=errors.allowance, corridor_below=corridor_below,

@@ -255,14 +255,6 @@ def corridor_heights(terrain: Terrain, errors: Errors) -> tuple[np.ndarray, np.n
     return hl + reach * steepest, hl - reach * steepest
 
 
-def node_heights(terrain: Terrain, errors: Errors) -> tuple[np.ndarray, np.ndarray]:
-    """``(below, above)`` per-node grids for the floor and ``max_agl``: the DEM's heights
-    (``heights``, NaN at nodata) without a horizontal error, else :func:`corridor_heights`."""
-    if not errors.horizontal:
-        return terrain.heights, terrain.heights
-    return corridor_heights(terrain, errors)
-
-
 def near_border(terrain: Terrain, errors: Errors) -> np.ndarray | None:
     """``(ny, nx)`` bool: nodes closer to the grid's edge than the UAV's horizontal reach (it
     could stray off the DEM there), or ``None`` without a horizontal error."""
