@@ -178,7 +178,7 @@ def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[U
                   for u, uav in enumerate(sorties))
     for u, plan in enumerate(plans):
         for k, sortie in enumerate(plan.sorties):
-            for limit, value, unit in ((fleet.endurance, sortie.flight_time_s, "s"),
+            for limit, value, unit in ((fleet.flight_limit, sortie.flight_time_s, "s"),
                                        (fleet.max_length, sortie.length, "m")):
                 if limit is not None and value > limit * (1 + 1e-9) + 1e-9:
                     raise SolverError(f"{name}: UAV {u + 1} sortie {k + 1} takes {value:.3f} "

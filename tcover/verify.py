@@ -280,9 +280,11 @@ def _check_sorties(report: Verification, problem: Problem, u: int, plan) -> list
         if abs(sortie.flight_time_s - seconds) > 1e-6 * max(1.0, seconds):
             report.add("time", f"{where}: states {sortie.flight_time_s:.3f} s of flight, takes "
                        f"{seconds:.3f} s", u)
-        if fleet.endurance is not None and seconds > fleet.endurance + 1e-6 * fleet.endurance:
+        if fleet.endurance is not None and seconds > (fleet.endurance - fleet.reserve) \
+                + 1e-6 * fleet.endurance:
+            kept = f" less its {fleet.reserve:g} s reserve" if fleet.reserve else ""
             report.add("endurance", f"{where} takes {seconds:.1f} s, beyond the endurance "
-                       f"{fleet.endurance:g} s", u)
+                       f"{fleet.endurance:g} s{kept}", u)
         if fleet.max_length is not None and length > fleet.max_length * (1 + 1e-9) + TOLERANCE:
             report.add("endurance", f"{where} flies {length:.1f} m, beyond max_length "
                        f"{fleet.max_length:g} m", u)
@@ -524,7 +526,7 @@ def _one_sortie_reach(problem: Problem, takeoff: int | None) -> np.ndarray:
     if fleet.max_length is not None:
         ok &= length <= fleet.max_length
     if fleet.endurance is not None:
-        ok &= seconds <= fleet.endurance
+        ok &= seconds <= fleet.endurance - fleet.reserve
     return ok
 
 

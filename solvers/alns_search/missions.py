@@ -59,7 +59,7 @@ class Missions:
         self.problem = problem
         self.model = model
         self.fleet = fleet
-        self.endurance = math.inf if fleet.endurance is None else float(fleet.endurance)
+        self.endurance = math.inf if fleet.flight_limit is None else float(fleet.flight_limit)
         self.max_length = math.inf if fleet.max_length is None else float(fleet.max_length)
         self.by_time = fleet.objective == "makespan"
         self.closed = bool(fleet.return_to_launch)

@@ -143,7 +143,7 @@ def _guard_model(problem, guards: list[int], weight: np.ndarray | None) -> Fleet
     return FleetModel(guards=guards, component=np.asarray(component), leg_t=leg_t, leg_l=leg_l,
                       climb_t=up / speed.climb, descent_t=up / speed.descent, weight=weight,
                       bases=[], vehicles=[], capture=speed.capture, closed=fleet.return_to_launch,
-                      sorties=fleet.sorties, endurance=fleet.endurance,
+                      sorties=fleet.sorties, endurance=fleet.flight_limit,
                       max_length=fleet.max_length, turnaround=fleet.turnaround,
                       makespan=fleet.objective == "makespan", cruise=speed.cruise)
 

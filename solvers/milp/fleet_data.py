@@ -92,7 +92,7 @@ def fleet_data(problem, data: CoverData, uavs: int, slack: bool = False) -> Flee
     n_b = len(bases)
     zeros_v, zeros_b = np.zeros(n), np.zeros(n_b)
     resources = []
-    if fleet.endurance is not None:
+    if fleet.flight_limit is not None:
         resources.append(_time_resource(problem, data, bases, base_comp, slack))
     if fleet.max_length is not None:
         resources.append(Resource("length", _slackened(fleet.max_length, slack), data.d, start_len,
@@ -151,7 +151,7 @@ def _time_resource(problem, data: CoverData, bases: np.ndarray, base_comp: np.nd
                 else:
                     t[:, j] = np.maximum(t[:, j], back[b])
         np.fill_diagonal(t, 0.0)
-    return Resource("time", _slackened(fleet.endurance, slack), t, out, back, agl / speed.climb,
+    return Resource("time", _slackened(fleet.flight_limit, slack), t, out, back, agl / speed.climb,
                     agl / speed.descent, base_agl / speed.climb, base_agl / speed.descent,
                     float(speed.capture))
 

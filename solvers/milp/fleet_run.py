@@ -95,7 +95,7 @@ class FleetRun(HighsRun):
                 return None
             plan = mission_plan(problem, uav, None if starts is None else int(starts[u]))
             for sortie in plan.sorties:
-                for limit, value in ((fleet.endurance, sortie.flight_time_s),
+                for limit, value in ((fleet.flight_limit, sortie.flight_time_s),
                                      (fleet.max_length, sortie.length)):
                     if limit is not None and value > limit * (1 + ROUNDING) + ROUNDING:
                         return None

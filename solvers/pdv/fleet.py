@@ -75,7 +75,7 @@ class FleetRun(GreedyRun):
         fleet = problem.rules
         self.fleet = fleet
         self.objective = fleet.objective
-        self.endurance = np.inf if fleet.endurance is None else float(fleet.endurance)
+        self.endurance = np.inf if fleet.flight_limit is None else float(fleet.flight_limit)
         self.max_length = np.inf if fleet.max_length is None else float(fleet.max_length)
         speed = fleet.speed
         self.capture = float(speed.capture)

@@ -94,7 +94,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
     within the limits as the rows count them (``tracker`` is updated as stops are taken)."""
     fleet, cand, oracle = problem.rules, problem.candidates, problem.distances
     speed = fleet.speed
-    endurance = np.inf if fleet.endurance is None else fleet.endurance
+    endurance = np.inf if fleet.flight_limit is None else fleet.flight_limit
     longest = np.inf if fleet.max_length is None else fleet.max_length
     up = np.array([_rise(problem, int(n)) for n in cand.graph_node])
     closed = fleet.return_to_launch and takeoff is not None
@@ -142,5 +142,5 @@ def _fits(problem, plan, u: int, stops: list[int]) -> bool:
     launch = None if problem.start_nodes is None else int(problem.start_nodes[u])
     flown = mission_plan(problem, plan[u] + [stops], launch).sorties[-1]
     return all(limit is None or value <= limit * (1 + LIMIT_SLACK) + LIMIT_SLACK
-               for limit, value in ((fleet.endurance, flown.flight_time_s),
+               for limit, value in ((fleet.flight_limit, flown.flight_time_s),
                                     (fleet.max_length, flown.length)))

@@ -27,7 +27,8 @@ from tcover.planner.make_instance import frame_metres, make_instance
 #: bound (:func:`_quickest_sortie`).
 MAKE_INSTANCE_BUILD_NODES = 50_000
 #: The options of ``make-instance`` that set the fleet keys its checks name.
-FLEET_OPTIONS = {"fleet.endurance": "--endurance", "fleet.max_length": "--max-length"}
+FLEET_OPTIONS = {"fleet.endurance": "--endurance", "fleet.reserve": "--reserve",
+                 "fleet.max_length": "--max-length"}
 
 
 def _dem_terrain(args: argparse.Namespace):
@@ -131,9 +132,11 @@ def _check_fleet(instance, nodes: int):
         except InputError as exc:
             raise InputError(FLEET_OPTIONS.get(exc.where, exc.where), exc.why) from None
     quickest = _quickest_sortie(instance)
-    if fleet.endurance is not None and fleet.endurance < quickest:
+    if fleet.flight_limit is not None and fleet.flight_limit < quickest:
         speed = fleet.speed
-        raise InputError("--endurance", f"{fleet.endurance:g} s is shorter than any sortie: the "
+        less = f" less the {fleet.reserve:g} s reserve" if fleet.reserve else ""
+        raise InputError("--reserve" if fleet.reserve else "--endurance",
+                         f"{fleet.endurance:g} s{less} is shorter than any sortie: the "
                          f"climb to the clearance ({instance.flight.clearance:g} m at "
                          f"{speed.climb:g} m/s), one capture ({speed.capture:g} s) and the "
                          f"descent ({speed.descent:g} m/s) take {quickest:.1f} s")
@@ -220,7 +223,8 @@ def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launc
                          fleet={"cruise": args.cruise, "climb": args.climb,
                                 "descent": args.descent, "capture": args.capture,
                                 "return": True if args.return_ else None,
-                                "endurance": args.endurance, "max_length": args.max_length,
+                                "endurance": args.endurance, "reserve": args.reserve,
+                                "max_length": args.max_length,
                                 "sorties": args.sorties, "turnaround": args.turnaround,
                                 "objective": args.objective},
                          errors={"position": args.outpost_error, "mast": args.mast_error,

@@ -389,6 +389,8 @@ def _make_instance_command(sub) -> None:
                        help="seconds hovering per viewpoint (default 0)")
     fleet.add_argument("--endurance", type=finite, default=None, metavar="S",
                        help="seconds of flight per sortie")
+    fleet.add_argument("--reserve", type=finite, default=None, metavar="S",
+                       help="seconds of endurance every sortie lands with (needs --endurance)")
     fleet.add_argument("--max-length", type=finite, default=None, metavar="M",
                        help="metres of flight per sortie")
     fleet.add_argument("--sorties", type=number_at_least(int, -2**31, "an integer"),

@@ -2,8 +2,9 @@
 
 Without a ``fleet`` section an instance is the paper's problem: open paths, one sum of lengths.
 With one, each UAV flies up to ``sorties`` *sorties* (one battery each), ``turnaround`` seconds
-apart, within ``endurance`` seconds and/or ``max_length`` metres each, from a launch site and
-(with ``return``) back to it, and the objective may be the *makespan*.  ``launch`` is one
+apart, within ``endurance`` seconds (less a ``reserve`` every sortie lands with) and/or
+``max_length`` metres each, from a launch site and (with ``return``) back to it, and the
+objective may be the *makespan*.  ``launch`` is one
 ``[x, y]`` shared by every UAV or one per UAV (frame metres); it fixes the UAV's flight-graph
 component and replaces ``starts`` (an instance may not give both).  How the section is flown
 (flight times, where sorties take off and land) is :mod:`tcover.model.fleet`'s.
@@ -57,6 +58,9 @@ class Fleet:
         ``return``: every sortie lands where it took off (closed tours).
     endurance
         Seconds of flight time per sortie, or ``None``.
+    reserve
+        Seconds of endurance every sortie lands with (0 without); :attr:`flight_limit` is what
+        is left to fly.
     max_length
         Metres of flight per sortie, or ``None``.
     sorties
@@ -72,6 +76,7 @@ class Fleet:
     shared_launch: bool = False
     return_to_launch: bool = False
     endurance: float | None = None
+    reserve: float = 0.0
     max_length: float | None = None
     sorties: int = 1
     turnaround: float = 0.0
@@ -95,6 +100,12 @@ class Fleet:
         return self.launch
 
     @property
+    def flight_limit(self) -> float | None:
+        """Seconds a sortie may fly: ``endurance`` less ``reserve`` (``None`` without an
+        endurance).  With no reserve it is the endurance itself, to the last bit."""
+        return None if self.endurance is None else self.endurance - self.reserve
+
+    @property
     def limited(self) -> bool:
         """Whether a sortie has a limit (endurance or length)."""
         return self.endurance is not None or self.max_length is not None
@@ -107,7 +118,8 @@ class Fleet:
                          else f"{len(self.launch)} launch sites")
         parts.append("return" if self.return_to_launch else "open paths")
         if self.endurance is not None:
-            parts.append(f"endurance {self.endurance:g} s")
+            parts.append(f"endurance {self.endurance:g} s" + (
+                f" less a {self.reserve:g} s reserve" if self.reserve else ""))
         if self.max_length is not None:
             parts.append(f"max {self.max_length:g} m per sortie")
         parts.append("one sortie per UAV" if self.sorties == 1 else
@@ -141,6 +153,18 @@ def _parse_launch(value: Any, uavs: int, position: dict) -> tuple[tuple, bool]:
     return tuple(pair(item, f"{where}[{k}]", **position) for k, item in enumerate(value)), False
 
 
+def _parse_reserve(obj: dict, endurance: float | None) -> float:
+    reserve = number(obj, "reserve", "fleet", 0.0, nonnegative=True, maximum=MAX_SECONDS,
+                     unit="s")
+    if reserve and endurance is None:
+        raise InputError("fleet.reserve", "is endurance kept in hand, so it needs "
+                         "fleet.endurance")
+    if reserve and reserve >= endurance:
+        raise InputError("fleet.reserve", f"{reserve:g} s leaves nothing of fleet.endurance "
+                         f"{endurance:g} s to fly (it must be less)")
+    return reserve
+
+
 def parse_fleet(obj: Any, uavs: int, position: dict | None = None) -> Fleet:
     """The ``fleet`` section of an instance for ``uavs`` UAVs.
 
@@ -154,8 +178,8 @@ def parse_fleet(obj: Any, uavs: int, position: dict | None = None) -> Fleet:
         unknown ``objective``, the wrong number of launch sites, a value beyond its range.
     """
     where = "fleet"
-    check_keys(obj, where, ("speed", "launch", "return", "endurance", "max_length", "sorties",
-                            "turnaround", "objective"))
+    check_keys(obj, where, ("speed", "launch", "return", "endurance", "reserve", "max_length",
+                            "sorties", "turnaround", "objective"))
     launch, shared = (None, False) if obj.get("launch") is None else \
         _parse_launch(obj["launch"], uavs, position or {})
     back = obj.get("return", False)
@@ -165,11 +189,12 @@ def parse_fleet(obj: Any, uavs: int, position: dict | None = None) -> Fleet:
     if objective not in OBJECTIVES:
         raise InputError("fleet.objective", f"must be one of {', '.join(OBJECTIVES)}, not "
                          f"{objective!r}")
+    endurance = number(obj, "endurance", where, None, positive=True, nullable=True,
+                       maximum=MAX_SECONDS, unit="s")
     return Fleet(
         speed=_parse_speeds(obj.get("speed", {})),
-        launch=launch, shared_launch=shared, return_to_launch=back,
-        endurance=number(obj, "endurance", where, None, positive=True, nullable=True,
-                         maximum=MAX_SECONDS, unit="s"),
+        launch=launch, shared_launch=shared, return_to_launch=back, endurance=endurance,
+        reserve=_parse_reserve(obj, endurance),
         max_length=number(obj, "max_length", where, None, positive=True, nullable=True,
                           maximum=MAX_LENGTH, unit="m"),
         sorties=integer(obj, "sorties", where, 1, minimum=1, maximum=MAX_SORTIES),
@@ -179,7 +204,8 @@ def parse_fleet(obj: Any, uavs: int, position: dict | None = None) -> Fleet:
 
 
 def fleet_to_dict(fleet: Fleet) -> dict:
-    """The JSON object of a fleet section, every key written out."""
+    """The JSON object of a fleet section, every key written out (``reserve`` only when
+    stated, so that files written before it are written the same)."""
     s = fleet.speed
     launch = None if fleet.launch is None else (
         list(fleet.launch[0]) if fleet.shared_launch else [list(p) for p in fleet.launch])
@@ -187,4 +213,5 @@ def fleet_to_dict(fleet: Fleet) -> dict:
                       "capture": s.capture},
             "launch": launch, "return": fleet.return_to_launch, "endurance": fleet.endurance,
             "max_length": fleet.max_length, "sorties": fleet.sorties,
-            "turnaround": fleet.turnaround, "objective": fleet.objective}
+            "turnaround": fleet.turnaround, "objective": fleet.objective,
+            **({"reserve": fleet.reserve} if fleet.reserve else {})}

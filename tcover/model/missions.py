@@ -122,8 +122,8 @@ def reachable_candidates(problem, base: int | None) -> np.ndarray:
     ok = np.isfinite(length) & np.isfinite(seconds)
     if fleet.max_length is not None:
         ok &= length <= fleet.max_length
-    if fleet.endurance is not None:
-        ok &= seconds <= fleet.endurance
+    if fleet.flight_limit is not None:
+        ok &= seconds <= fleet.flight_limit
     return ok
 
 
@@ -164,9 +164,12 @@ def check_reach(problem) -> None:
     if fleet.max_length is not None and fleet.max_length < min(lengths):
         raise InputError("fleet.max_length", f"{fleet.max_length:g} m is shorter than any "
                          f"{trip} {where} to a viewpoint (the shortest is {min(lengths):.1f} m)")
-    if fleet.endurance is not None and fleet.endurance < min(times):
-        raise InputError("fleet.endurance", f"{fleet.endurance:g} s is shorter than any "
-                         f"{trip} {where} to a viewpoint (the quickest takes {min(times):.1f} s)")
+    if fleet.flight_limit is not None and fleet.flight_limit < min(times):
+        key, what = ("fleet.reserve", f"{fleet.reserve:g} s leaves {fleet.flight_limit:g} s of "
+                     f"fleet.endurance {fleet.endurance:g} s, which") if fleet.reserve else \
+            ("fleet.endurance", f"{fleet.endurance:g} s")
+        raise InputError(key, f"{what} is shorter than any {trip} {where} to a viewpoint (the "
+                         f"quickest takes {min(times):.1f} s)")
 
 
 def unreached_figures(problem, routes: list[list[int]], uavs: int) -> Unreached | None:

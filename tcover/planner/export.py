@@ -301,10 +301,11 @@ def check_terrain_missions(problem, missions: list[Mission]) -> None:
                              "fly --altitude relative")
         if not problem.missions or mission.sortie is None:
             continue
-        if fleet.endurance is not None and mission.flight_time_s > fleet.endurance:
+        if fleet.flight_limit is not None and mission.flight_time_s > fleet.flight_limit:
+            less = f" less fleet.reserve {fleet.reserve:g} s" if fleet.reserve else ""
             raise InputError("altitude", f"terrain: {mission.name} flown terrain-following "
                              f"takes {mission.flight_time_s:,.0f} s, more than fleet.endurance "
-                             f"{fleet.endurance:g} s; fly --altitude relative")
+                             f"{fleet.endurance:g} s{less}; fly --altitude relative")
         if fleet.max_length is not None and mission.length_m > fleet.max_length:
             raise InputError("altitude", f"terrain: {mission.name} flown terrain-following "
                              f"is {mission.length_m:,.0f} m long, more than fleet.max_length "

@@ -29,8 +29,8 @@ from tcover.model.terrain import load_terrain, terrain_shape
 from tcover.model.uncertainty import errors_of
 
 #: The fleet keys ``make_instance`` takes (``fleet=``), beside ``launch``.
-FLEET_KEYS = ("cruise", "climb", "descent", "capture", "return", "endurance", "max_length",
-              "sorties", "turnaround", "objective")
+FLEET_KEYS = ("cruise", "climb", "descent", "capture", "return", "endurance", "reserve",
+              "max_length", "sorties", "turnaround", "objective")
 
 
 def _check_dem_memory(dem: Path, instance) -> None:
@@ -154,7 +154,8 @@ def _fleet_section(grid, frame: str, launch: list[list[float]], given: dict) -> 
         sites.append([round(x, 3), round(y, 3)])
     if sites:
         section["launch"] = sites[0] if len(sites) == 1 else sites
-    for key in ("return", "endurance", "max_length", "sorties", "turnaround", "objective"):
+    for key in ("return", "endurance", "reserve", "max_length", "sorties", "turnaround",
+                "objective"):
         if key in given:
             section[key] = given[key]
     return section

@@ -94,6 +94,10 @@ def test_the_instance_writes_its_fleet_and_reads_it_back():
     data = line_instance(launch=[0, 10], endurance=500, objective="makespan")
     instance = parse_instance(json.dumps(data))
     assert parse_instance(format_instance(instance)).fleet == instance.fleet
+    assert '"reserve"' not in format_instance(instance)  # written only when stated
+    kept = parse_instance(json.dumps(line_instance(endurance=500, reserve=60)))
+    assert '"reserve": 60' in format_instance(kept)
+    assert parse_instance(format_instance(kept)).fleet.flight_limit == 440.0
     assert instance.fleet.launch_sites(3) == ((0.0, 10.0),) * 3
     with pytest.raises(InputError, match="fleet.launch: has 2 sites but the plan is for 3"):
         parse_fleet({"launch": [[0, 0], [1, 1]]}, 2).launch_sites(3)
@@ -143,6 +147,54 @@ def test_endurance_and_length_are_checked_per_sortie_and_unreached_is_stated():
                                                                     endurance=40.0))
     kinds = [v.message for v in verify_solution(tight, solution).violations]
     assert any("takes 43.5 s, beyond the endurance 40 s" in m for m in kinds)
+
+
+@pytest.mark.parametrize("fleet, message", [
+    ({"reserve": 10}, "fleet.reserve: is endurance kept in hand, so it needs fleet.endurance"),
+    ({"endurance": 45, "reserve": 45}, "fleet.reserve: 45 s leaves nothing of fleet.endurance"),
+    ({"endurance": 45, "reserve": -1}, "fleet.reserve: must not be negative, got -1"),
+])
+def test_a_reserve_needs_an_endurance_it_leaves_something_of(fleet, message):
+    with pytest.raises(InputError, match=message):
+        parse_fleet(fleet, 2)
+
+
+def test_a_reserve_is_endurance_no_sortie_may_use():
+    """Endurance 50 s with a 5 s reserve is a 45 s sortie: the 60 m viewpoint (43.5 s out and
+    back) is in reach, the 70 m one (45.5 s) is not, as with endurance 45 alone; the plan the
+    45 s fleet flies is valid, and the same plan without the reserve checked against it is not."""
+    kept = line_instance(launch=[0, 10], **{"return": True}, endurance=50, reserve=5)
+    plain = line_instance(launch=[0, 10], **{"return": True}, endurance=45)
+    problem, bare = build(kept), build(plain)
+    assert problem.rules.flight_limit == 45.0 and bare.rules.flight_limit == 45.0
+    from tcover.model.missions import reachable_candidates
+    base = int(problem.start_nodes[0])
+    np.testing.assert_array_equal(reachable_candidates(problem, base),
+                                  reachable_candidates(bare, base))
+    instance, problem, solution = _made(kept, [[[(60, 10)]], [[(0, 10), (30, 10)]]], "partial")
+    assert verify_solution(instance, solution, problem).valid
+    assert solution.coverage.unreached.beyond_one_sortie == 3 * 13
+    tighter = dataclasses.replace(instance.fleet, reserve=7.0)
+    report = verify_solution(dataclasses.replace(instance, fleet=tighter), solution)
+    assert any("takes 43.5 s, beyond the endurance 50 s less its 7 s reserve" in v.message
+               for v in report.violations), [v.message for v in report.violations]
+    with pytest.raises(InputError, match="fleet.reserve: 30 s leaves 20 s of fleet.endurance "
+                                         "50 s, which is shorter than any round trip"):
+        build(line_instance(launch=[0, 10], **{"return": True}, endurance=50, reserve=30))
+
+
+def test_pdv_keeps_the_reserve():
+    """pdv on the line with endurance 60 s: without a reserve some sortie flies beyond 45 s;
+    with a 15 s reserve none does, and the plan sees all that 45 s sorties reach (the rest is
+    stated beyond one sortie)."""
+    fleet = {"launch": [0, 10], "return": True, "endurance": 60, "sorties": 6}
+    free = solve(build(line_instance(**fleet)), "pdv")
+    kept = solve(build(line_instance(**fleet, reserve=15)), "pdv")
+    times = [[s.flight_time_s for p in sol.uavs for s in p.sorties] for sol in (free, kept)]
+    assert max(times[0]) > 45.0 >= max(times[1])
+    assert free.coverage.seen > kept.coverage.seen
+    assert kept.status == "partial" and kept.coverage.unreached.not_flown == 0
+    assert verify_solution(build(line_instance(**fleet, reserve=15)).instance, kept).valid
 
 
 def test_a_solver_that_breaks_a_limit_is_a_bug_not_a_plan():

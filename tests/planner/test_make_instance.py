@@ -227,6 +227,9 @@ def test_without_fleet_options_there_is_no_fleet_section(geo, tmp_path):
     (["--launch=14.0031,46.5047", "--cruise", "0"], "fleet.speed.cruise: must be positive"),
     (["--sorties", "0"], "fleet.sorties: must be at least 1"),
     (["--endurance", "-5"], "fleet.endurance: must be positive"),
+    (["--reserve", "60"], "fleet.reserve: is endurance kept in hand, so it needs "
+                          "fleet.endurance"),
+    (["--endurance", "600", "--reserve", "600"], "fleet.reserve: 600 s leaves nothing"),
     (["--outpost=14.0031,46.5047,5", "--launch=14.0031,46.5047"],
      "--launch: the node nearest"),  # on the outpost: in its view
 ])
@@ -311,9 +314,15 @@ def test_a_fleet_solve_would_refuse_is_refused_before_the_instance_is_written(ut
     assert err.startswith("tcover: error: --endurance: 10 s is shorter than any flight from "
                           "the launch site to a viewpoint (the quickest takes ")
     assert err.count("\n") == 1 and not out.exists()
+    assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
+                 "--endurance", "600", "--reserve", "590"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcover: error: --reserve: 590 s leaves 10 s of fleet.endurance "
+                          "600 s, which is shorter than any flight from the launch site")
     # what it accepts, solve accepts
     assert main(["make-instance", str(utm), "-o", str(out), "--uavs", "1", *site,
-                 "--endurance", "600", "--quiet"]) == 0
+                 "--endurance", "600", "--reserve", "120", "--quiet"]) == 0
+    assert json.loads(out.read_text())["fleet"]["reserve"] == 120
     assert main(["solve", str(out), "--solver", "pdv", "--quiet"]) == 0
 
 

@@ -219,7 +219,7 @@ def test_more_starts_give_a_mission_no_worse_and_start_zero_is_the_single_search
 
 @pytest.mark.parametrize("seed", [1, 2])
 @pytest.mark.parametrize("kind", ["endurance", "sorties", "open-sorties", "max-length",
-                                  "makespan", "makespan-free"])
+                                  "makespan", "makespan-free", "reserve"])
 def test_every_capability_on_random_instances_verifies_and_beats_pdv(kind, seed):
     uavs = 1 + seed % 3
     data = _random_fleet_instance(seed, uavs, FLEETS[kind](seed, uavs))
@@ -238,7 +238,7 @@ def test_every_capability_on_random_instances_verifies_and_beats_pdv(kind, seed)
         assert len(plan.sorties) <= fleet.sorties
         for sortie in plan.sorties:
             if fleet.endurance is not None:
-                assert sortie.flight_time_s <= fleet.endurance * (1 + 1e-9)
+                assert sortie.flight_time_s <= fleet.flight_limit * (1 + 1e-9)
             if fleet.max_length is not None:
                 assert sortie.length <= fleet.max_length * (1 + 1e-9)
     pdv = solve(problem, "pdv")

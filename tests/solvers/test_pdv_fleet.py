@@ -211,6 +211,8 @@ FLEETS = {
     "sorties": lambda s, m: {"launch": _launch_sites(s, m, True), "return": True,
                              "endurance": 120, "sorties": 4, "turnaround": 30},
     "open-sorties": lambda s, m: {"endurance": 60, "sorties": 3},
+    "reserve": lambda s, m: {"launch": _launch_sites(s, m, True), "return": True,
+                             "endurance": 150, "reserve": 30, "sorties": 4},
     "max-length": lambda s, m: {"return": True, "max_length": 400, "sorties": 3},
     "makespan": lambda s, m: {"launch": _launch_sites(s, m, True), "return": True,
                               "endurance": 150, "sorties": 3, "objective": "makespan"},
@@ -242,7 +244,7 @@ def test_every_capability_on_random_instances_verifies(kind, seed):
         assert len(plan.sorties) <= fleet.sorties
         for k, sortie in enumerate(plan.sorties):
             if fleet.endurance is not None:
-                assert sortie.flight_time_s <= fleet.endurance * (1 + 1e-9)
+                assert sortie.flight_time_s <= fleet.flight_limit * (1 + 1e-9)
             if fleet.max_length is not None:
                 assert sortie.length <= fleet.max_length * (1 + 1e-9)
             if fleet.return_to_launch:

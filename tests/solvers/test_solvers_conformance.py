@@ -226,6 +226,9 @@ FLEET_CASES = {
                           "turnaround": 30},
     "endurance-too-short": {"launch": "site", "return": True, "endurance": 0.8, "sorties": 2},
     "open-sorties": {"endurance": 1.6, "sorties": 3},
+    # 1.9 of the longest trip less a reserve of 0.3 of it: every viewpoint in reach once more
+    "reserve-sorties": {"launch": "site", "return": True, "endurance": 1.9, "reserve": 0.3,
+                        "sorties": 4},
     "makespan": {"launch": "site", "return": True, "objective": "makespan"},
     # the same on small-hills with every error stated (docs/design.md §18)
     "robust-endurance-sorties": {"launch": "site", "return": True, "endurance": 1.6,
@@ -253,12 +256,15 @@ def _fleet_instance(case: str, terrain_seed: int) -> dict:
     if "endurance" in fleet:
         from tcover.model.missions import single_sortie_reach
 
-        probe = dict(data, fleet={key: v for key, v in fleet.items() if key != "endurance"})
+        probe = dict(data, fleet={key: v for key, v in fleet.items()
+                                  if key not in ("endurance", "reserve")})
         p = build(probe)
         bases = [None] if p.start_nodes is None else [int(p.start_nodes[0])]
         _, seconds = single_sortie_reach(p, bases[0])
         finite = seconds[np.isfinite(seconds)]
         fleet["endurance"] = round(float(finite.max()) * fleet["endurance"], 1)
+        if "reserve" in fleet:
+            fleet["reserve"] = round(float(finite.max()) * fleet["reserve"], 1)
     data["fleet"] = fleet
     return data
 
@@ -283,7 +289,10 @@ def test_every_declared_mission_capability_gives_verified_missions(solver, case,
     assert solution.status in ("feasible", "optimal", "partial")
     assert (solution.status == "partial") == (solution.coverage.seen < solution.coverage.coverable)
     assert all(len(p.sorties) <= instance.fleet.sorties for p in solution.uavs)
-    if case.endswith("endurance-sorties"):  # every viewpoint can be reached, just not at once
+    if case.endswith("endurance-sorties") or case == "reserve-sorties":  # in reach, not at once
         assert solution.status != "partial"
+    limit = instance.fleet.flight_limit
+    assert limit is None or all(s.flight_time_s <= limit * (1 + 1e-9)
+                                for p in solution.uavs for s in p.sorties)
     if case == "endurance-too-short":
         assert solution.coverage.unreached.beyond_one_sortie > 0
