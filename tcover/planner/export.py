@@ -31,7 +31,9 @@ each sortie is one battery and one upload.
 Every mission takes off vertically at its first flight vertex (a fleet's launch site for a
 UAV's first sortie), flies through every vertex of the hidden flight polyline (the corridor is
 hidden from the ground up to its ceiling, so the vertical climb and descent are hidden too),
-triggers the camera once at each viewpoint (``MAV_CMD_IMAGE_START_CAPTURE``), and lands at its
+holds there for the fleet's ``speed.capture`` seconds (the waypoint's hold time, param 1: the
+hover the flight time counts) and triggers the camera once at each viewpoint
+(``MAV_CMD_IMAGE_START_CAPTURE``), and lands at its
 last vertex (``MAV_CMD_NAV_LAND``).  With the fleet's ``return`` that last vertex is where it
 took off: the return leg is flown as waypoints along the hidden path, never as
 ``MAV_CMD_NAV_RETURN_TO_LAUNCH``, whose straight line home at the autopilot's return altitude
@@ -206,7 +208,9 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
                    datum: str | None = None, speed=None) -> list[Mission]:
     """The missions of a solution: one per sortie of a fleet plan, else one per UAV that flies
     (a UAV with no viewpoints gets none).  ``fleet_cruise`` (m/s, the fleet's
-    ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off.  ``altitude`` is the
+    ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off; the fleet's
+    ``speed`` (a :class:`~tcover.formats.fleet.Speeds`) gives each viewpoint's waypoint its
+    ``capture`` seconds of hold.  ``altitude`` is the
     reference (module docstring; the caller checks that ``amsl`` has a ``datum``).  For
     ``terrain`` the waypoints are :func:`tcover.planner.terrain_frame.follow_flight`'s, and
     length and flight time (with the fleet's ``speed``, a
@@ -259,9 +263,11 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
             items.append(MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
                                      (float(SPEED_TYPE_GROUNDSPEED), float(fleet_cruise), -1.0,
                                       0.0, 0.0, 0.0, 0.0)))
+        capture = 0.0 if speed is None else float(speed.capture)
         for v, (lon, lat, alt) in enumerate(path):
+            # param 1, hold: the capture seconds the flight time counts hovering there
             items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, frame,
-                                     (0.0, 0.0, 0.0, nan, lat, lon, alt)))
+                                     (capture * shots.count(v), 0.0, 0.0, nan, lat, lon, alt)))
             for _ in range(shots.count(v)):
                 items.append(MissionItem(MAV_CMD_IMAGE_START_CAPTURE, MAV_FRAME_MISSION,
                                          (0.0, 0.0, 1.0, 0.0, nan, nan, nan)))

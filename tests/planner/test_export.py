@@ -328,6 +328,11 @@ def test_a_fleet_plan_exports_one_mission_per_sortie_from_the_launch_site_and_ba
         waypoints = [i for i in items if i["command"] == 16]
         assert len(waypoints) == len(sortie.flight)
         assert sum(i["command"] == 2000 for i in items) == len(sortie.viewpoints)
+        # the fleet's 2 s capture is the hold of each viewpoint's waypoint, the one before
+        # its trigger, and no other waypoint holds
+        before = [items[k - 1] for k, i in enumerate(items) if i["command"] == 2000]
+        assert all(w["command"] == 16 and w["params"][0] == 2.0 for w in before)
+        assert sum(w["params"][0] for w in waypoints) == 2.0 * len(sortie.viewpoints)
         line = next(x for x in out.splitlines() if f"uav{u + 1}-s{k + 1}.plan" in x)
         assert line.split()[1:] == [str(len(items)), f"{sortie.length:.1f}",
                                     _clock(sortie.flight_time_s)]
