@@ -34,6 +34,7 @@ from scipy.ndimage import gaussian_filter
 from tcover.formats.instance import Instance
 from tcover.formats.solution import Solution, viewpoint_vertices
 from tcover.model.candidates import Candidates
+from tcover.model.camera import cut_to_photos
 from tcover.model.coverage import coverable_by
 from tcover.model.hidden import (
     corridor_violation_reference,
@@ -179,9 +180,10 @@ def _in_disc(rng: np.random.Generator, radius: float, n: int, edge: bool) -> np.
 
 
 def _world_sees(terrain: Terrain, error: np.ndarray | None, viewpoints: np.ndarray,
-                instance: Instance) -> np.ndarray:
+                instance: Instance, photos) -> np.ndarray:
     """``(targets,)`` bool over the valid nodes: what ``viewpoints`` see together over the
-    terrain raised by ``error`` (the model's rows and pairing rule)."""
+    terrain raised by ``error`` (the model's rows and pairing rule; with a camera, inside
+    each viewpoint's ``photos``)."""
     world = terrain if error is None else dataclasses.replace(
         terrain, heights=terrain.heights + error, los_heights=terrain.los_heights + error)
     k = len(viewpoints)
@@ -190,6 +192,8 @@ def _world_sees(terrain: Terrain, error: np.ndarray | None, viewpoints: np.ndarr
     chosen = Candidates(graph_node=np.arange(k), xyz=np.asarray(viewpoints, dtype=float),
                         component=np.zeros(k, dtype=np.int64), stride=1)
     visibility = compute_visibility(world, chosen, instance.sensor)
+    if instance.sensor.camera is not None:
+        visibility = cut_to_photos(visibility, chosen.xyz, photos, instance.sensor.camera)
     return coverable_by(visibility, chosen, np.arange(k))
 
 
@@ -219,8 +223,13 @@ def assess_risk(instance: Instance, terrain: Terrain, solution: Solution, errors
     rng = np.random.default_rng(seed)
     pick = np.random.default_rng([seed, 1])  # the re-checked segments: the worlds stay the same
     flights = [np.asarray(p.flight, dtype=float) for p in solution.uavs]
-    views = [[v for v in viewpoint_vertices(f, p.viewpoints, 1e-6) if v is not None]
-             for f, p in zip(flights, solution.uavs, strict=True)]
+    at = [viewpoint_vertices(f, p.viewpoints, 1e-6) for f, p in zip(flights, solution.uavs,
+                                                                     strict=True)]
+    views = [[v for v in a if v is not None] for a in at]
+    # each viewpoint's photos, in the order of views (none recorded: nothing credited)
+    photos = [p.photos[i] if p.photos is not None else np.zeros((0, 2))
+              for p, a in zip(solution.uavs, at, strict=True)
+              for i, v in enumerate(a) if v is not None]
     spec, outposts = instance.flight, instance.outposts
     t = terrain
     seen_length = np.zeros(worlds)
@@ -229,7 +238,7 @@ def assess_risk(instance: Instance, terrain: Terrain, solution: Solution, errors
     if coverage:
         planned = [f[v] for f, v in zip(flights, views, strict=True) if len(v)]
         nominal = _world_sees(t, None, np.concatenate(planned) if planned else np.zeros((0, 3)),
-                              instance)
+                              instance, photos)
         shares, missed = np.zeros(worlds), np.zeros(nominal.shape)
     seen_worlds = outside_worlds = checked = 0
     ranges = np.array([np.inf if o.range is None else o.range for o in outposts])
@@ -276,7 +285,7 @@ def assess_risk(instance: Instance, terrain: Terrain, solution: Solution, errors
                     f"world {w}: the reference and the kernel disagree on UAV {u + 1} segment {k + 1}"
         if coverage:
             still = _world_sees(t, error, np.concatenate(displaced_views) if displaced_views
-                                else np.zeros((0, 3)), instance)
+                                else np.zeros((0, 3)), instance, photos)
             lost = nominal & ~still
             shares[w] = 1.0 - lost.sum() / max(int(nominal.sum()), 1)
             missed += lost

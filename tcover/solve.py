@@ -210,6 +210,12 @@ def make_solution(problem: Problem, result: SolverResult, *, solver: str, params
                       for r, route in enumerate(result.routes))
     else:
         plans = _mission_plans(problem, result, solver)
+    if problem.instance.sensor.camera is not None:  # each viewpoint's capture plan
+        visits = result.routes if result.sorties is None else \
+            [[c for s in uav for c in s] for uav in result.sorties]
+        plans = tuple(dataclasses.replace(plan, photos=tuple(
+            problem.captures.photos[int(c)] for c in route))
+            for plan, route in zip(plans, visits, strict=True))
     total = math.inf if result.status == "infeasible" else sum(p.length for p in plans)
     gap = None
     if result.lower_bound is not None and math.isfinite(total):

@@ -226,10 +226,34 @@ def _same_point(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.linalg.norm(np.asarray(a) - np.asarray(b)) <= TOLERANCE)
 
 
-def _sortie_seconds(problem: Problem, flight: np.ndarray, captures: int) -> float:
+def _check_photos(report: Verification, problem: Problem, u: int, plan) -> None:
+    """A camera's photos: recorded for every viewpoint, each at a pitch the gimbal reaches;
+    none without a camera."""
+    camera = problem.instance.sensor.camera
+    if camera is None:
+        if plan.photos is not None:
+            report.add("photos", f"UAV {u + 1} records photos, but the instance has no camera "
+                       "(sensor.camera)", u)
+        return
+    if plan.photos is None:
+        if len(plan.viewpoints):
+            report.add("photos", f"UAV {u + 1}: the instance's camera sees only in photos, and "
+                       "the plan records none (each viewpoint's photos)", u)
+        return
+    low, high = camera.pitch
+    for k, shots in enumerate(plan.photos):
+        bad = [p for p in shots[:, 1].tolist() if not low - 1e-9 <= p <= high + 1e-9]
+        if bad:
+            report.add("photos", f"UAV {u + 1} viewpoint {k + 1}: a photo at pitch {bad[0]:g}°, "
+                       f"beyond the gimbal's {low:g}..{high:g}°", u)
+
+
+def _sortie_seconds(problem: Problem, flight: np.ndarray, captures: int,
+                    photos: int = 0) -> float:
     """Flight time of a sortie by the rule of docs/design.md §14.2, computed here, plainly: take-off
     climb from the ground, each segment the slower of horizontal at cruise and vertical at the
-    climb or descent rate, landing descent, and the captures."""
+    climb or descent rate, landing descent, the captures, and with a camera ``photo_time`` for
+    each of its ``photos``."""
     speed = problem.instance.fleet.speed
     ground = problem.terrain.height_at
     seconds = max(flight[0][2] - float(ground(flight[0][0], flight[0][1])), 0.0) / speed.climb
@@ -238,7 +262,9 @@ def _sortie_seconds(problem: Problem, flight: np.ndarray, captures: int) -> floa
         vertical = rise / speed.climb if rise > 0 else -rise / speed.descent
         seconds += max(math.hypot(b[0] - a[0], b[1] - a[1]) / speed.cruise, vertical)
     seconds += max(flight[-1][2] - float(ground(flight[-1][0], flight[-1][1])), 0.0) / speed.descent
-    return seconds + captures * speed.capture
+    seconds += captures * speed.capture
+    camera = problem.instance.sensor.camera
+    return seconds if camera is None else seconds + photos * camera.photo_time
 
 
 def _check_sorties(report: Verification, problem: Problem, u: int, plan) -> list[float]:
@@ -273,7 +299,8 @@ def _check_sorties(report: Verification, problem: Problem, u: int, plan) -> list
                        f"took off {_fmt(sortie.flight[0])} (fleet.return)", u)
         _check_order(report, u, sortie.viewpoints, sortie.flight)
         length = polyline_length(sortie.flight)
-        seconds = _sortie_seconds(problem, sortie.flight, len(sortie.viewpoints))
+        seconds = _sortie_seconds(problem, sortie.flight, len(sortie.viewpoints),
+                                  sum(len(p) for p in plan.sortie_photos(k)))
         times.append(seconds)
         if abs(sortie.length - length) > TOLERANCE * max(1.0, length):
             report.add("length", f"{where}: states {sortie.length:.6f} m, flies {length:.6f} m", u)
@@ -296,9 +323,60 @@ def _check_sorties(report: Verification, problem: Problem, u: int, plan) -> list
     return [total]
 
 
-def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+def in_photo_reference(directions: np.ndarray, yaw: float, pitch: float, camera) -> np.ndarray:
+    """``(n,)`` bool: directions ``(n, 3)`` (metres, x east, y north, z up) inside the photo
+    at ``yaw`` (degrees clockwise from north) and gimbal ``pitch`` (degrees above the
+    horizontal) of ``camera``, edges included (docs/design.md §19): the verifier's own
+    statement, turning each direction into the camera's frame (yaw about z, then pitch about
+    the camera's right axis) and comparing with the half fields of view."""
+    psi, theta = math.radians(yaw), math.radians(pitch)
+    x, y, z = directions[:, 0], directions[:, 1], directions[:, 2]
+    side = x * math.cos(psi) - y * math.sin(psi)  # to the camera's right
+    level = x * math.sin(psi) + y * math.cos(psi)  # along the heading, horizontally
+    ahead = level * math.cos(theta) + z * math.sin(theta)
+    above = z * math.cos(theta) - level * math.sin(theta)
+    return ((ahead > 0) & (np.abs(side) <= ahead * math.tan(math.radians(camera.hfov) / 2))
+            & (np.abs(above) <= ahead * math.tan(math.radians(camera.vfov) / 2)))
+
+
+def _outside_photos(problem: Problem, viewpoints: np.ndarray, photos, proposed: np.ndarray,
+                    targets) -> np.ndarray:
+    """``(k, N)`` bool: the proposed views of viewpoint ``k`` outside every one of its
+    ``photos[k]`` (what a camera does not credit)."""
+    camera = problem.instance.sensor.camera
+    outside = np.zeros_like(proposed)
+    for k, shots in enumerate(photos):
+        idx = np.flatnonzero(proposed[k])
+        d = targets.xyz[idx] - viewpoints[k]
+        inside = np.zeros(idx.size, dtype=bool)
+        for yaw, pitch in np.asarray(shots).reshape(-1, 2).tolist():
+            inside |= in_photo_reference(d, yaw, pitch, camera)
+        outside[k, idx[~inside]] = True
+    return outside
+
+
+def plan_views(plans) -> tuple[np.ndarray, tuple | None]:
+    """The distinct viewpoints ``(k, 3)`` of these UAV plans and, when they record photos,
+    each one's photos ``(j, 2)`` (those of every visit to it together)."""
+    plans = [p for p in plans if len(p.viewpoints)]
+    if not plans:
+        return np.zeros((0, 3)), None
+    points, where = np.unique(np.concatenate([p.viewpoints for p in plans]), axis=0,
+                              return_inverse=True)
+    if any(p.photos is None for p in plans):
+        return points, None
+    shots = [s for p in plans for s in p.photos]
+    return points, tuple(np.concatenate([np.zeros((0, 2))] + [shots[i] for i in
+                                                              np.flatnonzero(where.ravel() == k)])
+                         for k in range(len(points)))
+
+
+def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray,
+                   photos=None) -> np.ndarray:
     """``(N,)`` bool: which of the targets ``wanted`` the viewpoints ``(k, 3)`` see, every view
-    confirmed by the reference rules (the fast rows only propose candidates)."""
+    confirmed by the reference rules (the fast rows only propose candidates).  With a camera
+    a view counts only inside one of the viewpoint's ``photos`` (one ``(j, 2)`` array of
+    ``(yaw, pitch)`` per viewpoint; none given: no view counts)."""
     terrain, sensor = problem.terrain, problem.instance.sensor
     targets = terrain_targets(terrain)
     seen = np.zeros(targets.flat.size, dtype=bool)
@@ -309,6 +387,11 @@ def reference_seen(problem: Problem, viewpoints: np.ndarray, wanted: np.ndarray)
     normal = np.unpackbits(normal_bits, axis=1, count=n, bitorder="little").astype(bool)
     proposed = normal | (np.unpackbits(partial_bits, axis=1, count=n, bitorder="little")
                          .astype(bool) if partial_bits is not None else False)
+    if sensor.camera is not None:
+        outside = _outside_photos(problem, viewpoints, photos or ((),) * len(viewpoints),
+                                  proposed, targets)
+        normal &= ~outside
+        proposed &= ~outside
     # First pass: one proposed normal view per target.
     first = wanted & normal.any(axis=0)
     p = np.flatnonzero(first)
@@ -405,6 +488,7 @@ def verify_solution(instance: Instance, solution: Solution, problem: Problem | N
         if len(flight):
             _check_flight(report, problem, worlds, u, flight)
         _check_order(report, u, plan.viewpoints, flight)
+        _check_photos(report, problem, u, plan)
         if u < len(sites) and (len(flight) or key == "starts"):  # a fleet UAV may stay down
             _check_start(report, problem, sites[u], u, flight,
                          "start position" if key == "starts" else "launch site")
@@ -444,7 +528,8 @@ def _check_coverage(report: Verification, problem: Problem, solution: Solution, 
     coverage = problem.coverage_for(uavs)
     viewpoints = np.concatenate([p.viewpoints for p in solution.uavs]) \
         if solution.viewpoint_count else np.zeros((0, 3))
-    seen = reference_seen(problem, np.unique(viewpoints, axis=0), coverage.coverable)
+    points, photos = plan_views(solution.uavs)
+    seen = reference_seen(problem, points, coverage.coverable, photos)
     seen &= coverage.coverable
     report.seen = int(seen.sum())
     report.coverable = coverage.n_coverable
@@ -522,6 +607,9 @@ def _one_sortie_reach(problem: Problem, takeoff: int | None) -> np.ndarray:
         else:
             length, seconds = dist, rise / speed.climb + out + up / speed.descent
     seconds = seconds + speed.capture
+    camera = problem.instance.sensor.camera
+    if camera is not None:  # the photos of each candidate's capture plan, each photo_time long
+        seconds = seconds + problem.captures.count * camera.photo_time
     ok = np.isfinite(length) & np.isfinite(seconds)
     if fleet.max_length is not None:
         ok &= length <= fleet.max_length

@@ -401,7 +401,7 @@ HEAVY_MODULES = ("numba", "scipy", "tcover.model.problem", "solvers.pdv")
     ["solve", "missing.json", "--solver", "pdv"],
     ["solve", DEMO, "--solver", "pdv", "--time-limit", "0"],
     ["verify", DEMO, "missing.json"],
-    ["export", DEMO, DEMO, "--format", "kmz", "-o", "out"],
+    ["export", DEMO, DEMO, "--format", "shp", "-o", "out"],
 ])
 def test_an_argument_error_is_answered_before_the_models_libraries_load(argv):
     """Argument errors (issue 20): the parser and its checks import nothing of the model, so

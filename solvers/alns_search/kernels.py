@@ -1314,17 +1314,21 @@ def exchange_delta(tour, out, V, S, D, opp, gc, gp, kmark, touched, tmark):
 
 @njit(cache=True)
 def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time, descent,
-                 capture, turnaround, most, endurance, max_length, by_time):
+                 capture, turnaround, most, endurance, max_length, by_time, photo_prefix):
     """The best split of a route of ``n`` stops into at most ``most`` sorties.
 
     Sortie ``i..j`` (stops, inclusive) flies ``to_*[i]`` from its take-off point to stop
     ``i`` (climbing ``climb[i]`` seconds first), the legs ``cum_*[j] - cum_*[i]``, then
     ``back_*[j]`` to its landing point and ``descent[j]`` seconds down, plus ``capture`` per
-    stop.  Returns ``(seconds, metres, ends)``: the UAV's time (turnarounds included) and
-    length, and the first stop after each sortie (``ends[-1] == n``); ``seconds = inf`` when
-    no split keeps the limits.  ``by_time`` minimises seconds then metres, else the reverse.
+    stop and the stops' photo seconds, ``photo_prefix[j + 1] - photo_prefix[i]``
+    (``photo_prefix``: ``(n + 1,)`` prefix sums of the stops' photo seconds along the route,
+    ``photo_prefix[0] == 0``; all 0 without a camera).  Returns ``(seconds, metres, ends)``: the
+    UAV's time (turnarounds included) and length, and the first stop after each sortie
+    (``ends[-1] == n``); ``seconds = inf`` when no split keeps the limits.  ``by_time``
+    minimises seconds then metres, else the reverse.
     """
     n = to_len.size
+    photos = photo_prefix
     INF = np.inf
     f1 = np.full((most + 1, n + 1), INF)
     f2 = np.full((most + 1, n + 1), INF)
@@ -1338,7 +1342,7 @@ def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time,
                 continue
             for j in range(i, n):
                 part_t = climb[i] + to_time[i] + cum_time[j] - cum_time[i] \
-                    + capture * (j - i + 1)
+                    + capture * (j - i + 1) + (photos[j + 1] - photos[i])
                 part_l = to_len[i] + cum_len[j] - cum_len[i]
                 if part_t > endurance or part_l > max_length:
                     break  # only grows with j
@@ -1377,9 +1381,10 @@ def split_kernel(to_len, to_time, climb, cum_len, cum_time, back_len, back_time,
 
 def split_signature():
     """``(split_kernel, argument types)`` as :meth:`Missions.split` calls it: eight float64
-    arrays, then capture, turnaround, sorties, endurance, max_length and by_time."""
+    arrays, then capture, turnaround, sorties, endurance, max_length, by_time and the photo
+    seconds' prefix sums (a float64 array)."""
     return split_kernel, (*[nt.float64[::1]] * 8, nt.float64, nt.float64, nt.int64,
-                          nt.float64, nt.float64, nt.boolean)
+                          nt.float64, nt.float64, nt.boolean, nt.float64[::1])
 
 
 # ============================================================================================

@@ -13,7 +13,8 @@ Sorties are flown as :mod:`tcover.model.missions` flies them: a UAV's first sort
 launch site, or without one at its first viewpoint; every later one where the previous landed
 (its base with ``return``); with ``return`` a sortie lands where it took off, else at its last
 viewpoint.  A sortie's seconds are :func:`tcover.model.fleet.sortie_time`'s: the take-off climb, the
-legs, the landing descent and a capture per viewpoint.  The legs' metres and seconds come from
+legs, the landing descent and a capture per viewpoint, plus the viewpoint's photo seconds,
+``problem.photo_seconds`` (prefix sums along the route).  The legs' metres and seconds come from
 the oracle's rows of the leg's first stop (``site_row``, ``site_time_rows``) — the polyline
 the library draws — except that a leg *into* a launch site is the launch site's tree reversed,
 as the library draws it.  Those figures are the library's to rounding; the plan the search
@@ -69,6 +70,8 @@ class Missions:
         self.capture = float(speed.capture)
         self.oracle = problem.distances
         self.orig = model.orig
+        # each local viewpoint's photo seconds, beside its capture (all 0 without a camera)
+        self.photo = np.asarray(problem.photo_seconds, dtype=np.float64)[model.orig]
         graph = problem.graph
         self.nodes = problem.candidates.graph_node[model.orig].astype(np.int64)
 
@@ -177,10 +180,12 @@ class Missions:
             else:  # back to the first viewpoint, its base
                 back_len[j], back_time[j] = self.leg(int(r[j]), int(r[0]), site)
                 descent[j] = self.descent[r[0]]
+        photo_prefix = np.zeros(n + 1)  # the photos of stops i..j: [j + 1] - [i]
+        photo_prefix[1:] = np.cumsum(self.photo[r])
         seconds, metres, ends = split_kernel(
             to_len, to_time, climb, cum_len, cum_time, back_len, back_time, descent,
             self.capture, self.turnaround, self.most, self.endurance, self.max_length,
-            self.by_time)
+            self.by_time, photo_prefix)
         if not math.isfinite(seconds):
             return None
         sorties, start = [], 0

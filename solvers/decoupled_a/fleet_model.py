@@ -3,12 +3,14 @@
 Leg times are the oracle's times of the legs the library draws (:mod:`tcover.model.missions`):
 ``site_time_rows(a)[0][b]`` for a leg between viewpoints, ``site_time_rows(L)`` out of and back
 into a launch site ``L`` (a leg into it is its tree reversed); a leg into a viewpoint on a launch
-node counts the slower and longer of its two drawings.  Where UAVs fly: with launch sites, a
-UAV's vehicle flies in its site's component; without, every component with a guard gets a UAV
-(coverage first) and further UAVs go, one at a time, to the component with the most work per UAV
-(a nearest-neighbour chain's flight time plus its captures); with ``return`` the bases are
-chosen there by k-medoids on flight distance among the guards whose one-viewpoint sortie fits
-the endurance, and a base is the first viewpoint of the UAV's first sortie.
+node counts the slower and longer of its two drawings.  A guard's own seconds are a capture
+plus the viewpoint's photo seconds, ``problem.photo_seconds`` (:attr:`FleetModel.photo`).  Where
+UAVs fly: with launch sites, a UAV's vehicle flies in its site's component; without, every
+component with a guard gets a UAV (coverage first) and further UAVs go, one at a time, to the
+component with the most work per UAV (a nearest-neighbour chain's flight time plus its captures
+and photos); with ``return`` the bases are chosen there by k-medoids on flight distance among the
+guards whose one-viewpoint sortie fits the endurance, and a base is the first viewpoint of the
+UAV's first sortie.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ class FleetBase:
     back_l: np.ndarray | None
     takeoff_t: float  # take-off climb at the base, seconds
     land_t: float  # landing descent at the base, seconds
-    first_t: float = 0.0  # more on the first take-off: the base viewpoint's capture, seconds
+    first_t: float = 0.0  # more on the first take-off: the base viewpoint's capture and photos, s
     base_guard: int | None = None  # candidate index of a base viewpoint (first of sortie 1)
 
 
@@ -73,6 +75,7 @@ class FleetModel:
     bases: list[FleetBase]
     vehicles: list[FleetVehicle]
     capture: float  # seconds per viewpoint
+    photo: np.ndarray  # (n,) each guard's photo seconds, beside the capture (0: no camera)
     closed: bool  # fleet.return
     sorties: int
     endurance: float | None  # seconds per sortie
@@ -117,7 +120,7 @@ def fleet_model(problem, guards: list[int], uavs: int, weight: np.ndarray | None
     if model.closed and n:
         return _with_base_viewpoints(model, uavs)
     if n:
-        count = _uav_counts(model.leg_t, model.component, uavs, model.capture,
+        count = _uav_counts(model.leg_t, model.component, uavs, model.capture, model.photo,
                             np.ones(n, dtype=bool))
         comps = [c for c, k in count.items() for _ in range(k)]
         vehicles = [FleetVehicle(u, None, c) for u, c in enumerate(comps)]
@@ -142,7 +145,9 @@ def _guard_model(problem, guards: list[int], weight: np.ndarray | None) -> Fleet
     weight = np.ones(n) if weight is None else np.asarray(weight, dtype=np.float64)
     return FleetModel(guards=guards, component=np.asarray(component), leg_t=leg_t, leg_l=leg_l,
                       climb_t=up / speed.climb, descent_t=up / speed.descent, weight=weight,
-                      bases=[], vehicles=[], capture=speed.capture, closed=fleet.return_to_launch,
+                      bases=[], vehicles=[], capture=speed.capture,
+                      photo=np.asarray(problem.photo_seconds, dtype=np.float64)[gidx],
+                      closed=fleet.return_to_launch,
                       sorties=fleet.sorties, endurance=fleet.flight_limit,
                       max_length=fleet.max_length, turnaround=fleet.turnaround,
                       makespan=fleet.objective == "makespan", cruise=speed.cruise)
@@ -187,34 +192,35 @@ def _with_base_viewpoints(model: FleetModel, uavs: int) -> FleetModel:
     its UAV's first sortie, and every sortie of that UAV takes off and lands there."""
     n = len(model.guards)
     # A base must fly its one-viewpoint sortie within the limits as the model rounds it.
-    alone = round_up(model.climb_t + model.capture + model.descent_t, TIME_SCALE)
+    alone = round_up(model.climb_t + model.capture + model.photo + model.descent_t, TIME_SCALE)
     eligible = np.ones(n, dtype=bool) if model.endurance is None else \
         alone <= int(np.floor(model.endurance * TIME_SCALE))
     chosen = _return_bases(model.leg_t, model.leg_l, model.component, uavs, model.capture,
-                           eligible)
+                           model.photo, eligible)
     bases = [FleetBase(component=int(model.component[b]), out_t=model.leg_t[b],
                        out_l=model.leg_l[b], back_t=model.leg_t[:, b], back_l=model.leg_l[:, b],
                        takeoff_t=model.climb_t[b], land_t=model.descent_t[b],
-                       first_t=model.capture, base_guard=model.guards[b]) for b in chosen]
+                       first_t=model.capture + model.photo[b], base_guard=model.guards[b])
+             for b in chosen]
     vehicles = [FleetVehicle(u, u) for u in range(len(chosen))]
     routed = np.setdiff1d(np.arange(n), chosen)
     return take_guards(dataclasses.replace(model, bases=bases, vehicles=vehicles), routed)
 
 
 def _uav_counts(leg_t: np.ndarray, components: np.ndarray, uavs: int, capture: float,
-                eligible: np.ndarray) -> dict[int, int]:
+                photo: np.ndarray, eligible: np.ndarray) -> dict[int, int]:
     """How many UAVs each component gets when no launch site says (coverage first): one per
     component with an ``eligible`` guard, in the guards' order; then each further UAV to the
     component with the most work per UAV — the flight time of a nearest-neighbour chain over
-    its guards plus their captures (seconds), over its UAV count — at most one UAV per
-    eligible guard."""
+    its guards plus their captures (``capture`` seconds each) and photos (``photo``, seconds
+    per guard), over its UAV count — at most one UAV per eligible guard."""
     comps = list(dict.fromkeys(int(c) for c in components[eligible]))[:uavs]
     work = {}
     for c in comps:
         idx = np.flatnonzero(components == c)
         chain = nearest_chain(leg_t[np.ix_(idx, idx)])
-        work[c] = capture * len(idx) + float(sum(leg_t[idx[a], idx[b]] for a, b in
-                                                 zip(chain[:-1], chain[1:], strict=True)))
+        work[c] = capture * len(idx) + float(photo[idx].sum()) + float(
+            sum(leg_t[idx[a], idx[b]] for a, b in zip(chain[:-1], chain[1:], strict=True)))
     count = dict.fromkeys(comps, 1)
     for _ in range(uavs - len(comps)):
         open_ = [c for c in comps if count[c] < int(((components == c) & eligible).sum())]
@@ -226,11 +232,11 @@ def _uav_counts(leg_t: np.ndarray, components: np.ndarray, uavs: int, capture: f
 
 
 def _return_bases(leg_t: np.ndarray, leg_l: np.ndarray, components: np.ndarray, uavs: int,
-                  capture: float, eligible: np.ndarray) -> list[int]:
+                  capture: float, photo: np.ndarray, eligible: np.ndarray) -> list[int]:
     """Base viewpoints for ``return`` without launch sites (indices into the guards): as many
     per component as :func:`_uav_counts` gives, by k-medoids on flight distance among its
     eligible guards (from the medoid and then the farthest guards, at most 20 rounds)."""
-    count = _uav_counts(leg_t, components, uavs, capture, eligible)
+    count = _uav_counts(leg_t, components, uavs, capture, photo, eligible)
     comps = list(count)
     members = {c: np.flatnonzero((components == c) & eligible) for c in comps}
     bases: list[int] = []
@@ -266,4 +272,5 @@ def take_guards(model: FleetModel, order: np.ndarray) -> FleetModel:
     return dataclasses.replace(model, guards=[model.guards[k] for k in o],
                                component=model.component[o], leg_t=model.leg_t[np.ix_(o, o)],
                                leg_l=model.leg_l[np.ix_(o, o)], climb_t=model.climb_t[o],
-                               descent_t=model.descent_t[o], weight=model.weight[o], bases=bases)
+                               descent_t=model.descent_t[o], weight=model.weight[o],
+                               photo=model.photo[o], bases=bases)

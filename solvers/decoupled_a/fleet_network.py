@@ -12,8 +12,9 @@ closes sorties by moving guards.  For open sorties a swap sits at a guard ("land
 there again"), optional, right after it.
 
 Arcs carry a sortie's time — the take-off climb at its first node, its legs, the landing descent
-at its last and a capture per viewpoint, as :func:`tcover.model.fleet.sortie_time` adds them up —
-and its length as integers rounded **up** (milliseconds, millimetres), and the limits
+at its last and a capture per viewpoint plus the viewpoint's photo seconds,
+``problem.photo_seconds`` (on the arc into it), as :func:`tcover.model.fleet.sortie_time` adds
+them up — and its length as integers rounded **up** (milliseconds, millimetres), and the limits
 (:func:`sortie_limits`) are rounded **down**, so a plan the model admits keeps every limit as the
 library recomputes it.
 """
@@ -136,7 +137,7 @@ def build_network(model: FleetModel) -> Network:
     same &= np.isfinite(model.leg_t) & np.isfinite(model.leg_l)
     g = slice(0, n)
     arcs.ok[g, g] = same
-    arcs.sec[g, g] = model.leg_t + cap
+    arcs.sec[g, g] = model.leg_t + cap + model.photo[None, :]  # the photos at the guard entered
     arcs.met[g, g] = model.leg_l
     for k in range(n_sw):
         land, take = n + k, n + n_sw + k
@@ -164,7 +165,7 @@ def _guard_swap_arcs(model: FleetModel, arcs: _Arcs, a: int, land: int, take: in
     arcs.sec[a, land] = model.descent_t[a]
     arcs.turn[land, take] = model.turnaround
     arcs.ok[take, g] = same[a]
-    arcs.sec[take, g] = model.climb_t[a] + model.leg_t[a] + model.capture
+    arcs.sec[take, g] = model.climb_t[a] + model.leg_t[a] + model.capture + model.photo
     arcs.met[take, g] = model.leg_l[a]
 
 
@@ -179,7 +180,7 @@ def _base_swap_arcs(model: FleetModel, arcs: _Arcs, v: int, land: int, take: int
     arcs.sec[g, land] = base.back_t + base.land_t
     arcs.met[g, land] = base.back_l
     arcs.ok[take, g] = inside
-    arcs.sec[take, g] = base.takeoff_t + base.out_t + model.capture
+    arcs.sec[take, g] = base.takeoff_t + base.out_t + model.capture + model.photo
     arcs.met[take, g] = base.out_l
     arcs.turn[take, g] = model.turnaround  # between two sorties that fly
     arcs.ok[take, mine[mine != land]] = True  # an empty sortie
@@ -197,14 +198,14 @@ def _vehicle_arcs(model: FleetModel, arcs: _Arcs, v: int, st: int, en: int) -> N
     if vehicle.base is None:  # takes off at its first viewpoint, lands at its last
         inside = model.component == vehicle.component
         arcs.ok[st, g] = inside
-        arcs.sec[st, g] = model.climb_t + model.capture
+        arcs.sec[st, g] = model.climb_t + model.capture + model.photo
         arcs.ok[g, en] = inside
         arcs.sec[g, en] = model.descent_t
         return
     base = model.bases[vehicle.base]
     inside = model.component == base.component
     arcs.ok[st, g] = inside
-    arcs.sec[st, g] = base.takeoff_t + base.first_t + base.out_t + model.capture
+    arcs.sec[st, g] = base.takeoff_t + base.first_t + base.out_t + model.capture + model.photo
     arcs.met[st, g] = base.out_l
     arcs.ok[g, en] = inside
     if base.back_t is None:  # open: lands at its last viewpoint

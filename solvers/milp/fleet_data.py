@@ -3,10 +3,11 @@
 A fleet with launch sites, returns or limits (``docs/design.md`` §14) is solved by the fleet
 model (:mod:`solvers.milp.fleet_model`) rather than the paper's covering-path model.  Its data
 (:class:`FleetData`) is the covering data of the viewpoints and, per limit, a
-:class:`Resource`: seconds (legs, take-off climb, landing descent, captures, exactly as
-:mod:`tcover.model.missions` flies them) or metres, or without a limit MTZ-style ranks that only
-exclude subtours.  From a resource follow bounds per viewpoint (:func:`resource_bounds`) that
-tell which viewpoints some sortie can visit at all (:func:`visitable_viewpoints`).
+:class:`Resource`: seconds (legs, take-off climb, landing descent, and per stop a capture plus
+the viewpoint's photo seconds, ``problem.photo_seconds``, exactly as :mod:`tcover.model.missions`
+flies them) or metres, or without a limit MTZ-style ranks that only exclude subtours.  From a
+resource follow bounds per viewpoint (:func:`resource_bounds`) that tell which viewpoints some
+sortie can visit at all (:func:`visitable_viewpoints`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ class Resource:
     ``arc[i, j]`` is the leg ``i → j`` between viewpoints, ``start[b, j]`` the leg from launch
     site ``b`` to ``j`` and ``end[b, i]`` the leg back (launch sites only), ``up``/``down`` the
     take-off and landing at a viewpoint (``base_up``/``base_down`` at a launch site), ``stop``
-    each stop's own share (the capture)."""
+    each stop's own share, per viewpoint (time: its capture and its photo seconds; ``None``:
+    all 0)."""
 
     name: str  # "time", "length", or "order" (no limit: MTZ ranks, only to exclude subtours)
     limit: float  # the model's limit: the fleet's less the slack
@@ -44,7 +46,12 @@ class Resource:
     down: np.ndarray
     base_up: np.ndarray
     base_down: np.ndarray
-    stop: float = 0.0
+    stop: np.ndarray | None = None  # (n,)
+
+    def __post_init__(self):
+        # one share per viewpoint: the photos differ from stop to stop (a camera's plans)
+        self.stop = np.zeros(len(self.up)) if self.stop is None else \
+            np.asarray(self.stop, dtype=np.float64)
 
 
 @dataclass
@@ -122,7 +129,8 @@ def _launch_sites(problem, data: CoverData, uavs: int):
 
 def _time_resource(problem, data: CoverData, bases: np.ndarray, base_comp: np.ndarray,
                    slack: bool) -> Resource:
-    """The flight time in seconds: legs, take-off climbs and landing descents, captures."""
+    """The flight time in seconds: legs, take-off climbs and landing descents, and per stop
+    a capture plus its photo seconds (``problem.photo_seconds``)."""
     fleet, dist = problem.rules, problem.distances
     speed = fleet.speed
     n = data.n
@@ -153,7 +161,7 @@ def _time_resource(problem, data: CoverData, bases: np.ndarray, base_comp: np.nd
         np.fill_diagonal(t, 0.0)
     return Resource("time", _slackened(fleet.flight_limit, slack), t, out, back, agl / speed.climb,
                     agl / speed.descent, base_agl / speed.climb, base_agl / speed.descent,
-                    float(speed.capture))
+                    float(speed.capture) + problem.photo_seconds[data.cand])
 
 
 def partial_views(problem, targets, normal, partial, keep) -> tuple[CoverData, np.ndarray]:
@@ -204,11 +212,12 @@ def resource_bounds(res: Resource, fd: FleetData, chunked: bool):
     landing — shortest paths over the legs, so they hold though flight times along
     shortest-length paths need not obey the triangle inequality.  ``chunked``: an open path
     cut into several sorties (a sortie may take off at a viewpoint)."""
-    kap, case = res.stop, fd.case
+    kap, case = res.stop, fd.case  # (n,) each stop's share
     comp = fd.cover.comp
     same = comp[:, None] == comp[None, :]
     np.fill_diagonal(same, False)
     w = np.where(same, res.arc, np.inf)
+    wk = w + kap[:, None]  # stop i's share, then the leg i → j
     fresh = (res.up[:, None] + w).min(axis=0, initial=np.inf)  # a sortie from viewpoint i
     if case == "cycles":
         init = fresh
@@ -226,7 +235,7 @@ def resource_bounds(res: Resource, fd: FleetData, chunked: bool):
             final = kap + np.where(mine, res.end + res.base_down[:, None], np.inf).min(axis=0)
         else:
             final = kap + res.down
-    return _shortest(init, w + kap), _shortest(final, (w + kap).T)
+    return _shortest(init, wk), _shortest(final, wk.T)
 
 
 def beyond_limit(U: float) -> float:

@@ -118,7 +118,7 @@ def _fix_beyond_limit(model: FleetModel, lk: Links, acc: _Accrual, partial: bool
     dead[vp] = acc.leave[head[vp]] + leg[vp] + acc.remain[tail[vp]] > beyond
     if fd.case != "cycles":
         dead[first] = leg[first] + rb[tail[first]] > beyond
-        dead[last] = lb[head[last]] + res.stop + leg[last] > beyond
+        dead[last] = lb[head[last]] + res.stop[head[last]] + leg[last] > beyond
     dead |= ~ok[np.minimum(head, n - 1)] & (head < n)
     dead |= ~ok[np.minimum(tail, n - 1)] & (tail < n)
     fix_zero(h, model.link_cols[dead])
@@ -133,8 +133,9 @@ def _fix_beyond_limit(model: FleetModel, lk: Links, acc: _Accrual, partial: bool
 
 def _conservation_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual,
                        chunked: bool, restart: bool) -> None:
-    """Flow conservation at every viewpoint: out - in = (stop + leg) over the links out; where
-    sorties restart, rho_i (a sortie ends at i and the next takes off there, or at a base)."""
+    """Flow conservation at every viewpoint: out - in = (stop_i + leg) over the links out of
+    i; where sorties restart, rho_i (a sortie ends at i and the next takes off there, or at a
+    base)."""
     inf = highspy_module().kHighsInf
     n, link_cols, flow, leg = model.n, model.link_cols, acc.flow, acc.leg
     U, kap = acc.res.limit, acc.res.stop
@@ -145,10 +146,10 @@ def _conservation_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual,
     e_in = carried[tail[carried] < n]
     groups = [head[e_out], tail[e_in], head[e_out]]
     cols = [flow[e_out], flow[e_in], link_cols[e_out]]
-    vals = [np.ones(len(e_out)), -np.ones(len(e_in)), -(kap + leg[e_out])]
+    vals = [np.ones(len(e_out)), -np.ones(len(e_in)), -(kap[head[e_out]] + leg[e_out])]
     if restart:  # rho_i: a sortie ends at i and the next takes off there (or at a base)
         switch = model.bounds if chunked else model.based
-        big = 2 * U + kap + float(leg.max(initial=0.0)) + 1.0
+        big = 2 * U + float(kap.max(initial=0.0)) + float(leg.max(initial=0.0)) + 1.0
         rho = add_cols(model.h, np.zeros(n), np.full(n, -big), np.full(n, big), integer=False)
         rows.block(np.full(n, -inf), 0.0, (rho, 1.0), (switch, -big))
         rows.block(np.full(n, -inf), 0.0, (rho, -1.0), (switch, -big))
@@ -185,10 +186,10 @@ def _base_arrival_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual,
     q = res.up[i] + leg[vp]
     if carry and res.name == "time":
         rows.block(-q, inf, (flow[vp], 1.0), (link_cols[vp], -q), (beta[i], -q),
-                   (model.captures[vp], -kap))
+                   (model.captures[vp], -kap[i]))
     else:
-        rows.block(-(q + kap), inf, (flow[vp], 1.0), (link_cols[vp], -(q + kap)),
-                   (beta[i], -(q + kap)))
+        rows.block(-(q + kap[i]), inf, (flow[vp], 1.0), (link_cols[vp], -(q + kap[i])),
+                   (beta[i], -(q + kap[i])))
 
 
 def _sortie_arrival_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual,
@@ -208,7 +209,7 @@ def _sortie_arrival_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual
                (link_cols[first], -leg[first]))
     rows.block(np.full(len(last), -inf), 0.0, (flow[last], 1.0), (link_cols[last], -U))
     rows.block(np.zeros(len(last)), inf, (flow[last], 1.0),
-               (link_cols[last], -(acc.lb[head[last]] + kap + leg[last])))
+               (link_cols[last], -(acc.lb[head[last]] + kap[head[last]] + leg[last])))
     r = model.bounds
     if chunked:  # after a battery swap at i: a fresh take-off; landing at i first
         e_in = np.flatnonzero(tail < n)
@@ -221,7 +222,7 @@ def _sortie_arrival_rows(model: FleetModel, rows: Rows, lk: Links, acc: _Accrual
         return
     # The sorties' sum within the limit times their number (a valid aggregate).
     parts_c = [link_cols[vp], link_cols[first], link_cols[last], y]
-    parts_v = [leg[vp], leg[first] - U, leg[last], np.full(n, kap)]
+    parts_v = [leg[vp], leg[first] - U, leg[last], kap]
     if chunked:
         parts_c.append(r)
         parts_v.append(res.down + res.up - U)

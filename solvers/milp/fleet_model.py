@@ -68,7 +68,7 @@ def build_fleet_model(fd: FleetData, partial: bool = False,
     if chunked:
         _battery_swap_rows(model, rows, lk)
     time_res = [res for res in fd.resources if res.name == "time"]
-    carry = bool(case == "cycles" and K > 1 and time_res and time_res[0].stop > 0)
+    carry = bool(case == "cycles" and K > 1 and time_res and (time_res[0].stop > 0).any())
     if carry:
         _capture_rows(model, rows, lk)
     for res in fd.resources:

@@ -146,7 +146,7 @@ def _legs_between(link: dict, stops: list[int]) -> list[int]:
 def _fresh(model: FleetModel, e: int, at: int | None = None, photo: bool = False) -> list:
     """Per resource, the value on arrival over link ``e``: a source link's own, or a take-off
     at viewpoint ``at`` and the leg (and the base's photo)."""
-    return [leg[e] if at is None else res.up[at] + leg[e] + (res.stop if photo else 0.0)
+    return [leg[e] if at is None else res.up[at] + leg[e] + (res.stop[at] if photo else 0.0)
             for res, leg in zip(model.fd.resources, model.legs, strict=True)]
 
 
@@ -223,14 +223,14 @@ def _arrival_values(model: FleetModel, values: np.ndarray, sorties: list) -> Non
             flow, leg = model.flows[r], model.legs[r]
             value = start[r]
             values[flow[chain[0]]] = value
-            for e in chain[1:]:
-                value += res.stop + leg[e]
+            for e in chain[1:]:  # leaving a stop: its own share, then the leg
+                value += res.stop[model.links[e, 0]] + leg[e]
                 values[flow[e]] = value
 
 
 def _reset_values(model: FleetModel, values: np.ndarray) -> None:
-    """rho_i from the conservation rows: out - in - (stop + leg) x over the links out + rho =
-    0."""
+    """rho_i from the conservation rows: out - in - (stop_i + leg) x over the links out + rho
+    = 0."""
     n, links, x = model.n, model.links, values[model.link_cols]
     for r, res in enumerate(model.fd.resources):
         rho = model.resets[r]
@@ -240,7 +240,9 @@ def _reset_values(model: FleetModel, values: np.ndarray) -> None:
         has = flow >= 0
         f = np.where(has, values[np.maximum(flow, 0)], 0.0)
         net = np.zeros(n + model.starts + 1)
-        np.add.at(net, links[has, 0], f[has] - (res.stop + model.legs[r][has]) * x[has])
+        # each link's head's share; sources and the sink have none (their rows are not kept)
+        stop = np.concatenate([res.stop, np.zeros(model.starts + 1)])
+        np.add.at(net, links[has, 0], f[has] - (stop[links[has, 0]] + model.legs[r][has]) * x[has])
         np.add.at(net, links[has, 1], -f[has])
         values[rho] = -net[:n]
 

@@ -17,9 +17,10 @@ sortie:
   insertion in front of it, as in the paper).
 * **Limits.**  An insertion is a candidate only if the sortie, with it, stays within
   ``endurance`` — seconds exactly as :func:`tcover.model.fleet.sortie_time` counts them: the
-  take-off climb, the legs, the landing descent and a capture per viewpoint — and within
-  ``max_length``.  Every slot of the sortie (take-off, each edge, landing) is considered and
-  the cheapest one that keeps the limits wins (front-most among equal costs).
+  take-off climb, the legs, the landing descent and a capture per viewpoint, plus the
+  viewpoint's photo seconds, ``problem.photo_seconds`` — and within ``max_length``.  Every
+  slot of the sortie (take-off, each edge, landing) is considered and the cheapest one that
+  keeps the limits wins (front-most among equal costs).
 * **Δ, the insertion cost in the metric.**  For ``objective: length`` it is the length increase
   in metres (the paper's ``Δd``), the slot chosen by length.  For ``objective: makespan`` the
   slot is chosen by the sortie's time increase, and ``Δ`` is the time at which the UAV would
@@ -79,6 +80,8 @@ class FleetRun(GreedyRun):
         self.max_length = np.inf if fleet.max_length is None else float(fleet.max_length)
         speed = fleet.speed
         self.capture = float(speed.capture)
+        # each candidate's own photo seconds, beside the capture (all 0 without a camera)
+        self.photo = np.asarray(problem.photo_seconds, dtype=np.float64)
         nodes = problem.candidates.graph_node
         rise = np.array([self._rise(n) for n in nodes])
         self.climb_s = rise / speed.climb  # take-off climb to each candidate, seconds
@@ -90,6 +93,10 @@ class FleetRun(GreedyRun):
         """Metres from the ground up to graph node ``node``."""
         return max(float(self.problem.graph.xyz[node, 2]) - ground_height(self.problem, node),
                    0.0)
+
+    def photo_of(self, seq, visit) -> float:
+        """Seconds of the photos at the viewpoints ``seq`` visits (``visit`` true)."""
+        return float(sum(self.photo[s.site] for s, v in zip(seq, visit, strict=True) if v))
 
     def node_climb(self, node: int) -> float:
         """Seconds of the take-off climb to graph node ``node``."""

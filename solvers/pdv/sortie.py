@@ -73,11 +73,13 @@ class Sortie:
         return not any(self.visit)
 
     def _totals(self) -> None:
-        """The sortie's length (metres) and time (seconds, take-off and landing included)."""
+        """The sortie's length (metres) and time (seconds, take-off and landing, captures and
+        photos included)."""
         run = self.run
         self.length = float(sum(e[0] for e in self.edges))
         self.seconds = (run.node_climb(self.seq[0].node) + sum(e[1] for e in self.edges)
-                        + run.node_descent(self.seq[-1].node) + run.capture * sum(self.visit))
+                        + run.node_descent(self.seq[-1].node) + run.capture * sum(self.visit)
+                        + run.photo_of(self.seq, self.visit))
 
     def _allowed(self, p: int) -> bool:
         n = len(self.seq)
@@ -89,25 +91,26 @@ class Sortie:
 
     def _slot(self, p: int):
         """``(metres, seconds, banned)`` of inserting each candidate at position ``p`` of
-        ``seq``, or ``None`` where nothing may go."""
+        ``seq``, or ``None`` where nothing may go; the seconds include the candidate's capture
+        and its photo seconds."""
         if not self._allowed(p):
             return None
         run, seq = self.run, self.seq
         if p == 0:  # a new take-off point (open paths without a launch site only)
             y = seq[0]
             dlen = np.array(y.dist, dtype=np.float64)
-            dt = run.climb_s - run.node_climb(y.node) + y.back + run.capture
+            dt = run.climb_s - run.node_climb(y.node) + y.back + run.capture + run.photo
         elif p == len(seq):  # a new landing point (open paths)
             x = seq[-1]
             dlen = np.array(x.dist, dtype=np.float64)
-            dt = x.out + run.descent_s - run.node_descent(x.node) + run.capture
+            dt = x.out + run.descent_s - run.node_descent(x.node) + run.capture + run.photo
         else:
             x, y = seq[p - 1], seq[p]
             length, seconds = self.edges[p - 1]
             dlen = detour(x.dist, y.dist, length)
             # The leg into y: exact when y is the launch site (drawn reversed from it), else
             # the time along y's tree reversed — the same path when it is unique.
-            dt = x.out + y.back - seconds + run.capture
+            dt = x.out + y.back - seconds + run.capture + run.photo
         return dlen, dt, np.zeros(dlen.shape, dtype=bool)
 
     def leg(self, a: Stop, b: Stop) -> tuple[float, float]:
@@ -139,7 +142,8 @@ class Sortie:
         seq, visit, edges = trial
         length = float(sum(x[0] for x in edges))
         seconds = (run.node_climb(seq[0].node) + sum(x[1] for x in edges)
-                   + run.node_descent(seq[-1].node) + run.capture * sum(visit))
+                   + run.node_descent(seq[-1].node) + run.capture * sum(visit)
+                   + run.photo_of(seq, visit))
         return length <= run.max_length and seconds <= run.endurance
 
     def insert(self, p: int, trial) -> None:

@@ -14,7 +14,9 @@ one sortie from its launch site.  :func:`fill_sorties` then flies the sorties le
   partial view is half of a pair) per second it adds to the sortie, appended before the
   landing (or the return), while the sortie keeps ``endurance`` and ``max_length``.
 * Seconds and metres are the oracle's rows of the legs (out of a stop along its tree; the
-  return along the take-off's tree reversed), and the sortie is then confirmed by the
+  return along the take-off's tree reversed), the take-off climb and landing descent, and per
+  stop a capture plus the viewpoint's photo seconds, ``problem.photo_seconds`` (as
+  :func:`tcover.model.fleet.sortie_time` counts them); the sortie is then confirmed by the
   library's own flight of the UAV's plan (:func:`tcover.model.missions.mission_plan`); a stop
   that breaks a limit there is dropped from the end.
 * Every viewpoint a sortie adds sees an unseen target and a one-viewpoint sortie to any
@@ -97,6 +99,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
     endurance = np.inf if fleet.flight_limit is None else fleet.flight_limit
     longest = np.inf if fleet.max_length is None else fleet.max_length
     up = np.array([_rise(problem, int(n)) for n in cand.graph_node])
+    photos = problem.photo_seconds  # each stop's photos, beside its capture (0: no camera)
     closed = fleet.return_to_launch and takeoff is not None
     if closed:
         _, back = oracle.site_time_rows(takeoff)
@@ -118,7 +121,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
             step_m = np.asarray(oracle.site_row(takeoff))
         else:  # no base: the first stop is where the sortie takes off
             step, step_m = up / speed.climb, np.zeros(cand.count)
-        total = seconds + step + speed.capture + landing
+        total = seconds + step + speed.capture + photos + landing
         metres = length + step_m + landing_m
         fits = (pool & ~taken & (tracker.gain > 0) & np.isfinite(total) & np.isfinite(metres)
                 & (total <= endurance * (1 + LIMIT_SLACK)) & (metres <= longest))
@@ -129,7 +132,7 @@ def _greedy_stops(problem, takeoff: int | None, tracker: SeenTracker, pool: np.n
         k = int(np.argmax(score))  # the lowest index among equals
         stops.append(k)
         taken[k] = True
-        seconds += float(step[k]) + speed.capture
+        seconds += float(step[k]) + speed.capture + float(photos[k])
         length += float(step_m[k])
         current = float(total[k])
         tracker.see(k)

@@ -17,6 +17,7 @@ from tcover.model.problem import build_problem
 from tcover.model.terrain import load_terrain
 from tcover.planner.export import mission_paths, nofly_paths, write_missions
 from tcover.planner.workflow import ExportOptions, PreparedExport, prepare_export
+from tcover.planner.wpml import DRONES, check_kmz_altitude, kmz_bytes, split_missions
 
 
 def _georef_for(terrain, origin: str | None):
@@ -83,6 +84,11 @@ def _check_options(args: argparse.Namespace) -> None:
             raise InputError("--write-solution", "writes the simplified flight; add --simplify "
                              "(without it the solution file is already what is flown)")
         check_output_file(args.write_solution, args.overwrite)  # before any work
+    if args.format == "kmz":
+        check_kmz_altitude(args.altitude)
+        if args.max_items is not None:
+            raise InputError("--max-items", "counts MAVLink items; a DJI KMZ is split into "
+                             "parts where WPML's numbering ends (drop --max-items)")
     if args.altitude == "terrain" and args.format == "plan" and args.firmware in (None, "px4"):
         raise InputError("--altitude", "terrain: PX4 refuses terrain-frame mission items "
                          "(MAV_FRAME_GLOBAL_TERRAIN_ALT); export for ArduPilot (--firmware "
@@ -104,7 +110,8 @@ def _export_options(args: argparse.Namespace, datum) -> ExportOptions:
                          verify=not args.no_verify, simplify=args.simplify,
                          simplified_from=None if args.write_solution is None else str(args.solution),
                          max_items=args.max_items, firmware=args.firmware, fence=fence,
-                         fence_tolerance=args.fence_tolerance)
+                         fence_tolerance=args.fence_tolerance, gimbal=args.gimbal,
+                         item_limits=args.format != "kmz")
 
 
 def _print_refusal(prepared: PreparedExport) -> None:
@@ -137,9 +144,12 @@ def _print_missions(args: argparse.Namespace, paths, missions, solution, fleet) 
     """The table of mission files written, and the makespan as flown."""
     width = max(len(str(p)) for p in paths)
     timed = any(m.flight_time_s is not None for m in missions)
-    print(f"{'file':<{width}}  {'items':>6}  {'length m':>10}" + ("  flight time" if timed else ""))
+    kmz = args.format == "kmz"  # a DJI mission counts waypoints, not MAVLink items
+    print(f"{'file':<{width}}  {'waypoints' if kmz else 'items':>6}  {'length m':>10}"
+          + ("  flight time" if timed else ""))
     for path, mission in zip(paths, missions, strict=True):
-        line = f"{str(path):<{width}}  {len(mission.items):>6}  {mission.length_m:>10.1f}"
+        count = len(mission.vertices) if kmz else len(mission.items)
+        line = f"{str(path):<{width}}  {count:>6}  {mission.length_m:>10.1f}"
         if mission.flight_time_s is not None:
             line += f"  {clock(mission.flight_time_s):>11}"
         print(line)
@@ -195,6 +205,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.format == "plan":
         plan_options = {"firmware": args.firmware or "px4", "hover_speed": args.hover_speed,
                         "cruise_speed": 15.0 if args.cruise_speed is None else args.cruise_speed}
+    if args.format == "kmz":
+        missions = split_missions(missions)
+        drone = DRONES[args.drone]
+        plan_options = {"archive": lambda mission: kmz_bytes(mission, drone)}
     print(altitude_line, file=sys.stderr)
     paths = write_missions(missions, args.format, args.output, crs_name=georef.crs_name,
                            overwrite=args.overwrite, nofly=nofly, georef=georef, **plan_options)

@@ -23,6 +23,7 @@ def _format_info(summary: dict, path: str) -> str:
         f"outposts     {s['outposts']}",
         *([f"errors       {s['errors']}"] if s.get("errors") else []),
         *([f"fleet        {s['fleet']}"] if s.get("fleet") else []),
+        *([f"camera       {s['camera']}"] if s.get("camera") else []),
         f"flyable      {s['flyable']} nodes, {s['flight_edges']} hidden flight edges "
         f"({s['flight_levels']} altitude levels)",
         f"components   {s['components']}; {s['uavs']} UAVs fly {s['active_components']} of them",

@@ -257,13 +257,20 @@ def _export_command(sub) -> None:
                          description="Write one file per mission into a folder: per UAV "
                          "(uav1.plan, ...), or per sortie of a fleet plan (uav1-s1.plan, "
                          "uav1-s2.plan, ...): QGroundControl plans, QGC WPL 110 waypoints, "
-                         "GeoJSON or KML, in WGS 84, altitudes relative to each mission's "
+                         "GeoJSON, KML or DJI KMZ, in WGS 84, altitudes relative to each mission's "
                          "take-off point unless --altitude says otherwise; and the no-fly "
                          "area as no-fly.geojson (and the .plan's geofence). The solution is "
                          "verified first.")
     exp.add_argument("instance", help="instance file")
     exp.add_argument("solution", help="solution file")
-    exp.add_argument("--format", required=True, choices=("plan", "waypoints", "geojson", "kml"))
+    exp.add_argument("--format", required=True,
+                     choices=("plan", "waypoints", "geojson", "kml", "kmz"),
+                     help="plan (QGroundControl), waypoints (QGC WPL 110), geojson, kml, or kmz "
+                     "(DJI WPML for Pilot 2 and FlightHub 2, one archive per mission)")
+    exp.add_argument("--drone", default="m3e",
+                     choices=("m3e", "m3t", "m3m", "m30", "m30t", "m3d", "m3td"),
+                     help="with --format kmz: the DJI aircraft the missions declare (default "
+                     "m3e, Mavic 3 Enterprise)")
     exp.add_argument("-o", "--output", required=True, help="folder for the files")
     exp.add_argument("--origin", default=None, metavar="LON,LAT",
                      help="for an instance without CRS: where its (0, 0) metres are")
@@ -271,6 +278,11 @@ def _export_command(sub) -> None:
                      help="the autopilot the missions are for: the .plan's firmware type (PX4 "
                      "unless given), the mission items and geofence vertices it stores "
                      "(without it: warned against the smallest of PX4's and ArduPilot's)")
+    exp.add_argument("--gimbal", default="manager", choices=("manager", "mount"),
+                     help="with a camera (sensor.camera): point each photo with MAVLink's "
+                     "gimbal manager (DO_GIMBAL_MANAGER_PITCHYAW, yaw locked to north: PX4, "
+                     "ArduPilot 4.3+; the default) or, for older ArduPilot, the aircraft's "
+                     "heading (CONDITION_YAW) and the mount's pitch (DO_MOUNT_CONTROL)")
     exp.add_argument("--cruise-speed", type=positive_float, default=None,
                      help="m/s (default 15) for the .plan; a fleet instance sets its own")
     exp.add_argument("--hover-speed", type=positive_float, default=5.0, help="m/s")

@@ -45,6 +45,10 @@ MAX_ABS_POSITION_M = 1e8
 MAX_ABOVE_TERRAIN_M = 1e4
 #: Detection and sensor ranges: 1,000 km.
 MAX_RANGE_M = 1e6
+#: Widest field of view a camera may state, degrees (a pinhole's frustum needs < 180°).
+MAX_FOV_DEG = 170.0
+#: Longest photo, seconds.
+MAX_PHOTO_S = 3600.0
 #: Height scale of a generated terrain (its heights stay within about 9x this).
 MAX_RELIEF_M = 1e4
 #: Generated grids: at most this many nodes a side (and within memory: tcover.model.problem).
@@ -171,12 +175,27 @@ class ConeSpec:
 
 
 @dataclass(frozen=True)
+class CameraSpec:
+    """A gimballed camera (docs/design.md §19): the full fields of view ``hfov`` and ``vfov``
+    (degrees, each in (0, 170]), the gimbal's ``pitch`` range ``(min, max)`` (degrees above the
+    horizontal, -90 straight down; within [-90, 90]), and ``photo_time`` (seconds a photo
+    takes, hovering).  The aircraft's heading is free (a multirotor yaws to each photo)."""
+
+    hfov: float
+    vfov: float
+    pitch: tuple[float, float] = (-90.0, 0.0)
+    photo_time: float = 1.0
+
+
+@dataclass(frozen=True)
 class SensorSpec:
     """What a viewpoint sees: 3D ``range`` in metres (at most :data:`MAX_RANGE_M`; ``None`` =
-    unlimited) and optional cones."""
+    unlimited), optional cones, and optionally a ``camera`` whose photos alone see (without
+    one, a viewpoint sees in every direction)."""
 
     range: float | None = None
     cones: ConeSpec | None = None
+    camera: CameraSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -405,13 +424,29 @@ def _parse_cones(obj: Any) -> ConeSpec:
     return spec
 
 
+def _parse_camera(obj: Any) -> CameraSpec:
+    where = "sensor.camera"
+    check_keys(obj, where, ("hfov", "vfov", "pitch", "photo_time"), ("hfov", "vfov"))
+    fov = {"positive": True, "maximum": MAX_FOV_DEG, "unit": "degrees"}
+    # one number: a gimbal fixed at that pitch
+    low, high = pair(obj.get("pitch", list(CameraSpec.pitch)), f"{where}.pitch", minimum=-90.0,
+                     maximum=90.0, unit="degrees")
+    if low > high:
+        raise InputError(f"{where}.pitch", f"[{low:g}, {high:g}] is out of order (min first)")
+    return CameraSpec(hfov=number(obj, "hfov", where, **fov), vfov=number(obj, "vfov", where, **fov),
+                      pitch=(low, high),
+                      photo_time=number(obj, "photo_time", where, CameraSpec.photo_time,
+                                        nonnegative=True, maximum=MAX_PHOTO_S, unit="s"))
+
+
 def _parse_sensor(obj: Any) -> SensorSpec:
-    check_keys(obj, "sensor", ("range", "cones"))
-    cones = obj.get("cones")
+    check_keys(obj, "sensor", ("range", "cones", "camera"))
+    cones, camera = obj.get("cones"), obj.get("camera")
     return SensorSpec(
         range=number(obj, "range", "sensor", None, positive=True, nullable=True,
                      maximum=MAX_RANGE_M, unit="m"),
         cones=None if cones is None else _parse_cones(cones),
+        camera=None if camera is None else _parse_camera(camera),
     )
 
 
@@ -575,6 +610,10 @@ def instance_to_dict(instance: Instance) -> dict:
                                   "theta_max_deg": cones.theta_max_deg,
                                   "partial_weight": cones.partial_weight,
                                   "opposite_deg": cones.opposite_deg}
+    camera = instance.sensor.camera
+    if camera is not None:
+        out["sensor"]["camera"] = {"hfov": camera.hfov, "vfov": camera.vfov,
+                                   "pitch": list(camera.pitch), "photo_time": camera.photo_time}
     if spec.vertical_error:
         terrain["vertical_error"] = spec.vertical_error
     navigation = instance.flight.navigation_error

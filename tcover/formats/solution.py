@@ -74,6 +74,8 @@ class UAVPlan:
     For a fleet instance also its ``sorties`` (whose viewpoints and flights concatenate to the
     plan's; consecutive sorties share the vertex where one lands and the next takes off) and
     ``flight_time_s``, from its first take-off to its last landing (turnarounds included).
+    With a camera (``sensor.camera``), ``photos``: per viewpoint the ``(k, 2)`` photos taken
+    there, ``(yaw, pitch)`` in degrees (docs/design.md §19).
     """
 
     viewpoints: np.ndarray
@@ -81,6 +83,15 @@ class UAVPlan:
     length: float
     sorties: tuple[Sortie, ...] | None = None
     flight_time_s: float | None = None
+    photos: tuple[np.ndarray, ...] | None = None
+
+    def sortie_photos(self, k: int) -> tuple[np.ndarray, ...]:
+        """The photos of sortie ``k``'s viewpoints (its slice of :attr:`photos`; empty
+        without a camera)."""
+        if self.photos is None or self.sorties is None:
+            return ()
+        start = sum(len(s.viewpoints) for s in self.sorties[:k])
+        return self.photos[start:start + len(self.sorties[k].viewpoints)]
 
     @property
     def flown_length(self) -> float:
@@ -190,9 +201,26 @@ def _parse_sortie(obj: Any, where: str) -> Sortie:
                   flight_time_s=number(obj, "flight_time_s", where, nonnegative=True))
 
 
+def _parse_photos(value: Any, where: str, viewpoints: int) -> tuple[np.ndarray, ...]:
+    if not isinstance(value, list) or len(value) != viewpoints:
+        raise InputError(where, f"must be a list of one list of photos per viewpoint "
+                         f"({viewpoints}), not {type_name(value)}"
+                         + (f" of {len(value)}" if isinstance(value, list) else ""))
+    out = []
+    for k, shots in enumerate(value):
+        if not isinstance(shots, list) or any(
+                not isinstance(p, list) or len(p) != 2 or any(
+                    isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c)
+                    for c in p) for p in shots):
+            raise InputError(f"{where}[{k}]", "must be a list of photos [yaw, pitch], two "
+                             "finite numbers each (degrees)")
+        out.append(np.array(shots, dtype=np.float64).reshape(-1, 2))
+    return tuple(out)
+
+
 def _parse_plan(obj: Any, where: str) -> UAVPlan:
-    check_keys(obj, where, ("viewpoints", "flight", "length", "sorties", "flight_time_s"),
-               ("viewpoints", "flight", "length"))
+    check_keys(obj, where, ("viewpoints", "flight", "length", "sorties", "flight_time_s",
+                            "photos"), ("viewpoints", "flight", "length"))
     viewpoints = _points(obj["viewpoints"], f"{where}.viewpoints")
     flight = _points(obj["flight"], f"{where}.flight")
     if len(viewpoints) and not len(flight):
@@ -204,10 +232,12 @@ def _parse_plan(obj: Any, where: str) -> UAVPlan:
                              f"{type_name(obj['sorties'])}")
         sorties = tuple(_parse_sortie(item, f"{where}.sorties[{k}]")
                         for k, item in enumerate(obj["sorties"]))
+    photos = None if obj.get("photos") is None else \
+        _parse_photos(obj["photos"], f"{where}.photos", len(viewpoints))
     return UAVPlan(viewpoints=viewpoints, flight=flight,
                    length=number(obj, "length", where, nonnegative=True), sorties=sorties,
                    flight_time_s=number(obj, "flight_time_s", where, None, nonnegative=True,
-                                        nullable=True))
+                                        nullable=True), photos=photos)
 
 
 def _parse_coverage(obj: Any) -> CoverageFigures:
@@ -283,6 +313,8 @@ def _plan_to_dict(plan: UAVPlan) -> dict:
                           for s in plan.sorties]
     if plan.flight_time_s is not None:
         out["flight_time_s"] = plan.flight_time_s
+    if plan.photos is not None:
+        out["photos"] = [p.tolist() for p in plan.photos]
     return out
 
 

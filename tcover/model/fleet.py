@@ -10,7 +10,8 @@ here and in the README's model section:
 * **Flight time** of a sortie: the vertical climb from the ground to its first vertex at
   ``speed.climb``, then per segment ``max(horizontal / cruise, climb / climb rate or descent /
   descent rate)``, then the descent from its last vertex to the ground at ``speed.descent``, plus
-  ``speed.capture`` seconds per viewpoint it visits.  Take-off and landing count because the
+  ``speed.capture`` seconds per viewpoint it visits, plus with a camera ``photo_time`` per photo
+  of each viewpoint's capture plan (:mod:`tcover.model.camera`).  Take-off and landing count because the
   battery pays for them.  :func:`sortie_time` is the one function that computes it; the
   verifier has its own.
 * **Where sorties begin.**  A UAV's first sortie takes off at its launch site (the flight-graph
@@ -44,15 +45,18 @@ def segment_times(points: np.ndarray, speed: Speeds) -> np.ndarray:
 
 
 def sortie_time(flight: np.ndarray, speed: Speeds, captures: int, ground_first: float,
-                ground_last: float) -> float:
+                ground_last: float, photo_seconds: float = 0.0) -> float:
     """Seconds of flight of one sortie (module docstring): climb from ``ground_first`` (metres)
-    to its first vertex, the polyline, descent to ``ground_last``, and ``captures`` captures."""
+    to its first vertex, the polyline, descent to ``ground_last``, ``captures`` captures and
+    ``photo_seconds``, the camera's photos at its viewpoints (:mod:`tcover.model.camera`; 0
+    without a camera)."""
     flight = np.asarray(flight, dtype=np.float64).reshape(-1, 3)
     if len(flight) == 0:
         return 0.0
     climb = max(flight[0, 2] - ground_first, 0.0) / speed.climb
     descent = max(flight[-1, 2] - ground_last, 0.0) / speed.descent
-    return float(climb + segment_times(flight, speed).sum() + descent + captures * speed.capture)
+    return float(climb + segment_times(flight, speed).sum() + descent + captures * speed.capture
+                 + photo_seconds)
 
 
 def uav_time(sortie_times: list[float], turnaround: float) -> float:

@@ -38,6 +38,11 @@ def ground_height(problem, node: int) -> float:
     return float(problem.terrain.heights.ravel()[flat])
 
 
+def photo_seconds(problem, stops) -> float:
+    """Seconds the camera's photos take at the candidates ``stops`` (0 without a camera)."""
+    return float(problem.photo_seconds[np.asarray(stops, dtype=np.int64)].sum())
+
+
 def _leg(problem, a: int, b: int, base: int | None) -> np.ndarray:
     """The polyline of the leg ``a → b`` (first vertex ``a``)."""
     if base is not None and b == base and a != b:
@@ -71,7 +76,7 @@ def mission_plan(problem, sorties: list[list[int]], launch_node: int | None) -> 
             pieces.append(_leg(problem, a, b, launch_node)[1:])
         flight = np.concatenate(pieces)
         seconds = sortie_time(flight, fleet.speed, len(stops), ground_height(problem, nodes[0]),
-                              ground_height(problem, nodes[-1]))
+                              ground_height(problem, nodes[-1]), photo_seconds(problem, stops))
         flown.append(Sortie(viewpoints=problem.candidates.xyz[np.asarray(stops, dtype=np.int64)],
                             flight=flight, length=polyline_length(flight),
                             flight_time_s=seconds))
@@ -104,14 +109,16 @@ def single_sortie_reach(problem, base: int | None) -> tuple[np.ndarray, np.ndarr
     cand = problem.candidates
     up = np.array([max(z - ground_height(problem, n), 0.0) for n, z in
                    zip(cand.graph_node, cand.xyz[:, 2], strict=True)])
+    photos = problem.photo_seconds
     if base is None:
-        return np.zeros(cand.count), up / speed.climb + up / speed.descent + speed.capture
+        return np.zeros(cand.count), up / speed.climb + up / speed.descent + speed.capture + photos
     out, back = problem.distances.site_time_rows(base)
     dist = problem.distances.site_row(base)
     rise = max(problem.graph.xyz[base, 2] - ground_height(problem, base), 0.0)
     if fleet.return_to_launch:
-        return 2 * dist, rise / speed.climb + out + speed.capture + back + rise / speed.descent
-    return dist, rise / speed.climb + out + speed.capture + up / speed.descent
+        return 2 * dist, (rise / speed.climb + out + speed.capture + back + rise / speed.descent
+                          + photos)
+    return dist, rise / speed.climb + out + speed.capture + up / speed.descent + photos
 
 
 def reachable_candidates(problem, base: int | None) -> np.ndarray:

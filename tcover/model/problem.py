@@ -21,6 +21,7 @@ from tcover.formats.fleet import Fleet
 from tcover.formats.instance import MAX_UAVS, Instance
 from tcover.formats.validate import show_number
 from tcover.model import memory
+from tcover.model.camera import CapturePlans, capture_plans, describe_camera, no_camera
 from tcover.model.candidates import Candidates, select_candidates
 from tcover.model.cluster import client_for, cluster_view_bits
 from tcover.model.coverage import Coverage, choose_coverage, fixed_coverage
@@ -64,6 +65,8 @@ class Problem:
         Hidden flight distances, rows on demand; sites are the candidates' graph nodes.
     start_nodes
         Graph node of each given start position, or ``None``.
+    captures
+        Each candidate's capture plan (:mod:`tcover.model.camera`).
     timings
         Seconds spent in each stage.
     """
@@ -77,6 +80,7 @@ class Problem:
     coverage: Coverage
     distances: DistanceOracle
     start_nodes: np.ndarray | None
+    captures: CapturePlans
     timings: dict[str, float] = field(default_factory=dict)
     _coverage_cache: dict[int, Coverage] = field(default_factory=dict, repr=False)
 
@@ -96,6 +100,13 @@ class Problem:
         ``fleet`` section, or without one the paper's problem as those rules' defaults
         (:data:`PAPER_RULES`: one open path per UAV, no limit, no return, the sum of lengths)."""
         return PAPER_RULES if self.instance.fleet is None else self.instance.fleet
+
+    @property
+    def photo_seconds(self) -> np.ndarray:
+        """``(n_candidates,)`` seconds the camera's photos take at each candidate, beside the
+        fleet's ``speed.capture`` per viewpoint (all 0 without a camera): what a sortie's time
+        adds for visiting it (docs/design.md §14.2)."""
+        return self.captures.photo_seconds
 
     def coverage_for(self, uavs: int) -> Coverage:
         """Active components and ``S_c`` for another number of UAVs."""
@@ -117,6 +128,8 @@ class Problem:
             "origin": [t.x0, t.y0],
             "outposts": len(self.instance.outposts),
             **({} if errors is None else {"errors": errors}),
+            **({} if self.instance.sensor.camera is None else
+               {"camera": describe_camera(self.instance.sensor.camera, self.captures)}),
             "uavs": cov.uavs,
             "targets": int(t.valid.sum()),
             "nodata": int((~t.valid).sum()),
@@ -376,13 +389,18 @@ def build_problem(instance: Instance, *, uavs: int | None = None,
         bits = view_bits if client is None else partial(cluster_view_bits, client)
         visibility = stage("visibility", partial(compute_visibility, bits=bits), terrain,
                            candidates, instance.sensor)
+    captures = no_camera(candidates.count)
+    if instance.sensor.camera is not None:
+        captures, visibility = stage("camera", capture_plans, visibility, candidates,
+                                     instance.sensor.camera)
     coverage = stage("coverage", plan_coverage, visibility, candidates, graph, start_nodes, uavs)
     fleet = instance.fleet
     distances = DistanceOracle(graph, candidates.graph_node,
                                speeds=None if fleet is None else fleet.speed)
     problem = Problem(instance=instance, terrain=terrain, exposure=exposure, graph=graph,
                       candidates=candidates, visibility=visibility, coverage=coverage,
-                      distances=distances, start_nodes=start_nodes, timings=timings)
+                      distances=distances, start_nodes=start_nodes,
+                      captures=captures, timings=timings)
     problem._coverage_cache[uavs] = coverage
     if fleet is not None:
         check_reach(problem)

@@ -70,16 +70,18 @@ from pathlib import Path
 from xml.sax.saxutils import escape
 
 import numpy as np
+from pyproj import Geod
 
 from tcover.errors import InputError
-from tcover.formats.files import write_text_atomic
+from tcover.formats.files import write_bytes_atomic, write_text_atomic
 from tcover.formats.geo import Georeference
 from tcover.formats.solution import Solution, viewpoint_vertices
 from tcover.model.terrain import Terrain
 from tcover.planner.terrain_frame import Followed, check_followed, follow_flight, followed_cost
 
-#: The formats, each also its files' extension.
-FORMATS = ("plan", "waypoints", "geojson", "kml")
+#: The formats, each also its files' extension (``kmz``: DJI WPML, :mod:`tcover.planner.wpml`,
+#: whose archives the caller renders).
+FORMATS = ("plan", "waypoints", "geojson", "kml", "kmz")
 
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
@@ -88,9 +90,21 @@ MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_DELAY = 93
+MAV_CMD_CONDITION_YAW = 115
 MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_CMD_DO_MOUNT_CONTROL = 205
+MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW = 1000
 SPEED_TYPE_GROUNDSPEED = 1
 MAV_CMD_IMAGE_START_CAPTURE = 2000
+#: GIMBAL_MANAGER_FLAGS_YAW_LOCK: the yaw angle is absolute to north (earth frame).
+GIMBAL_MANAGER_FLAGS_YAW_LOCK = 16
+#: MAV_MOUNT_MODE_MAVLINK_TARGETING: the mount points where DO_MOUNT_CONTROL says.
+MAV_MOUNT_MODE_MAVLINK_TARGETING = 2
+#: How a photo's orientation is commanded (``--gimbal``): MAVLink's gimbal manager (PX4,
+#: ArduPilot 4.3 and later), or for older ArduPilot the aircraft's heading (CONDITION_YAW)
+#: and the mount's pitch (DO_MOUNT_CONTROL).
+GIMBALS = ("manager", "mount")
 MAV_TYPE_QUADROTOR = 2
 FIRMWARE = {"px4": 12, "ardupilot": 3, "generic": 0}
 
@@ -143,8 +157,14 @@ class Mission:
     cruise_speed: float | None = None
     altitude: str = "relative"  # the reference, a key of ALTITUDES
     datum: str | None = None  # the DEM's vertical datum, when known
+    photos: tuple[np.ndarray, ...] | None = None  # per viewpoint (k, 2) true heading, pitch
+    shots: tuple[int, ...] = ()  # the path vertex of each viewpoint
+    hold_s: float = 0.0  # seconds hovering at each viewpoint (the fleet's speed.capture)
+    photo_time_s: float = 0.0  # seconds each photo holds the vehicle (sensor.camera)
     path_agl: np.ndarray | None = None  # (n,) height above the DEM of each flight vertex
     viewpoints_agl: np.ndarray | None = None  # (k,)
+    part: int | None = None  # a DJI mission split in parts (tcover.planner.wpml): this one's
+    vertices: range | None = None  # the path vertices a part flies (None: all)
     verified: np.ndarray | None = None  # terrain frame: the verified flight (m, 3), metres
     followed: Followed | None = None  # terrain frame: its waypoints (the frame's module)
 
@@ -156,7 +176,8 @@ class Mission:
     @property
     def name(self) -> str:
         """``uav<k>`` or ``uav<k>-s<j>``: the file's name without its extension."""
-        return f"uav{self.uav}" + ("" if self.sortie is None else f"-s{self.sortie}")
+        return (f"uav{self.uav}" + ("" if self.sortie is None else f"-s{self.sortie}")
+                + ("" if self.part is None else f"-p{self.part}"))
 
     @property
     def title(self) -> str:
@@ -164,11 +185,18 @@ class Mission:
         return f"UAV {self.uav}" + ("" if self.sortie is None else f" sortie {self.sortie}")
 
 
-def item_count(vertices: int, viewpoints: int, change_speed: bool) -> int:
+def item_count(vertices: int, viewpoints: int, change_speed: bool,
+               photo_items: int | None = None) -> int:
     """Mission items (the home position not counted) of a flight with ``vertices`` vertices and
     ``viewpoints`` camera triggers: take-off, the speed item of a fleet mission, a waypoint per
-    vertex, a trigger per viewpoint, landing."""
-    return 2 + int(change_speed) + vertices + viewpoints
+    vertex, a trigger per viewpoint (with a camera: ``photo_items``, its photos' items instead,
+    :func:`photo_items`), landing."""
+    return 2 + int(change_speed) + vertices + (viewpoints if photo_items is None else photo_items)
+
+
+def items_per_photo(gimbal: str) -> int:
+    """Items :func:`photo_items` writes per photo with ``gimbal``."""
+    return 4 if gimbal == "mount" else 3
 
 
 def _lonlatalt(points: np.ndarray, georef: Georeference) -> np.ndarray:
@@ -179,15 +207,56 @@ def _lonlatalt(points: np.ndarray, georef: Georeference) -> np.ndarray:
 
 
 def _flights(solution: Solution):
-    """``(uav, sortie or None, flight, viewpoints, length, flight time or None)`` of every
-    mission: a plan's sorties when it states them, else each UAV that visits a viewpoint."""
+    """``(uav, sortie or None, flight, viewpoints, length, flight time or None, photos or
+    None)`` of every mission: a plan's sorties when it states them, else each UAV that visits a
+    viewpoint."""
     for u, plan in enumerate(solution.uavs):
         if plan.sorties is not None:
             for k, sortie in enumerate(plan.sorties):
-                yield u, k, sortie.flight, sortie.viewpoints, sortie.length, sortie.flight_time_s
+                photos = None if plan.photos is None else plan.sortie_photos(k)
+                yield (u, k, sortie.flight, sortie.viewpoints, sortie.length,
+                       sortie.flight_time_s, photos)
         elif len(plan.viewpoints):
             flight = plan.flight if len(plan.flight) else plan.viewpoints[:1]
-            yield u, None, flight, plan.viewpoints, plan.length, None
+            yield u, None, flight, plan.viewpoints, plan.length, None, plan.photos
+
+
+def true_headings(georef: Georeference, points: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Degrees clockwise from true north, in ``[-180, 180)``, of yaws measured from the
+    frame's +y axis at ``points`` ``(n, 2)`` metres (one yaw per point): the frame's grid north
+    differs from true north by the meridian convergence there (a degree or two in UTM)."""
+    if len(points) == 0:
+        return np.zeros(0)
+    lon0, lat0 = georef.to_lonlat(points[:, 0], points[:, 1])
+    lon1, lat1 = georef.to_lonlat(points[:, 0], points[:, 1] + 10.0)
+    grid_north = Geod(ellps="WGS84").inv(np.atleast_1d(lon0), np.atleast_1d(lat0),
+                                         np.atleast_1d(lon1), np.atleast_1d(lat1))[0]
+    return (np.asarray(yaw) + np.asarray(grid_north) + 180.0) % 360.0 - 180.0
+
+
+def photo_items(photos: np.ndarray, photo_time: float, gimbal: str) -> list[MissionItem]:
+    """The items of one viewpoint's photos ``(k, 2)`` (true heading, pitch; degrees): per
+    photo, the orientation (``gimbal``: :data:`GIMBALS`), a ``NAV_DELAY`` of ``photo_time``
+    seconds (the hover the flight time counts; a NAV item, so that PX4 and ArduPilot both
+    finish turning before the capture that follows it), and ``IMAGE_START_CAPTURE``."""
+    nan = float("nan")
+    items = []
+    for heading, pitch in np.asarray(photos).reshape(-1, 2).tolist():
+        if gimbal == "manager":
+            items.append(MissionItem(MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, MAV_FRAME_MISSION,
+                                     (pitch, heading, nan, nan,
+                                      float(GIMBAL_MANAGER_FLAGS_YAW_LOCK), 0.0, 0.0)))
+        else:
+            items.append(MissionItem(MAV_CMD_CONDITION_YAW, MAV_FRAME_MISSION,
+                                     (heading % 360.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+            items.append(MissionItem(MAV_CMD_DO_MOUNT_CONTROL, MAV_FRAME_MISSION,
+                                     (pitch, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                      float(MAV_MOUNT_MODE_MAVLINK_TARGETING))))
+        items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION,
+                                 (float(photo_time), -1.0, -1.0, -1.0, 0.0, 0.0, 0.0)))
+        items.append(MissionItem(MAV_CMD_IMAGE_START_CAPTURE, MAV_FRAME_MISSION,
+                                 (0.0, 0.0, 1.0, 0.0, nan, nan, nan)))
+    return items
 
 
 def mission_paths(solution: Solution, fmt: str, folder: str | os.PathLike, *,
@@ -205,12 +274,15 @@ def mission_paths(solution: Solution, fmt: str, folder: str | os.PathLike, *,
 
 def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *,
                    fleet_cruise: float | None = None, altitude: str = "relative",
-                   datum: str | None = None, speed=None) -> list[Mission]:
+                   datum: str | None = None, speed=None, camera=None,
+                   gimbal: str = "manager") -> list[Mission]:
     """The missions of a solution: one per sortie of a fleet plan, else one per UAV that flies
     (a UAV with no viewpoints gets none).  ``fleet_cruise`` (m/s, the fleet's
     ``speed.cruise``) adds a ``DO_CHANGE_SPEED`` item after the take-off; the fleet's
     ``speed`` (a :class:`~tcover.formats.fleet.Speeds`) gives each viewpoint's waypoint its
-    ``capture`` seconds of hold.  ``altitude`` is the
+    ``capture`` seconds of hold.  With a ``camera`` (the instance's ``sensor.camera``) each
+    viewpoint's recorded photos become :func:`photo_items` (``gimbal``), their yaws turned to
+    true headings (:func:`true_headings`).  ``altitude`` is the
     reference (module docstring; the caller checks that ``amsl`` has a ``datum``).  For
     ``terrain`` the waypoints are :func:`tcover.planner.terrain_frame.follow_flight`'s, and
     length and flight time (with the fleet's ``speed``, a
@@ -221,7 +293,9 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
     frame = ALTITUDES[altitude]
     nan = float("nan")
     missions = []
-    for u, k, flight, viewpoints, length, seconds in _flights(solution):
+    if gimbal not in GIMBALS:
+        raise InputError("gimbal", f"must be one of {', '.join(GIMBALS)}, not {gimbal!r}")
+    for u, k, flight, viewpoints, length, seconds, photos in _flights(solution):
         name = f"UAV {u + 1}" + ("" if k is None else f" sortie {k + 1}")
         if not len(flight):
             raise InputError("solution", f"{name}: the flight is empty")
@@ -238,6 +312,8 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
                 seconds = (float(followed.agl[0]) / speed.climb + flown_s
                            + float(followed.agl[-1]) / speed.descent
                            + len(viewpoints) * speed.capture)
+                if camera is not None:
+                    seconds += sum(len(p) for p in photos or ()) * camera.photo_time
         ground = terrain.height_at(flight[:, 0], flight[:, 1])
         home_ground = float(ground[0])
         path_agl = flight[:, 2] - ground if followed is None else followed.agl
@@ -264,20 +340,32 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
                                      (float(SPEED_TYPE_GROUNDSPEED), float(fleet_cruise), -1.0,
                                       0.0, 0.0, 0.0, 0.0)))
         capture = 0.0 if speed is None else float(speed.capture)
+        photo_time = 0.0 if camera is None else float(camera.photo_time)
+        if camera is not None and photos is None:
+            raise InputError("solution", f"{name}: the instance's camera sees only in photos, "
+                             "and the plan records none")
+        if camera is not None:
+            photos = tuple(np.column_stack([true_headings(georef, np.repeat(
+                viewpoints[i:i + 1, :2], len(p), axis=0), p[:, 0]), p[:, 1]])
+                for i, p in enumerate(photos or ()))
         for v, (lon, lat, alt) in enumerate(path):
             # param 1, hold: the capture seconds the flight time counts hovering there
             items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, frame,
                                      (capture * shots.count(v), 0.0, 0.0, nan, lat, lon, alt)))
-            for _ in range(shots.count(v)):
-                items.append(MissionItem(MAV_CMD_IMAGE_START_CAPTURE, MAV_FRAME_MISSION,
-                                         (0.0, 0.0, 1.0, 0.0, nan, nan, nan)))
+            for i in (i for i, at in enumerate(shots) if at == v):
+                items += (photo_items(photos[i], photo_time, gimbal) if camera is not None else
+                          [MissionItem(MAV_CMD_IMAGE_START_CAPTURE, MAV_FRAME_MISSION,
+                                       (0.0, 0.0, 1.0, 0.0, nan, nan, nan))])
         items.append(MissionItem(MAV_CMD_NAV_LAND, frame,
                                  (0.0, 0.0, 0.0, nan, last[1], last[0], land_alt)))
         missions.append(Mission(uav=u + 1, home=(first[1], first[0], home_ground),
                                 items=tuple(items), path=path, viewpoints=views,
                                 length_m=length, sortie=None if k is None else k + 1,
                                 flight_time_s=seconds, cruise_speed=fleet_cruise,
-                                altitude=altitude, datum=datum, path_agl=path_agl,
+                                altitude=altitude, datum=datum,
+                                photos=photos if camera is not None else None,
+                                shots=tuple(int(v) for v in shots), hold_s=capture,
+                                photo_time_s=photo_time, path_agl=path_agl,
                                 viewpoints_agl=views_agl, verified=verified,
                                 followed=followed))
     return missions
@@ -517,14 +605,18 @@ def nofly_paths(fmt: str, folder: str | os.PathLike) -> list[Path]:
 
 def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike, *,
                    crs_name: str = "", overwrite: bool = False, nofly=None,
-                   georef: Georeference | None = None, **plan_options) -> list[Path]:
+                   georef: Georeference | None = None, archive=None,
+                   **plan_options) -> list[Path]:
     """Write ``<mission name>.<fmt>`` for every mission into ``folder``; returns the paths.
     With ``nofly`` (:class:`tcover.planner.nofly.NoFly`, and the ``georef`` to place it), the
     ``.plan``'s geofence holds its polygons and :func:`nofly_paths` are written too (not
-    among the returned paths).  Nothing is written when one of the files exists (unless
-    ``overwrite``)."""
+    among the returned paths).  ``kmz`` files are ``archive(mission)``'s bytes.  Nothing is
+    written when one of the files exists (unless ``overwrite``)."""
     if fmt not in FORMATS:
         raise InputError("format", f"must be one of {', '.join(FORMATS)}, not {fmt!r}")
+    if fmt == "kmz" and archive is None:
+        raise InputError("format", "kmz needs the archive of each mission "
+                         "(tcover.planner.wpml.kmz_bytes)")
     if not missions:
         raise InputError("solution", "no UAV visits a viewpoint; there is nothing to export")
     folder = Path(folder)
@@ -537,6 +629,9 @@ def write_missions(missions: list[Mission], fmt: str, folder: str | os.PathLike,
     fence = fence_polygons(nofly, georef) if nofly is not None else None
     folder.mkdir(parents=True, exist_ok=True)
     for mission, path in zip(missions, paths, strict=True):
+        if fmt == "kmz":
+            write_bytes_atomic(path, archive(mission), overwrite=True)
+            continue
         text = {"plan": lambda m: format_plan(m, fence=fence, **plan_options),
                 "waypoints": format_waypoints,
                 "geojson": lambda m: format_geojson(m, crs_name),

@@ -53,7 +53,7 @@ from tcover.formats.solution import Solution
 from tcover.model.problem import Problem
 from tcover.model.visibility import terrain_targets
 from tcover.planner.nofly import LEVEL, _field, nofly_mask
-from tcover.verify import reference_seen
+from tcover.verify import plan_views, reference_seen
 
 #: Overlay colours (RGBA): read apart from one another, from the grey terrain and the UAVs'.
 SEEN = (0.0, 0.62, 0.58, 0.42)  # teal
@@ -122,9 +122,8 @@ def coverage_grid(problem: Problem, solution: Solution | None) -> np.ndarray:
     coverable = problem.coverage_for(_plan_uavs(problem, solution)).coverable
     codes = np.where(coverable, 1, 3)
     if solution is not None:
-        views = [p.viewpoints for p in solution.uavs if len(p.viewpoints)]
-        points = np.unique(np.concatenate(views), axis=0) if views else np.zeros((0, 3))
-        seen = reference_seen(problem, points, coverable)
+        points, photos = plan_views(solution.uavs)
+        seen = reference_seen(problem, points, coverable, photos)
         codes = np.where(coverable & ~seen, 2, codes)
     grid = np.zeros(terrain.shape, dtype=np.int8)
     grid.ravel()[terrain_targets(terrain).flat] = codes
@@ -140,7 +139,8 @@ def uav_coverage_grid(problem: Problem, solution: Solution) -> np.ndarray:
     for u, plan in enumerate(solution.uavs):
         if not len(plan.viewpoints):
             continue
-        seen = reference_seen(problem, np.unique(plan.viewpoints, axis=0), coverable)
+        points, photos = plan_views([plan])
+        seen = reference_seen(problem, points, coverable, photos)
         who = np.where(seen & (who == -1), u, np.where(seen & (who >= 0) & (who != u), -2, who))
     grid = np.full(terrain.shape, -1, dtype=np.int64)
     grid.ravel()[terrain_targets(terrain).flat] = who

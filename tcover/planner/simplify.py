@@ -85,15 +85,18 @@ def _simplify_sorties(problem: Problem, plan: UAVPlan, window: int | None,
                       fits: Fits | None) -> UAVPlan:
     fleet = problem.rules
     ground = problem.terrain.height_at
+    camera = problem.instance.sensor.camera
     sorties = []
-    for sortie in plan.sorties:
+    for k, sortie in enumerate(plan.sorties):
         flight = _fitted(problem, sortie.flight, sortie.viewpoints, window, fits)
+        photos = 0.0 if camera is None else \
+            sum(len(p) for p in plan.sortie_photos(k)) * camera.photo_time
         seconds = sortie_time(flight, fleet.speed, len(sortie.viewpoints),
                               float(ground(flight[0, 0], flight[0, 1])),
-                              float(ground(flight[-1, 0], flight[-1, 1])))
+                              float(ground(flight[-1, 0], flight[-1, 1])), photos)
         sorties.append(Sortie(viewpoints=sortie.viewpoints, flight=flight,
                               length=polyline_length(flight), flight_time_s=seconds))
-    return plan_of_sorties(sorties, fleet.turnaround)
+    return dataclasses.replace(plan_of_sorties(sorties, fleet.turnaround), photos=plan.photos)
 
 
 def simplify_solution(problem: Problem, solution: Solution, *, window: int | None = 64,
@@ -108,7 +111,7 @@ def simplify_solution(problem: Problem, solution: Solution, *, window: int | Non
             continue
         flight = _fitted(problem, plan.flight, plan.viewpoints, window, fits)
         plans.append(UAVPlan(viewpoints=plan.viewpoints, flight=flight,
-                             length=polyline_length(flight)))
+                             length=polyline_length(flight), photos=plan.photos))
     changes = {}
     if problem.missions and solution.makespan_s is not None:
         changes["makespan_s"] = makespan([p.flight_time_s or 0.0 for p in plans])

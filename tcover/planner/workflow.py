@@ -23,6 +23,7 @@ from tcover.planner.export import (
     check_items,
     check_terrain_missions,
     item_count,
+    items_per_photo,
     item_limit_warnings,
 )
 from tcover.planner.nofly import NoFly, fitted_nofly
@@ -57,6 +58,11 @@ class ExportOptions:
         (``""``: none to fit, as for map files).
     fence_tolerance
         Metres the polygons may be simplified by (``None``: one cell, widened to fit).
+    gimbal
+        How a camera's photos are commanded (:data:`tcover.planner.export.GIMBALS`).
+    item_limits
+        Warn about missions beyond what the autopilot stores (not for DJI missions, which
+        :mod:`tcover.planner.wpml` splits itself).
     """
 
     altitude: str = "relative"
@@ -68,6 +74,8 @@ class ExportOptions:
     firmware: str | None = None
     fence: str | None = ""
     fence_tolerance: float | None = None
+    gimbal: str = "manager"
+    item_limits: bool = True
 
 
 @dataclass
@@ -101,9 +109,18 @@ def _simplified(problem: Problem, solution: Solution, options: ExportOptions,
             return len(flight)
         return len(follow_flight(problem.terrain, flight).points)
 
+    photos = None
+    if problem.instance.sensor.camera is not None:  # each candidate's photos, by its position
+        per = items_per_photo(options.gimbal)
+        photos = {tuple(xyz): per * len(p) for xyz, p in
+                  zip(problem.candidates.xyz.tolist(), problem.captures.photos, strict=True)}
+
+    def photo_items(views):
+        return None if photos is None else sum(photos.get(tuple(v), 0) for v in views.tolist())
+
     fits = None if options.max_items is None else (
-        lambda flight, views: item_count(waypoints(flight), len(views),
-                                         cruise is not None) <= options.max_items)
+        lambda flight, views: item_count(waypoints(flight), len(views), cruise is not None,
+                                         photo_items(views)) <= options.max_items)
     simpler = simplify_solution(problem, solution, fits=fits)
     if options.simplified_from is None:
         return simpler
@@ -151,13 +168,14 @@ def prepare_export(problem: Problem, solution: Solution, georef: Georeference,
             out.refused = again
             return out
     out.missions = build_missions(out.solution, problem.terrain, georef, fleet_cruise=cruise,
-                                  altitude=options.altitude, datum=options.datum, speed=speed)
+                                  altitude=options.altitude, datum=options.datum, speed=speed,
+                                  camera=problem.instance.sensor.camera, gimbal=options.gimbal)
     if options.altitude == "terrain" and options.verify:
         check_terrain_missions(problem, out.missions)  # what is flown, decided exactly
     if options.max_items is not None:
         check_items(out.missions, options.max_items, simplified=options.simplify)
     else:
-        say(item_limit_warnings(out.missions, options.firmware))
+        say(item_limit_warnings(out.missions, options.firmware) if options.item_limits else [])
     if options.fence is not None:
         # as flown: a terrain frame's added waypoints lie on these horizontal tracks
         flights = [plan.flight for plan in out.solution.uavs if len(plan.flight)]

@@ -57,7 +57,7 @@ def _split(n, endurance=np.inf, most=3, by_time=False, turnaround=0.0):
     one = np.full(n, 10.0)
     cum = 10.0 * np.arange(n)
     return split_kernel(one, one / 10, np.zeros(n), cum, cum / 10, one, one / 10, np.zeros(n),
-                        0.0, turnaround, most, endurance, np.inf, by_time)
+                        0.0, turnaround, most, endurance, np.inf, by_time, np.zeros(n + 1))
 
 
 def test_the_split_keeps_the_endurance():
