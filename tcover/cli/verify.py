@@ -10,13 +10,22 @@ from tcover.formats.solution import Solution
 from tcover.verify import Verification, verify_solution
 
 
+def _photos(solution) -> str:
+    """`` inside N recorded photos`` for a plan that records photos (a camera's), else ``""``."""
+    if all(p.photos is None for p in solution.uavs):
+        return ""
+    count = sum(len(shot) for p in solution.uavs for shot in (p.photos or ()))
+    return f" inside {count} recorded photos"
+
+
 def format_verification(report: Verification, solution: Solution) -> str:
     if report.valid:
         return (("valid" if report.incomplete is None else
                  f"valid, incomplete ({report.incomplete})")
                 + f": {len(solution.uavs)} UAVs, {solution.viewpoint_count} viewpoints, "
                 f"{report.total_length:.1f} m flown; {report.seen} of {report.coverable} "
-                f"coverable targets seen ({report.uncoverable} of {report.targets} uncoverable); "
+                f"coverable targets seen" + _photos(solution)
+                + f" ({report.uncoverable} of {report.targets} uncoverable); "
                 f"hidden along every segment ({report.segments} segments, every point checked, "
                 "the margin held) and in the corridor"
                 + (f", in every world within {report.worlds} (sampled where docs/design.md §18 "

@@ -233,3 +233,18 @@ def test_risk_credits_coverage_inside_the_plans_photos():
     moved = assess_risk(problem.instance, problem.terrain, solution,
                         ErrorModel(nav_horizontal=15.0), 4, seed=1, coverage=True)
     assert moved.coverage.min() < 1.0  # the photos point where the viewpoint was planned
+
+
+def test_verify_says_the_coverage_was_counted_inside_the_photos(tmp_path, capsys):
+    from tcover.cli import main
+    from tcover.formats.solution import write_solution
+
+    camera = {"hfov": 60, "vfov": 45, "pitch": [-90, 0]}
+    data = dict(instance_dict(), sensor={"range": 120, "camera": camera})
+    (tmp_path / "cam.json").write_text(json.dumps(data))
+    problem = build(data)
+    solution = solve(problem, "pdv")
+    write_solution(solution, tmp_path / "cam.sol.json")
+    assert main(["verify", str(tmp_path / "cam.json"), str(tmp_path / "cam.sol.json")]) == 0
+    photos = sum(len(p) for plan in solution.uavs for p in plan.photos)
+    assert f"coverable targets seen inside {photos} recorded photos" in capsys.readouterr().out
