@@ -210,6 +210,19 @@ def cmd_make_instance(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _camera(text: str | None) -> dict | None:
+    """``--camera HFOV,VFOV[,PMIN,PMAX[,T]]`` as a ``sensor.camera`` object."""
+    if text is None:
+        return None
+    values = floats(text, "--camera", (2, 4, 5))
+    camera = {"hfov": values[0], "vfov": values[1]}
+    if len(values) >= 4:
+        camera["pitch"] = [values[2], values[3]]
+    if len(values) == 5:
+        camera["photo_time"] = values[4]
+    return camera
+
+
 def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launch) -> str:
     return make_instance(args.dem, args.output, uavs=args.uavs,
                          outposts=outposts,
@@ -227,6 +240,7 @@ def _make_instance_text(args: argparse.Namespace, make_instance, outposts, launc
                                 "max_length": args.max_length,
                                 "sorties": args.sorties, "turnaround": args.turnaround,
                                 "objective": args.objective},
+                         camera=_camera(args.camera),
                          errors={"position": args.outpost_error, "mast": args.mast_error,
                                  "dem": args.dem_error,
                                  "navigation": None if args.navigation_error is None else

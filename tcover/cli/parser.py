@@ -371,6 +371,10 @@ def _make_instance_command(sub) -> None:
     make.add_argument("--margin", type=non_negative_float, default=2.0)
     make.add_argument("--sensor-range", type=non_negative_float, default=None)
     make.add_argument("--cones", action="store_true", help="use the default viewing cones")
+    make.add_argument("--camera", default=None, metavar="HFOV,VFOV[,PMIN,PMAX[,T]]",
+                      help="a gimballed camera (sensor.camera): full fields of view in "
+                      "degrees, the gimbal's pitch range (default -90,0) and seconds a photo "
+                      "(default 1); photos alone then see")
     make.add_argument("--stride", type=positive_int, default=1)
     make.add_argument("--max-candidates", type=positive_int, default=None)
     errors = make.add_argument_group(

@@ -50,7 +50,8 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
                   nodata: float | None = None, flight: dict | None = None,
                   sensor_range: float | None = None, cones: bool = False,
                   candidates: dict | None = None, launch: list[list[float]] | None = None,
-                  fleet: dict | None = None, errors: dict | None = None) -> str:
+                  fleet: dict | None = None, errors: dict | None = None,
+                  camera: dict | None = None) -> str:
     """The text of the instance (validated, terrain loaded, outposts inside it).
 
     ``outposts`` are ``[u, v, mast]`` or ``[u, v, mast, range]``: ``u, v`` longitude and
@@ -60,7 +61,8 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
     with ``launch`` or any of them the instance gets a ``fleet`` section.  ``errors`` may give
     ``position`` and ``mast`` (every outpost's ``position_error`` and ``mast_error``), ``dem``
     (``terrain.vertical_error``) and ``navigation`` (``[horizontal, vertical]``), in metres
-    (docs/design.md §18); unset or 0 writes no key.
+    (docs/design.md §18); unset or 0 writes no key.  ``camera`` is the ``sensor.camera``
+    object (docs/design.md §19), written as given.
 
     Raises
     ------
@@ -87,7 +89,8 @@ def make_instance(dem: str | os.PathLike, output: str | os.PathLike, *, uavs: in
                                               strict=True))
     data = {"format": "tcover-instance/1", "name": name or dem.stem, "uavs": uavs,
             "terrain": terrain, "flight": flight,
-            "sensor": {"range": sensor_range, **({"cones": {}} if cones else {})},
+            "sensor": {"range": sensor_range, **({"cones": {}} if cones else {}),
+                       **({"camera": camera} if camera else {})},
             "candidates": {k: v for k, v in (candidates or {}).items() if v is not None}}
     instance = parse_instance(json.dumps(data), base_dir=output.resolve().parent)
     _check_dem_memory(dem, instance)

@@ -248,3 +248,19 @@ def test_verify_says_the_coverage_was_counted_inside_the_photos(tmp_path, capsys
     assert main(["verify", str(tmp_path / "cam.json"), str(tmp_path / "cam.sol.json")]) == 0
     photos = sum(len(p) for plan in solution.uavs for p in plan.photos)
     assert f"coverable targets seen inside {photos} recorded photos" in capsys.readouterr().out
+
+
+def test_a_camera_with_viewing_cones_cuts_both_kinds_of_view_and_verifies():
+    """Partial views (cones) are credited inside photos too: a pdv plan on generated hills with
+    cones and a camera verifies, and no row holds a view the camera-less rows do not."""
+    camera = {"hfov": 60, "vfov": 45, "pitch": [-90, 0]}
+    data = dict(instance_dict(), sensor={"range": 150, "cones": {}, "camera": camera})
+    problem, plain = build(data), build(dict(data, sensor={"range": 150, "cones": {}}))
+    changed = 0
+    for bits in ("normal_bits", "partial_bits"):
+        cut, full = getattr(problem.visibility, bits), getattr(plain.visibility, bits)
+        assert not (cut & ~full).any()
+        changed += int((cut != full).sum())
+    assert changed > 0
+    solution = solve(problem, "pdv")
+    assert verify_solution(problem.instance, solution, problem).valid

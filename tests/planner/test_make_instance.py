@@ -346,3 +346,23 @@ def test_a_large_grids_fleet_is_checked_against_a_bound_and_says_so(utm, tmp_pat
     assert capsys.readouterr().err.splitlines()[-1] == (
         "tcover: fleet limits checked against a bound only (the grid has 480 nodes, more than "
         "100): every sortie takes at least 11.0 s; solve checks that one reaches a viewpoint")
+
+
+def test_a_camera_is_written_and_bad_values_are_refused(geo, tmp_path, capsys):
+    out = tmp_path / "camera.json"
+    assert main(["make-instance", str(geo), "-o", str(out), "--uavs", "1", "--camera",
+                 "71.6,56.8,-90,35,1.5", "--quiet"]) == 0
+    assert json.loads(out.read_text())["sensor"]["camera"] == {
+        "hfov": 71.6, "vfov": 56.8, "pitch": [-90, 35], "photo_time": 1.5}
+    assert read_instance(out).sensor.camera.pitch == (-90.0, 35.0)
+    short = tmp_path / "short.json"
+    assert main(["make-instance", str(geo), "-o", str(short), "--uavs", "1", "--camera",
+                 "70,50", "--quiet"]) == 0
+    assert json.loads(short.read_text())["sensor"]["camera"] == {"hfov": 70, "vfov": 50}
+    for value, message in (("70", "--camera: expected 2 or 4 or 5 finite numbers"),
+                           ("70,0", "sensor.camera.vfov: must be positive")):
+        bad = tmp_path / "bad.json"
+        assert main(["make-instance", str(geo), "-o", str(bad), "--uavs", "1", "--camera",
+                     value]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1 and not bad.exists()
