@@ -78,12 +78,16 @@ def plan_row(problem, solver: str, time_limit: float) -> dict:
     wall = time.perf_counter() - start
     report = verify_solution(problem.instance, solution, problem)
     photos = sum(len(p) for plan in solution.uavs for p in (plan.photos or ()))
+    index = {tuple(x): k for k, x in enumerate(problem.candidates.xyz.tolist())}
+    own = sum(len(problem.captures.photos[index[tuple(v)]])  # each viewpoint's own plan
+              for plan in solution.uavs for v in plan.viewpoints.tolist())
     return {"solver": solver, "status": solution.status, "verified": report.valid,
             "violations": [v.message for v in report.violations[:3]],
             "sorties": sum(len(p.sorties) for p in solution.uavs),
             "km": report.total_length / 1000, "makespan": report.makespan_s,
             "seen": report.seen, "coverable": report.coverable,
-            "viewpoints": solution.viewpoint_count, "photos": photos, "wall": wall}
+            "viewpoints": solution.viewpoint_count, "photos": photos, "own_photos": own,
+            "wall": wall}
 
 
 def measure(dem: str, time_limit: float, say) -> list[dict]:
@@ -110,12 +114,13 @@ def measure(dem: str, time_limit: float, say) -> list[dict]:
 
 def _table(rows: list[dict]) -> list[str]:
     out = ["| DEM | sensor | solver | status | sorties | length km | makespan | viewpoints | "
-           "photos | seen / S_c | solve s | verified |",
+           "photos (own plans) | seen / S_c | solve s | verified |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        photos = f"{r['photos']} ({r['own_photos']})" if r["own_photos"] else "—"
         out.append(f"| {r['dem']} | {r['sensor']} | {r['solver']} | {r['status']} | "
                    f"{r['sorties']} | {r['km']:.1f} | {clock(r['makespan'])} | "
-                   f"{r['viewpoints']} | {r['photos'] or '—'} | {r['seen']:,} / "
+                   f"{r['viewpoints']} | {photos} | {r['seen']:,} / "
                    f"{r['coverable']:,} ({r['seen'] / max(r['coverable'], 1):.1%}) | "
                    f"{r['wall']:.1f} | {'yes' if r['verified'] else 'NO'} |")
     return out
@@ -140,7 +145,10 @@ def _costs(rows: list[dict], kind: str) -> list[str]:
 
 
 def _span(values: list[float]) -> str:
-    return f"{min(values):+.1%} to {max(values):+.1%}" if values else "—"
+    if not values:
+        return "—"
+    low, high = f"{min(values):+.1%}", f"{max(values):+.1%}"
+    return low if low == high else f"{low} to {high}"
 
 
 def _reading(rows: list[dict]) -> list[str]:
@@ -159,7 +167,17 @@ def _reading(rows: list[dict]) -> list[str]:
             f"length {_span([r['km'] / against(r)['km'] - 1 for r in paper])}, makespan "
             f"{_span([r['makespan'] / against(r)['makespan'] - 1 for r in paper])}, "
             f"{sum(r['photos'] for r in paper) / max(sum(r['viewpoints'] for r in paper), 1):.1f} "
-            "photos per viewpoint, against the omnidirectional sensor (same solver).")
+            "photos per viewpoint, against the omnidirectional sensor (same solver)"
+            + (": a camera fixed straight down credits only the footprint under each "
+               "viewpoint, so S_c becomes what the candidates' footprints cover (mapping "
+               "needs denser candidates: `candidates.stride`, `candidates.max`)."
+               if sensor == "nadir camera" else "."))
+    shot = [r for r in rows if r["own_photos"]]
+    if shot:
+        out.append("- The plans' joint photos against their viewpoints' own capture plans: "
+                   f"{_span([r['photos'] / r['own_photos'] - 1 for r in shot])} "
+                   f"({sum(r['photos'] for r in shot):,} photos for "
+                   f"{sum(r['own_photos'] for r in shot):,} over every plan above).")
     mission = [r for r in rows if r["kind"] == "mission" and r["sensor"] == "camera"]
     if mission:
         out.append(
@@ -193,8 +211,10 @@ def write_report(rows: list[dict], path: Path, time_limit: float, overwrite: boo
         "camera (4/3 CMOS, 24 mm equivalent, 84° diagonal, 4:3), hfov 71.6°, vfov 56.8°, gimbal "
         "pitch -90..+35°, 1.5 s a photo; photos are taken at yaws every 35.8° and pitches every "
         "28.4° at most (docs/design.md §19), each viewpoint's capture plan a greedy cover of what "
-        "its photos can hold. The *nadir camera* is the same camera fixed straight down, as a "
-        "mapping camera flies.",
+        "its photos can hold; a plan's photos are one greedy cover over all its viewpoints "
+        "together, none taking more than its own plan (the photos column; in brackets what "
+        "the viewpoints' own plans would take). The *nadir camera* is the same camera fixed "
+        "straight down, as a mapping camera flies.",
         "",
         "## Paper-style instances at the multirotor's speeds (everything seen)",
         "",

@@ -31,6 +31,7 @@ from tcover.errors import InputError
 from tcover.formats.instance import Instance
 from tcover.formats.solution import CoverageFigures, Solution, UAVPlan, polyline_length
 from tcover.kernels import compile_kernels, solve_kernels
+from tcover.model.camera import joint_photos
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
@@ -169,12 +170,17 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _mission_plans(problem: Problem, result: SolverResult, name: str) -> tuple[UAVPlan, ...]:
-    """A fleet plan's sorties flown (:mod:`tcover.model.missions`), each checked against the limits
-    (a sortie that breaks one is a bug in the solver)."""
+def _mission_plans(problem: Problem, result: SolverResult, name: str,
+                   photos: list[list[np.ndarray]] | None) -> tuple[UAVPlan, ...]:
+    """A fleet plan's sorties flown (:mod:`tcover.model.missions`; ``photos``: each UAV's
+    photos per visit, or ``None`` without a camera), each checked against the limits (a sortie
+    that breaks one is a bug in the solver)."""
     fleet, starts = problem.rules, problem.start_nodes
     sorties = result.sorties if result.sorties is not None else [[r] for r in result.routes]
-    plans = tuple(mission_plan(problem, uav, None if starts is None else int(starts[u]))
+    camera = problem.instance.sensor.camera
+    plans = tuple(mission_plan(problem, uav, None if starts is None else int(starts[u]),
+                               None if photos is None else
+                               [len(p) * camera.photo_time for p in photos[u]])
                   for u, uav in enumerate(sorties))
     for u, plan in enumerate(plans):
         for k, sortie in enumerate(plan.sorties):
@@ -199,23 +205,43 @@ def _check_partial(problem: Problem, result: SolverResult, uavs: int, name: str)
                           f"a sortie left would see {more} of the targets it leaves unseen")
 
 
+def _plan_photos(problem: Problem, result: SolverResult,
+                 uavs: int) -> list[list[np.ndarray]] | None:
+    """With a camera, each UAV's photos per visit (docs/design.md §19.2): the plan's joint
+    capture plan over ``S_c``, a candidate's photos at its first visit (UAVs in order), none at
+    a later one; ``None`` without a camera."""
+    camera = problem.instance.sensor.camera
+    if camera is None:
+        return None
+    visits = result.routes if result.sorties is None else \
+        [[c for s in uav for c in s] for uav in result.sorties]
+    joint = joint_photos(problem.visibility, problem.candidates, camera, problem.captures,
+                         [c for route in visits for c in route],
+                         problem.coverage_for(uavs).coverable)
+    out, taken = [], set()
+    for route in visits:
+        out.append([])
+        for c in (int(c) for c in route):
+            out[-1].append(joint[c] if c not in taken else np.zeros((0, 2)))
+            taken.add(c)
+    return out
+
+
 def make_solution(problem: Problem, result: SolverResult, *, solver: str, params: Mapping,
                   seed: int, runtime_s: float) -> Solution:
     """The solution of a solver's result: geometry, lengths, coverage, bounds and gap (and for
     a fleet: sorties, flight times, the makespan and what is left unreached)."""
     uavs = len(result.routes)
     starts = problem.start_nodes
+    photos = _plan_photos(problem, result, uavs)
     if not problem.missions:
         plans = tuple(uav_plan(problem, route, None if starts is None else starts[r])
                       for r, route in enumerate(result.routes))
     else:
-        plans = _mission_plans(problem, result, solver)
-    if problem.instance.sensor.camera is not None:  # each viewpoint's capture plan
-        visits = result.routes if result.sorties is None else \
-            [[c for s in uav for c in s] for uav in result.sorties]
-        plans = tuple(dataclasses.replace(plan, photos=tuple(
-            problem.captures.photos[int(c)] for c in route))
-            for plan, route in zip(plans, visits, strict=True))
+        plans = _mission_plans(problem, result, solver, photos)
+    if photos is not None:
+        plans = tuple(dataclasses.replace(plan, photos=tuple(shots))
+                      for plan, shots in zip(plans, photos, strict=True))
     total = math.inf if result.status == "infeasible" else sum(p.length for p in plans)
     gap = None
     if result.lower_bound is not None and math.isfinite(total):

@@ -18,12 +18,17 @@ photo the model times: every plan is :func:`no_camera`'s.  With one:
 * The viewpoint's *capture plan* is a greedy set cover of its credited targets by those frusta
   (:func:`greedy_cover`: each step the photo adding the most), its photos in the grid's order
   (by yaw, then pitch from the top); each photo costs ``photo_time`` seconds of flight.
-  The plan covers everything the viewpoint is credited with, whoever else sees it, so a
-  viewpoint's photos and seconds are fixed before any solver runs.
+  It covers everything the viewpoint is credited with, whoever else sees it, so a viewpoint's
+  seconds are known before any solver runs: what the solvers time.
+* A plan's photos are then a *joint* cover over all its viewpoints together
+  (:func:`joint_photos`): a target two viewpoints see is taken once, and no viewpoint takes
+  more photos than its own plan, so the plan sees the same and no sortie is slower than its
+  solver counted.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, replace
 
@@ -193,3 +198,64 @@ def cut_to_photos(visibility: Visibility, viewpoints: np.ndarray, photos, camera
         inside = in_photos(visibility.target_xyz[seen] - viewpoints[k], shots, camera)
         kept.append(seen[inside.any(axis=0)])
     return _cut(visibility, kept)
+
+
+def _joint_sets(visibility: Visibility, candidates: Candidates, camera: CameraSpec,
+                visited: list[int], wanted: np.ndarray) -> tuple[list, int]:
+    """The photos the joint cover chooses from: per visited candidate and grid orientation,
+    ``(candidate, orientation, element ids)``.  An element is a wanted target some visited
+    candidate sees normally (any photo of such a candidate holding it will do), or a pair
+    ``(candidate, target)`` of a wanted target seen only partially (cones: each of its partial
+    views must stay credited, or a pair of them could be lost)."""
+    grid = orientations(camera)
+    normal_any = np.zeros(visibility.n_targets, dtype=bool)
+    for c in visited:
+        normal_any[visibility.normal_targets(c)] = True
+    normal_any &= wanted
+    sets, next_id = [], visibility.n_targets
+    for c in visited:
+        normal = visibility.normal_targets(c)
+        normal = normal[wanted[normal]]
+        partial = visibility.partial_targets(c)
+        partial = partial[wanted[partial] & ~normal_any[partial]]
+        pair_ids = next_id + np.arange(len(partial))
+        next_id += len(partial)
+        here = candidates.xyz[c]
+        m_normal = in_photos(visibility.target_xyz[normal] - here, grid, camera)
+        m_partial = in_photos(visibility.target_xyz[partial] - here, grid, camera)
+        for o in range(len(grid)):
+            sets.append((c, o, np.concatenate([normal[m_normal[o]], pair_ids[m_partial[o]]])))
+    return sets, next_id
+
+
+def joint_photos(visibility: Visibility, candidates: Candidates, camera: CameraSpec,
+                 plans: CapturePlans, visited: list[int], wanted: np.ndarray
+                 ) -> dict[int, np.ndarray]:
+    """The photos a plan takes at each of its ``visited`` candidates (docs/design.md §19.2): a
+    greedy cover, over the photos of every visited candidate's grid together, of what the plan
+    is credited with among the ``wanted`` targets (``S_c``) — so a target two viewpoints
+    see is taken once — each viewpoint's count capped by its own capture plan's (where the
+    joint cover would take more there, its own plan, which holds everything it is credited
+    with, is taken instead).  The plan sees what it saw with every viewpoint's own plan, and no
+    viewpoint's photos take longer than the solvers counted.  Lazy greedy: each step the photo
+    adding the most elements still uncovered, the earliest (candidate order, then the grid's)
+    among equals."""
+    visited = sorted(set(int(c) for c in visited))
+    sets, size = _joint_sets(visibility, candidates, camera, visited, wanted)
+    covered = np.zeros(size, dtype=bool)
+    heap = [(-len(ids), k) for k, (_, _, ids) in enumerate(sets) if len(ids)]
+    heapq.heapify(heap)
+    chosen: dict[int, list[int]] = {c: [] for c in visited}
+    while heap:
+        stale, k = heapq.heappop(heap)
+        gain = int((~covered[sets[k][2]]).sum())
+        if gain == 0:
+            continue
+        if gain < -stale:  # an old count: put it back with the true one
+            heapq.heappush(heap, (-gain, k))
+            continue
+        covered[sets[k][2]] = True
+        chosen[sets[k][0]].append(sets[k][1])
+    grid = orientations(camera)
+    return {c: grid[sorted(o)] if len(o) <= len(plans.photos[c]) else plans.photos[c]
+            for c, o in chosen.items()}

@@ -60,15 +60,22 @@ def _sortie_nodes(problem, stops: list[int], takeoff: int | None, closed: bool) 
     return nodes
 
 
-def mission_plan(problem, sorties: list[list[int]], launch_node: int | None) -> UAVPlan:
-    """One UAV's plan: its sorties (candidate indices) flown by the fleet's rules."""
+def mission_plan(problem, sorties: list[list[int]], launch_node: int | None,
+                 photos: list[float] | None = None) -> UAVPlan:
+    """One UAV's plan: its sorties (candidate indices) flown by the fleet's rules.  ``photos``:
+    the seconds of photos at each stop, in visiting order (default: each candidate's own
+    capture plan, :attr:`~tcover.model.problem.Problem.photo_seconds`)."""
     fleet = problem.rules
     nodes_of = problem.candidates.graph_node
     flown: list[Sortie] = []
     takeoff = launch_node
+    done = 0  # stops flown so far, to index photos
     for stops in sorties:
         if not len(stops):
             continue
+        shots = photo_seconds(problem, stops) if photos is None else \
+            float(sum(photos[done:done + len(stops)]))
+        done += len(stops)
         nodes = _sortie_nodes(problem, nodes_of[np.asarray(stops, dtype=np.int64)].tolist(),
                               takeoff, fleet.return_to_launch)
         pieces = [problem.graph.xyz[nodes[:1]]]
@@ -76,7 +83,7 @@ def mission_plan(problem, sorties: list[list[int]], launch_node: int | None) -> 
             pieces.append(_leg(problem, a, b, launch_node)[1:])
         flight = np.concatenate(pieces)
         seconds = sortie_time(flight, fleet.speed, len(stops), ground_height(problem, nodes[0]),
-                              ground_height(problem, nodes[-1]), photo_seconds(problem, stops))
+                              ground_height(problem, nodes[-1]), shots)
         flown.append(Sortie(viewpoints=problem.candidates.xyz[np.asarray(stops, dtype=np.int64)],
                             flight=flight, length=polyline_length(flight),
                             flight_time_s=seconds))

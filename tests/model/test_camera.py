@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import build, instance_dict
+from conftest import ROOT, build, instance_dict
 from tcover.errors import InputError
 from tcover.formats.instance import CameraSpec, format_instance, parse_instance
 from tcover.formats.solution import format_solution, parse_solution
@@ -264,3 +264,40 @@ def test_a_camera_with_viewing_cones_cuts_both_kinds_of_view_and_verifies():
     assert changed > 0
     solution = solve(problem, "pdv")
     assert verify_solution(problem.instance, solution, problem).valid
+
+
+def test_the_plans_joint_photos_see_what_every_viewpoints_own_plan_sees_with_fewer():
+    """A fleet plan on the demo terrain with a camera: the photos it records (the joint cover)
+    are fewer than its viewpoints' own capture plans together, none more at a viewpoint than
+    its own plan, every sortie no slower than with the own plans, and the verifier counts the
+    same coverage either way."""
+    data = json.loads((ROOT / "instances" / "demo.json").read_text())
+    data.update(uavs=2, fleet={"speed": {"capture": 1}, "launch": [940, 220], "return": True,
+                               "endurance": 1500, "sorties": 4})
+    data["sensor"]["camera"] = {"hfov": 60, "vfov": 45, "photo_time": 1.5}
+    problem = build(data)
+    solution = solve(problem, "pdv")
+    report = verify_solution(problem.instance, solution, problem)
+    assert report.valid and solution.status == "feasible"
+    index = {tuple(x): k for k, x in enumerate(problem.candidates.xyz.tolist())}
+    own = []
+    for plan in solution.uavs:
+        mine = tuple(problem.captures.photos[index[tuple(v)]] for v in plan.viewpoints.tolist())
+        assert all(len(j) <= len(o) for j, o in zip(plan.photos, mine, strict=True))
+        own.append(mine)
+    joint = sum(len(p) for plan in solution.uavs for p in plan.photos)
+    assert joint < 0.5 * sum(len(p) for mine in own for p in mine)
+    # the same plan with every viewpoint's own photos: the same coverage, no quicker sortie
+    from tcover.model.missions import mission_plan
+
+    rebuilt = []
+    for u, (plan, mine) in enumerate(zip(solution.uavs, own, strict=True)):
+        stops = [[index[tuple(v)] for v in s.viewpoints.tolist()] for s in plan.sorties]
+        slow = mission_plan(problem, stops, int(problem.start_nodes[u]))
+        assert all(a.flight_time_s <= b.flight_time_s + 1e-9
+                   for a, b in zip(plan.sorties, slow.sorties, strict=True))
+        rebuilt.append(dataclasses.replace(slow, photos=mine))
+    fuller = dataclasses.replace(solution, uavs=tuple(rebuilt),
+                                 makespan_s=max(p.flight_time_s for p in rebuilt))
+    again = verify_solution(problem.instance, fuller, problem)
+    assert again.valid and again.seen == report.seen

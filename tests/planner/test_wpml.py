@@ -68,12 +68,17 @@ def test_each_photo_is_pointed_held_and_captured(camera_case, tmp_path, gimbal):
     assert main(["export", str(path), str(solution_path), "--format", "plan", "-o",
                  str(tmp_path), *ORIGIN, "--gimbal", gimbal]) == 0
     georef = local_georeference(8.5, 47.4)
-    plan = solution.uavs[0]
-    for k, sortie in enumerate(plan.sorties):
-        items = _items(tmp_path / f"uav1-s{k + 1}.plan")
+    total = 0
+    for u, k in ((0, 0), (0, 1), (1, 0)):
+        plan = solution.uavs[u]
+        sortie = plan.sorties[k]
+        items = _items(tmp_path / f"uav{u + 1}-s{k + 1}.plan")
         commands = [i["command"] for i in items]
         photos = plan.sortie_photos(k)
-        assert commands.count(2000) == sum(len(p) for p in photos) > len(photos)
+        total += sum(len(p) for p in photos)
+        assert commands.count(2000) == sum(len(p) for p in photos)
+        if not commands.count(2000):
+            continue
         assert commands.count(93) == commands.count(2000)
         delays = [i["params"][0] for i in items if i["command"] == 93]
         assert delays == [1.5] * len(delays)  # the camera's photo_time, the hover timed
@@ -94,6 +99,7 @@ def test_each_photo_is_pointed_held_and_captured(camera_case, tmp_path, gimbal):
         # each viewpoint's waypoint holds the fleet's 2 s capture; its photos follow it
         first = commands.index(1000 if gimbal == "manager" else 115)
         assert items[first - 1]["command"] == 16 and items[first - 1]["params"][0] == 2.0
+    assert total > 0
 
 
 def test_headings_are_true_north_on_a_projected_grid():
