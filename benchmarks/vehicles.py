@@ -162,8 +162,9 @@ def _reading(rows: list[dict]) -> list[str]:
         paper = [r for r in rows if r["kind"] == "paper" and r["sensor"] == sensor]
         if not paper:
             continue
+        coverable = [r["coverable"] / against(r)["coverable"] - 1 for r in paper]
         out.append(
-            f"- *{sensor}*, paper-style: S_c {_span([r['coverable'] / against(r)['coverable'] - 1 for r in paper])}, "
+            f"- *{sensor}*, paper-style: S_c {_span(coverable)}, "
             f"length {_span([r['km'] / against(r)['km'] - 1 for r in paper])}, makespan "
             f"{_span([r['makespan'] / against(r)['makespan'] - 1 for r in paper])}, "
             f"{sum(r['photos'] for r in paper) / max(sum(r['viewpoints'] for r in paper), 1):.1f} "

@@ -33,8 +33,8 @@ from scipy.ndimage import gaussian_filter
 
 from tcover.formats.instance import Instance
 from tcover.formats.solution import Solution, viewpoint_vertices
-from tcover.model.candidates import Candidates
 from tcover.model.camera import cut_to_photos
+from tcover.model.candidates import Candidates
 from tcover.model.coverage import coverable_by
 from tcover.model.hidden import (
     corridor_violation_reference,

@@ -53,7 +53,8 @@ from tcover.formats.solution import Solution
 from tcover.model.problem import Problem
 from tcover.model.visibility import terrain_targets
 from tcover.planner.nofly import LEVEL, _field, nofly_mask
-from tcover.verify import plan_views, reference_seen
+from tcover.verify import reference_seen
+from tcover.verify_photos import plan_views
 
 #: Overlay colours (RGBA): read apart from one another, from the grey terrain and the UAVs'.
 SEEN = (0.0, 0.62, 0.58, 0.42)  # teal

@@ -23,8 +23,8 @@ from tcover.planner.export import (
     check_items,
     check_terrain_missions,
     item_count,
-    items_per_photo,
     item_limit_warnings,
+    items_per_photo,
 )
 from tcover.planner.nofly import NoFly, fitted_nofly
 from tcover.planner.simplify import simplify_solution

@@ -108,16 +108,18 @@ def _number(value: float) -> str:
 
 
 def _mission_config(mission: Mission, drone: Drone, first: bool, last: bool) -> str:
-    takeoff = float(np.clip(mission.path[0, 2], *TAKEOFF_HEIGHT_RANGE))
+    takeoff = float(np.clip(mission.path[0, 2], *TAKEOFF_HEIGHT_RANGE)) if first else \
+        TAKEOFF_HEIGHT_RANGE[0]
     speed = mission.cruise_speed or 10.0
+    home = max(float(mission.path[:, 2].max()), TAKEOFF_HEIGHT_RANGE[0])
     return f"""  <wpml:missionConfig>
    <wpml:flyToWaylineMode>pointToPoint</wpml:flyToWaylineMode>
    <wpml:finishAction>{"autoLand" if last else "noAction"}</wpml:finishAction>
    <wpml:exitOnRCLost>executeLostAction</wpml:exitOnRCLost>
    <wpml:executeRCLostAction>hover</wpml:executeRCLostAction>
-   <wpml:takeOffSecurityHeight>{_number(takeoff if first else TAKEOFF_HEIGHT_RANGE[0])}</wpml:takeOffSecurityHeight>
+   <wpml:takeOffSecurityHeight>{_number(takeoff)}</wpml:takeOffSecurityHeight>
    <wpml:globalTransitionalSpeed>{_number(min(speed, 15.0))}</wpml:globalTransitionalSpeed>
-   <wpml:globalRTHHeight>{_number(max(mission.path[:, 2].max(), TAKEOFF_HEIGHT_RANGE[0]))}</wpml:globalRTHHeight>
+   <wpml:globalRTHHeight>{_number(home)}</wpml:globalRTHHeight>
    <wpml:droneInfo>
     <wpml:droneEnumValue>{drone.drone}</wpml:droneEnumValue>
     <wpml:droneSubEnumValue>{drone.sub}</wpml:droneSubEnumValue>

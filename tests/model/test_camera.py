@@ -23,7 +23,8 @@ from tcover.formats.instance import CameraSpec, format_instance, parse_instance
 from tcover.formats.solution import format_solution, parse_solution
 from tcover.model.camera import cut_to_photos, greedy_cover, in_photos, orientations
 from tcover.solve import solve
-from tcover.verify import in_photo_reference, verify_solution
+from tcover.verify import verify_solution
+from tcover.verify_photos import in_photo_reference
 
 HEIGHT = 19.0  # the flat ground's ceiling: max_agl 20 less the 1 m margin
 

@@ -193,7 +193,7 @@ def test_a_long_mission_is_split_where_the_numbering_would_end(camera_case):
     assert len(parts) == -(-(n - 1) // 4) and [p.name for p in parts][:2] == ["uav1-s1-p1",
                                                                                 "uav1-s1-p2"]
     assert parts[0].vertices.start == 0 and parts[-1].vertices.stop == n
-    assert all(a.vertices.stop - 1 == b.vertices.start for a, b in zip(parts, parts[1:]))
+    assert all(a.vertices.stop - 1 == b.vertices.start for a, b in zip(parts[:-1], parts[1:], strict=True))
     photos, finishes = 0, []
     for part in parts:
         _, waylines = _kmz(io.BytesIO(kmz_bytes(part, DRONES["m3e"])))
