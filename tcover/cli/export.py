@@ -17,7 +17,7 @@ from tcover.model.problem import build_problem
 from tcover.model.terrain import load_terrain
 from tcover.planner.export import mission_paths, nofly_paths, write_missions
 from tcover.planner.workflow import ExportOptions, PreparedExport, prepare_export
-from tcover.planner.wpml import DRONES, check_kmz_altitude, kmz_bytes, split_missions
+from tcover.planner.wpml import DEFAULT_SPEED, DRONES, check_kmz_altitude, kmz_bytes, split_missions
 
 
 def _georef_for(terrain, origin: str | None):
@@ -208,7 +208,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.format == "kmz":
         missions = split_missions(missions)
         drone = DRONES[args.drone]
-        plan_options = {"archive": lambda mission: kmz_bytes(mission, drone)}
+        speed = DEFAULT_SPEED if args.cruise_speed is None else args.cruise_speed
+        plan_options = {"archive": lambda mission: kmz_bytes(mission, drone, speed)}
     print(altitude_line, file=sys.stderr)
     paths = write_missions(missions, args.format, args.output, crs_name=georef.crs_name,
                            overwrite=args.overwrite, nofly=nofly, georef=georef, **plan_options)

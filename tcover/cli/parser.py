@@ -284,7 +284,7 @@ def _export_command(sub) -> None:
                      "ArduPilot 4.3+; the default) or, for older ArduPilot, the aircraft's "
                      "heading (CONDITION_YAW) and the mount's pitch (DO_MOUNT_CONTROL)")
     exp.add_argument("--cruise-speed", type=positive_float, default=None,
-                     help="m/s (default 15) for the .plan; a fleet instance sets its own")
+                     help="m/s (default 15) for a .plan or .kmz; a fleet instance sets its own")
     exp.add_argument("--hover-speed", type=positive_float, default=5.0, help="m/s")
     exp.add_argument("--uavs", type=positive_int, default=None,
                      help="UAV count the plan is verified for (default: the instance's)")

@@ -53,6 +53,8 @@ KML_NAMESPACE = "http://www.opengis.net/kml/2.2"
 MAX_WAYPOINTS = 65536
 #: takeOffSecurityHeight's documented range, metres.
 TAKEOFF_HEIGHT_RANGE = (1.2, 1500.0)
+#: m/s a mission without a fleet flies at (``--cruise-speed``'s default, as for a ``.plan``).
+DEFAULT_SPEED = 15.0
 #: The files inside a KMZ.
 TEMPLATE_NAME, WAYLINES_NAME = "wpmz/template.kml", "wpmz/waylines.wpml"
 
@@ -107,10 +109,10 @@ def _number(value: float) -> str:
     return repr(float(value))
 
 
-def _mission_config(mission: Mission, drone: Drone, first: bool, last: bool) -> str:
+def _mission_config(mission: Mission, drone: Drone, speed: float, first: bool,
+                    last: bool) -> str:
     takeoff = float(np.clip(mission.path[0, 2], *TAKEOFF_HEIGHT_RANGE)) if first else \
         TAKEOFF_HEIGHT_RANGE[0]
-    speed = mission.cruise_speed or 10.0
     home = max(float(mission.path[:, 2].max()), TAKEOFF_HEIGHT_RANGE[0])
     return f"""  <wpml:missionConfig>
    <wpml:flyToWaylineMode>pointToPoint</wpml:flyToWaylineMode>
@@ -215,11 +217,11 @@ def _ends(mission: Mission) -> tuple[range, bool, bool]:
     return part, part.start == 0, part.stop == len(mission.path)
 
 
-def format_template(mission: Mission, drone: Drone) -> str:
-    """``template.kml`` of a mission (or one part of it): the waypoint template, heights
-    relative to the start point, every waypoint's height and actions its own."""
+def format_template(mission: Mission, drone: Drone, speed: float) -> str:
+    """``template.kml`` of a mission (or one part of it) flown at ``speed`` (m/s): the waypoint
+    template, heights relative to the start point, every waypoint's height and actions its
+    own."""
     part, first, last = _ends(mission)
-    speed = mission.cruise_speed or 10.0
     folder = f"""  <Folder>
    <wpml:templateType>waypoint</wpml:templateType>
    <wpml:templateId>0</wpml:templateId>
@@ -235,13 +237,13 @@ def format_template(mission: Mission, drone: Drone) -> str:
 {_placemarks(mission, part, speed, True)}  </Folder>
 """
     return _document("  <wpml:author>tcover</wpml:author>\n"
-                     + _mission_config(mission, drone, first, last) + folder)
+                     + _mission_config(mission, drone, speed, first, last) + folder)
 
 
-def format_waylines(mission: Mission, drone: Drone) -> str:
-    """``waylines.wpml`` of a mission (or one part of it): what the aircraft executes."""
+def format_waylines(mission: Mission, drone: Drone, speed: float) -> str:
+    """``waylines.wpml`` of a mission (or one part of it) flown at ``speed`` (m/s): what the
+    aircraft executes."""
     part, first, last = _ends(mission)
-    speed = mission.cruise_speed or 10.0
     folder = f"""  <Folder>
    <wpml:templateId>0</wpml:templateId>
    <wpml:executeHeightMode>relativeToStartPoint</wpml:executeHeightMode>
@@ -249,16 +251,18 @@ def format_waylines(mission: Mission, drone: Drone) -> str:
    <wpml:autoFlightSpeed>{_number(speed)}</wpml:autoFlightSpeed>
 {_placemarks(mission, part, speed, False)}  </Folder>
 """
-    return _document(_mission_config(mission, drone, first, last) + folder)
+    return _document(_mission_config(mission, drone, speed, first, last) + folder)
 
 
-def kmz_bytes(mission: Mission, drone: Drone) -> bytes:
+def kmz_bytes(mission: Mission, drone: Drone, speed: float = DEFAULT_SPEED) -> bytes:
     """The KMZ archive of a mission (or one part of it), stored in a fixed order with fixed
-    times, so the same mission gives the same bytes."""
+    times, so the same mission gives the same bytes; flown at the fleet's cruise speed, or
+    without a fleet at ``speed`` (m/s)."""
+    speed = mission.cruise_speed or speed
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for name, text in ((TEMPLATE_NAME, format_template(mission, drone)),
-                           (WAYLINES_NAME, format_waylines(mission, drone))):
+        for name, text in ((TEMPLATE_NAME, format_template(mission, drone, speed)),
+                           (WAYLINES_NAME, format_waylines(mission, drone, speed))):
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             archive.writestr(info, text)

@@ -142,6 +142,7 @@ def test_a_kmz_unzips_into_wpml_whose_waypoints_and_actions_are_the_sorties(came
         template, waylines = _kmz(out / f"uav{u + 1}-s{k + 1}.kmz")
         folder = waylines.find("kml:Document/kml:Folder", NS)
         assert folder.find("wpml:executeHeightMode", NS).text == "relativeToStartPoint"
+        assert folder.find("wpml:autoFlightSpeed", NS).text == "12.0"  # the fleet's cruise
         marks = folder.findall("kml:Placemark", NS)
         assert [int(m.find("wpml:index", NS).text) for m in marks] == list(range(len(sortie.flight)))
         lon, lat = georef.to_lonlat(sortie.flight[:, 0], sortie.flight[:, 1])
@@ -232,3 +233,21 @@ def test_a_plan_without_photos_is_not_exported_for_a_camera(camera_case, tmp_pat
                  str(tmp_path / "k"), *ORIGIN]) == 1
     assert "photos" in capsys.readouterr().out
     assert read_solution(tmp_path / "bare.json").uavs[0].photos is None
+
+
+def test_a_plan_without_a_fleet_flies_at_the_cruise_speed_asked_for(tmp_path):
+    """The paper's problem (the demo, no fleet, no camera): one KMZ per flying UAV at
+    ``--cruise-speed`` (15 m/s without it), one takePhoto per viewpoint."""
+    demo = ROOT / "instances" / "demo.json"
+    solution = tmp_path / "demo.solution.json"
+    assert main(["solve", str(demo), "--solver", "pdv", "-o", str(solution), "--quiet"]) == 0
+    for args, speed in (([], "15.0"), (["--cruise-speed", "9"], "9.0")):
+        out = tmp_path / f"k{speed}"
+        assert main(["export", str(demo), str(solution), "--format", "kmz", "-o", str(out),
+                     *ORIGIN, *args]) == 0
+        _, waylines = _kmz(out / "uav1.kmz")
+        speeds = {e.text for e in waylines.iter(f"{{{WPML_NAMESPACE}}}waypointSpeed")}
+        assert speeds == {speed}
+        photos = sum(a.text == "takePhoto"
+                     for a in waylines.iter(f"{{{WPML_NAMESPACE}}}actionActuatorFunc"))
+        assert photos == len(read_solution(solution).uavs[0].viewpoints)
