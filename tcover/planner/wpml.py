@@ -192,6 +192,8 @@ def _placemarks(mission: Mission, part: range, speed: float, template: bool) -> 
         for i in views:
             actions = "".join(_action(a, func, params) for a, (func, params)
                               in enumerate(viewpoint_actions(mission, i)))
+            if not actions:  # no hover and no photo there (the plan's other photos hold it)
+                continue
             groups += (f"   <wpml:actionGroup>\n    <wpml:actionGroupId>{i}"
                        f"</wpml:actionGroupId>\n"
                        f"    <wpml:actionGroupStartIndex>{index}</wpml:actionGroupStartIndex>\n"

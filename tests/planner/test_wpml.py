@@ -251,3 +251,18 @@ def test_a_plan_without_a_fleet_flies_at_the_cruise_speed_asked_for(tmp_path):
         photos = sum(a.text == "takePhoto"
                      for a in waylines.iter(f"{{{WPML_NAMESPACE}}}actionActuatorFunc"))
         assert photos == len(read_solution(solution).uavs[0].viewpoints)
+
+
+def test_a_viewpoint_without_photos_or_hover_gets_no_empty_action_group(camera_case):
+    """Where the joint cover takes a viewpoint's targets elsewhere and the fleet does not
+    hover, the waypoint carries no action group (WPML's groups hold at least one action)."""
+    import dataclasses
+
+    _, problem, _, solution = camera_case
+    mission = build_missions(solution, problem.terrain, local_georeference(8.5, 47.4),
+                             speed=problem.rules.speed, camera=problem.instance.sensor.camera,
+                             fleet_cruise=12.0)[0]
+    bare = dataclasses.replace(mission, hold_s=0.0,
+                               photos=tuple(np.zeros((0, 2)) for _ in mission.photos))
+    _, waylines = _kmz(io.BytesIO(kmz_bytes(split_missions([bare])[0], DRONES["m3e"])))
+    assert not list(waylines.iter(f"{{{WPML_NAMESPACE}}}actionGroup"))
