@@ -31,7 +31,7 @@ from tcover.errors import InputError
 from tcover.formats.instance import Instance
 from tcover.formats.solution import CoverageFigures, Solution, UAVPlan, polyline_length
 from tcover.kernels import compile_kernels, solve_kernels
-from tcover.model.camera import joint_photos
+from tcover.model.camera import joint_photos, time_of_photos
 from tcover.model.coverage import coverable_by
 from tcover.model.fleet import makespan
 from tcover.model.missions import mission_plan, one_more_sortie_sees, unreached_figures
@@ -180,7 +180,7 @@ def _mission_plans(problem: Problem, result: SolverResult, name: str,
     camera = problem.instance.sensor.camera
     plans = tuple(mission_plan(problem, uav, None if starts is None else int(starts[u]),
                                None if photos is None else
-                               [len(p) * camera.photo_time for p in photos[u]])
+                               [time_of_photos(camera, (p,)) for p in photos[u]])
                   for u, uav in enumerate(sorties))
     for u, plan in enumerate(plans):
         for k, sortie in enumerate(plan.sorties):

@@ -78,6 +78,12 @@ def describe_camera(camera: CameraSpec, plans: CapturePlans) -> str:
             f"{int(count.max(initial=0))})")
 
 
+def time_of_photos(camera: CameraSpec | None, photos) -> float:
+    """Seconds the ``photos`` (one ``(k, 2)`` array per viewpoint) take: ``photo_time`` each;
+    0 without a camera."""
+    return 0.0 if camera is None else sum(len(p) for p in photos) * camera.photo_time
+
+
 def no_camera(count: int) -> CapturePlans:
     """The plans of ``count`` candidates without a camera: no photo timed, no second spent."""
     empty = np.zeros((0, 2))
@@ -201,13 +207,12 @@ def cut_to_photos(visibility: Visibility, viewpoints: np.ndarray, photos, camera
 
 
 def _joint_sets(visibility: Visibility, candidates: Candidates, camera: CameraSpec,
-                visited: list[int], wanted: np.ndarray) -> tuple[list, int]:
+                grid: np.ndarray, visited: list[int], wanted: np.ndarray) -> tuple[list, int]:
     """The photos the joint cover chooses from: per visited candidate and grid orientation,
     ``(candidate, orientation, element ids)``.  An element is a wanted target some visited
     candidate sees normally (any photo of such a candidate holding it will do), or a pair
     ``(candidate, target)`` of a wanted target seen only partially (cones: each of its partial
     views must stay credited, or a pair of them could be lost)."""
-    grid = orientations(camera)
     normal_any = np.zeros(visibility.n_targets, dtype=bool)
     for c in visited:
         normal_any[visibility.normal_targets(c)] = True
@@ -241,7 +246,8 @@ def joint_photos(visibility: Visibility, candidates: Candidates, camera: CameraS
     adding the most elements still uncovered, the earliest (candidate order, then the grid's)
     among equals."""
     visited = sorted(set(int(c) for c in visited))
-    sets, size = _joint_sets(visibility, candidates, camera, visited, wanted)
+    grid = orientations(camera)
+    sets, size = _joint_sets(visibility, candidates, camera, grid, visited, wanted)
     covered = np.zeros(size, dtype=bool)
     heap = [(-len(ids), k) for k, (_, _, ids) in enumerate(sets) if len(ids)]
     heapq.heapify(heap)
@@ -256,6 +262,5 @@ def joint_photos(visibility: Visibility, candidates: Candidates, camera: CameraS
             continue
         covered[sets[k][2]] = True
         chosen[sets[k][0]].append(sets[k][1])
-    grid = orientations(camera)
     return {c: grid[sorted(o)] if len(o) <= len(plans.photos[c]) else plans.photos[c]
             for c, o in chosen.items()}

@@ -76,6 +76,7 @@ from tcover.errors import InputError
 from tcover.formats.files import write_bytes_atomic, write_text_atomic
 from tcover.formats.geo import Georeference
 from tcover.formats.solution import Solution, viewpoint_vertices
+from tcover.model.camera import time_of_photos
 from tcover.model.terrain import Terrain
 from tcover.planner.terrain_frame import Followed, check_followed, follow_flight, followed_cost
 
@@ -234,6 +235,13 @@ def true_headings(georef: Georeference, points: np.ndarray, yaw: np.ndarray) -> 
     return (np.asarray(yaw) + np.asarray(grid_north) + 180.0) % 360.0 - 180.0
 
 
+def _true_photos(georef: Georeference, viewpoints: np.ndarray, photos) -> tuple:
+    """Each viewpoint's photos ``(k, 2)`` with their yaws turned to true headings there."""
+    north = true_headings(georef, viewpoints[:, :2], np.zeros(len(viewpoints)))
+    return tuple(np.column_stack([(p[:, 0] + north[i] + 180.0) % 360.0 - 180.0, p[:, 1]])
+                 for i, p in enumerate(photos))
+
+
 def photo_items(photos: np.ndarray, photo_time: float, gimbal: str) -> list[MissionItem]:
     """The items of one viewpoint's photos ``(k, 2)`` (true heading, pitch; degrees): per
     photo, the orientation (``gimbal``: :data:`GIMBALS`), a ``NAV_DELAY`` of ``photo_time``
@@ -312,8 +320,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
                 seconds = (float(followed.agl[0]) / speed.climb + flown_s
                            + float(followed.agl[-1]) / speed.descent
                            + len(viewpoints) * speed.capture)
-                if camera is not None:
-                    seconds += sum(len(p) for p in photos or ()) * camera.photo_time
+                seconds += time_of_photos(camera, photos or ())
         ground = terrain.height_at(flight[:, 0], flight[:, 1])
         home_ground = float(ground[0])
         path_agl = flight[:, 2] - ground if followed is None else followed.agl
@@ -345,9 +352,7 @@ def build_missions(solution: Solution, terrain: Terrain, georef: Georeference, *
             raise InputError("solution", f"{name}: the instance's camera sees only in photos, "
                              "and the plan records none")
         if camera is not None:
-            photos = tuple(np.column_stack([true_headings(georef, np.repeat(
-                viewpoints[i:i + 1, :2], len(p), axis=0), p[:, 0]), p[:, 1]])
-                for i, p in enumerate(photos or ()))
+            photos = _true_photos(georef, viewpoints, photos)
         for v, (lon, lat, alt) in enumerate(path):
             # param 1, hold: the capture seconds the flight time counts hovering there
             items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, frame,

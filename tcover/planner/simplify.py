@@ -29,6 +29,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tcover.formats.solution import Solution, Sortie, UAVPlan, polyline_length, viewpoint_vertices
+from tcover.model.camera import time_of_photos
 from tcover.model.fleet import makespan, sortie_time
 from tcover.model.hidden import hidden_segments
 from tcover.model.missions import plan_of_sorties
@@ -37,8 +38,9 @@ from tcover.model.problem import Problem
 #: Windows tried in turn for a flight that does not fit (``None``: up to the next viewpoint).
 WINDOWS = (64, 256, 1024, None)
 
-#: ``fits(flight, viewpoints) -> bool``: whether a simplified flight is short enough.
-Fits = Callable[[np.ndarray, np.ndarray], bool]
+#: ``fits(flight, viewpoints, photos) -> bool``: whether a simplified flight is short enough
+#: (``photos``: its viewpoints' recorded photos, ``None`` without a camera).
+Fits = Callable[[np.ndarray, np.ndarray, tuple | None], bool]
 
 
 def simplify_flight(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, *,
@@ -64,17 +66,18 @@ def simplify_flight(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray
     return flight[kept]
 
 
-def _fitted(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, window: int | None,
-            fits: Fits | None) -> np.ndarray:
-    """``flight`` simplified with ``window``, then, while it does not ``fits``, with the wider
-    windows of :data:`WINDOWS` (the last try is returned either way)."""
+def _fitted(problem: Problem, flight: np.ndarray, viewpoints: np.ndarray, photos,
+            window: int | None, fits: Fits | None) -> np.ndarray:
+    """``flight`` simplified with ``window``, then, while it does not ``fits`` (with the
+    viewpoints' ``photos``), with the wider windows of :data:`WINDOWS` (the last try is
+    returned either way)."""
     if not len(flight):
         return flight
     simpler = simplify_flight(problem, flight, viewpoints, window=window)
     if fits is None or window is None:
         return simpler
     for wider in WINDOWS:
-        if fits(simpler, viewpoints):
+        if fits(simpler, viewpoints, photos):
             break
         if wider is None or wider > window:
             simpler = simplify_flight(problem, flight, viewpoints, window=wider)
@@ -88,12 +91,12 @@ def _simplify_sorties(problem: Problem, plan: UAVPlan, window: int | None,
     camera = problem.instance.sensor.camera
     sorties = []
     for k, sortie in enumerate(plan.sorties):
-        flight = _fitted(problem, sortie.flight, sortie.viewpoints, window, fits)
-        photos = 0.0 if camera is None else \
-            sum(len(p) for p in plan.sortie_photos(k)) * camera.photo_time
+        photos = None if plan.photos is None else plan.sortie_photos(k)
+        flight = _fitted(problem, sortie.flight, sortie.viewpoints, photos, window, fits)
         seconds = sortie_time(flight, fleet.speed, len(sortie.viewpoints),
                               float(ground(flight[0, 0], flight[0, 1])),
-                              float(ground(flight[-1, 0], flight[-1, 1])), photos)
+                              float(ground(flight[-1, 0], flight[-1, 1])),
+                              time_of_photos(camera, photos or ()))
         sorties.append(Sortie(viewpoints=sortie.viewpoints, flight=flight,
                               length=polyline_length(flight), flight_time_s=seconds))
     return dataclasses.replace(plan_of_sorties(sorties, fleet.turnaround), photos=plan.photos)
@@ -109,7 +112,7 @@ def simplify_solution(problem: Problem, solution: Solution, *, window: int | Non
         if plan.sorties is not None and problem.missions:
             plans.append(_simplify_sorties(problem, plan, window, fits))
             continue
-        flight = _fitted(problem, plan.flight, plan.viewpoints, window, fits)
+        flight = _fitted(problem, plan.flight, plan.viewpoints, plan.photos, window, fits)
         plans.append(UAVPlan(viewpoints=plan.viewpoints, flight=flight,
                              length=polyline_length(flight), photos=plan.photos))
     changes = {}

@@ -109,18 +109,14 @@ def _simplified(problem: Problem, solution: Solution, options: ExportOptions,
             return len(flight)
         return len(follow_flight(problem.terrain, flight).points)
 
-    photos = None
-    if problem.instance.sensor.camera is not None:  # each candidate's photos, by its position
-        per = items_per_photo(options.gimbal)
-        photos = {tuple(xyz): per * len(p) for xyz, p in
-                  zip(problem.candidates.xyz.tolist(), problem.captures.photos, strict=True)}
-
-    def photo_items(views):
-        return None if photos is None else sum(photos.get(tuple(v), 0) for v in views.tolist())
+    def photo_items(photos):  # the items of the flight's recorded photos (a camera's)
+        return None if photos is None else \
+            items_per_photo(options.gimbal) * sum(len(p) for p in photos)
 
     fits = None if options.max_items is None else (
-        lambda flight, views: item_count(waypoints(flight), len(views), cruise is not None,
-                                         photo_items(views)) <= options.max_items)
+        lambda flight, views, photos: item_count(waypoints(flight), len(views),
+                                                 cruise is not None, photo_items(photos))
+        <= options.max_items)
     simpler = simplify_solution(problem, solution, fits=fits)
     if options.simplified_from is None:
         return simpler

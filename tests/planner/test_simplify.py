@@ -83,9 +83,10 @@ FLEET = {"speed": {"cruise": 12, "climb": 4, "descent": 3, "capture": 2}, "launc
          "return": True, "endurance": 600, "sorties": 3}
 
 
-def fleet_case(folder, **fleet):
+def fleet_case(folder, camera: dict | None = None, **fleet):
     """``(instance path, instance, problem, solution path, solution)``: the demo terrain with
-    two UAVs and :data:`FLEET` (keys replaced by ``fleet``; ``launch=None`` drops it), and a plan
+    two UAVs, :data:`FLEET` (keys replaced by ``fleet``; ``launch=None`` drops it) and the
+    ``sensor.camera`` given, and a plan
     made by hand — UAV 1 flies two sorties, UAV 2 one, over the eight viewpoints nearest the
     launch point, stopped by the time limit — through ``make_solution``, so no solver is
     needed."""
@@ -96,6 +97,8 @@ def fleet_case(folder, **fleet):
     data = json.loads(DEMO.read_text())
     data["uavs"] = 2
     data["fleet"] = {k: v for k, v in {**FLEET, **fleet}.items() if v is not None}
+    if camera is not None:
+        data["sensor"]["camera"] = camera
     path = folder / "fleet.json"
     path.write_text(json.dumps(data))
     instance = read_instance(path)
@@ -153,8 +156,8 @@ def test_flights_that_do_not_fit_are_simplified_with_wider_windows(fleet):
     counts = lambda s: [len(x.flight) for p in s.uavs for x in p.sorties]  # noqa: E731
     assert sum(counts(widest)) < sum(counts(narrow))
     fitted = simplify_solution(problem, solution, window=1,
-                               fits=lambda flight, views: len(flight) <= 2 + len(views))
+                               fits=lambda flight, views, photos: len(flight) <= 2 + len(views))
     assert counts(fitted) == counts(widest)  # tried every window, the last is unbounded
     assert verify_solution(instance, fitted, problem).valid
-    easy = simplify_solution(problem, solution, window=1, fits=lambda flight, views: True)
+    easy = simplify_solution(problem, solution, window=1, fits=lambda flight, views, photos: True)
     assert counts(easy) == counts(narrow)  # it fits at once: no wider window

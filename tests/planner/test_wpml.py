@@ -1,11 +1,12 @@
 """Missions with a camera: MAVLink gimbal, delay and capture items per photo, and DJI KMZ
 (WPML) archives whose waypoints and actions are the sortie's.
 
-The plan (``camera_case``) is the demo terrain with two UAVs, a 20 MP survey camera's field of
-view (73.7° × 53.1°, gimbal -90..0°, 1.5 s a photo) and a fleet from the launch site at
-(940, 220) m with a 2 s capture: UAV 1 flies two sorties and UAV 2 one over the eight
-viewpoints nearest the launch site, made by hand through ``make_solution`` (stopped by the time
-limit), placed at 8.5°E 47.4°N with ``--origin``.
+The plan (``camera_case``) is ``test_simplify.fleet_case``'s — the demo terrain with two UAVs
+and a fleet from the launch site at (940, 220) m with a 2 s capture, UAV 1 flying two sorties
+and UAV 2 one over the eight viewpoints nearest the launch site, made by hand through
+``make_solution`` (stopped by the time limit) — with a 20 MP survey camera's field of view
+(73.7° × 53.1°, gimbal -90..0°, 1.5 s a photo) and a 3,000 s endurance, placed at 8.5°E 47.4°N
+with ``--origin``.
 """
 
 from __future__ import annotations
@@ -17,44 +18,25 @@ import zipfile
 
 import numpy as np
 import pytest
+from test_simplify import fleet_case
 
 from conftest import ROOT
 from tcover.cli import main
 from tcover.formats.geo import local_georeference
-from tcover.formats.instance import read_instance
 from tcover.formats.solution import read_solution, viewpoint_vertices, write_solution
-from tcover.model.problem import build_problem
 from tcover.planner.export import build_missions, true_headings
 from tcover.planner.wpml import DRONES, WPML_NAMESPACE, kmz_bytes, split_missions
-from tcover.solve import make_solution
-from tcover.solver import SolverResult
 
 ORIGIN = ["--origin", "8.5,47.4"]
 CAMERA = {"hfov": 73.7, "vfov": 53.1, "pitch": [-90, 0], "photo_time": 1.5}
-FLEET = {"speed": {"cruise": 12, "climb": 4, "descent": 3, "capture": 2}, "launch": [940, 220],
-         "return": True, "endurance": 3000, "sorties": 3}
 NS = {"kml": "http://www.opengis.net/kml/2.2", "wpml": WPML_NAMESPACE}
 
 
 @pytest.fixture(scope="module")
 def camera_case(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("camera")
-    data = json.loads((ROOT / "instances" / "demo.json").read_text())
-    data.update(uavs=2, fleet=FLEET)
-    data["sensor"]["camera"] = CAMERA
-    path = folder / "camera.json"
-    path.write_text(json.dumps(data))
-    instance = read_instance(path)
-    problem = build_problem(instance)
-    cand = problem.candidates
-    near = np.argsort(np.hypot(cand.xyz[:, 0] - 940, cand.xyz[:, 1] - 220), kind="stable")
-    comp = problem.graph.component_of(problem.start_nodes[0])
-    c = [int(k) for k in near if cand.component[k] == comp][:8]
-    result = SolverResult.of_sorties([[[c[0], c[2], c[4]], [c[1], c[3]]], [[c[5], c[6], c[7]]]],
-                                     "time_limit")
-    solution = make_solution(problem, result, solver="pdv", params={}, seed=0, runtime_s=0.0)
-    solution_path = folder / "camera.solution.json"
-    write_solution(solution, solution_path)
+    """test_simplify's fleet plan with the camera and a 3,000 s endurance."""
+    path, _, problem, solution_path, solution = fleet_case(
+        tmp_path_factory.mktemp("camera"), camera=CAMERA, endurance=3000)
     return path, problem, solution_path, solution
 
 

@@ -54,6 +54,8 @@ CASES = {
                   "objective": "makespan"}, 1, 25, True),
 }
 SOLVERS = solver_names()
+#: The search solvers' clocks beyond reach: a loaded machine gives the same plans.
+UNTIMED = {name: ["max_seconds=1000000"] for name in ("alns", "decoupled-a", "cpsat")}
 
 
 def with_photos(problem, seed: int):
@@ -147,7 +149,7 @@ def test_every_solver_keeps_the_endurance_with_photo_seconds(solver, case, probl
     if not _declares(solver, problem):
         pytest.skip(f"{solver} does not declare {case}")
     assert problem.photo_seconds.std() > 0  # non-uniform
-    solution = solve(problem, solver, seed=0, time_limit=60)  # no SolverError
+    solution = solve(problem, solver, seed=0, params=UNTIMED.get(solver, ()))  # no SolverError
     limit = problem.rules.flight_limit
     times = [s.flight_time_s for p in solution.uavs for s in p.sorties]
     assert times and max(times) <= limit * (1 + 1e-9)
@@ -296,10 +298,11 @@ def test_milp_is_exact_with_photo_seconds():
     blind.captures = CapturePlans(photos=problem.captures.photos,
                                   photo_seconds=np.zeros(problem.candidates.count))
     assert _brute_force_length(blind)[0] < length - 1e-6
-    solution = solve(problem, "milp", seed=0, time_limit=60)
+    solution = solve(problem, "milp", seed=0)
     assert solution.status == "optimal"
     assert solution.total_length == pytest.approx(length, rel=1e-6)
     assert all(s.flight_time_s <= problem.rules.flight_limit * (1 + 1e-9)
                for p in solution.uavs for s in p.sorties)
     for name in ("pdv", "alns", "decoupled-a"):  # no heuristic beats the exact optimum
-        assert solution.total_length <= solve(problem, name, seed=0).total_length + 1e-6
+        assert solution.total_length <= solve(problem, name, seed=0,
+                                              params=UNTIMED.get(name, ())).total_length + 1e-6

@@ -219,6 +219,9 @@ def test_every_solver_declares_itself(solver):
 #: ``endurance`` is a factor of the longest single-viewpoint round trip from the launch site,
 #: so the limit always admits a plan: 1.6 lets every viewpoint be reached but not all in one
 #: sortie; 0.8 leaves some beyond reach (a ``partial`` plan).
+#: The search solvers' own clocks beyond reach (their work is bounded by iterations).
+UNTIMED = {name: ["max_seconds=1000000"] for name in ("alns", "decoupled-a", "cpsat")}
+
 FLEET_CASES = {
     "speeds": {},
     "launch-return": {"launch": "site", "return": True},
@@ -283,7 +286,8 @@ def test_every_declared_mission_capability_gives_verified_missions(solver, case,
         with pytest.raises(InputError, match="does not support"):
             solve(problem, solver, seed=0)
         return
-    solution = solve(problem, solver, seed=0, time_limit=60)
+    # no clock: a loaded machine must give the same plan (the slowest case takes seconds)
+    solution = solve(problem, solver, seed=0, params=UNTIMED.get(solver, ()))
     report = verify_solution(instance, solution, problem)
     assert report.valid, [v.message for v in report.violations]
     assert solution.status in ("feasible", "optimal", "partial")
